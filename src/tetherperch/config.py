@@ -306,6 +306,11 @@ class TwinConfig:
     branch_length_m: float = _p(1.2, unit="m")  # a straight piece of branch along x
     # Yaw reaction torque per newton of rotor thrust (9-10 in props: ~0.016 m).
     rotor_torque_coefficient_m: float = _p(0.016, unit="m")
+    # The perch (twin/perch.py): after the disarm the drone hangs this long, and the rope has
+    # slipped if the weight rose or the drone dropped by more than the tolerance over its
+    # second half (the first half lets the swing after the disarm settle).
+    hang_s: float = _p(3.0, unit="s")
+    slip_tolerance_m: float = _p(0.03, unit="m")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,363 @@
+"""The mission's last phases in the twin: flip start -> flip -> disarm -> hang (§III-B, §V-D).
+
+The tether starts wrapped on the branch as the wrap phase leaves it (§III-A): from the tether
+point it runs level to the bottom of the branch, winds counter-clockwise seen from +x (the
+weight's sense of rotation when it swung under and over the branch) on a helix whose turns
+lie side by side along x, and leaves the branch's -y side with the weight hanging below. The
+drone holds its position at the flip start (-L_free, 0) (DESIGN.md) for a moment, then the
+controller under test (the constant-roll-rate baseline or the SAC policy, the same callables
+``flip`` evaluates) sends roll set-point steps at ``flip.control_rate_hz``; the twin's
+attitude loop (twin/control.py) tracks them at the flip's fixed collective thrust
+(``flip.thrust_fraction``). When the drone meets the flip MDP's own disarm test (near the
+hanging rest point, roll near pi, slow), thrust goes to zero and it hangs for
+``twin.hang_s``: the perch holds if the rope does not slip.
+
+Outcomes: ``perched``; ``propeller_strike`` (a rotor disc touches the tether or weight while
+armed); ``branch_strike`` (hub or rotor disc touches the branch while armed); ``slip`` (the
+rope moves round the branch: the weight rises during the flip, or the weight rises or the
+drone drops while it hangs);
+``no_disarm`` (the disarm test is not met before ``flip.t_max_s``); ``unstable`` (MuJoCo's
+integrator reported a bad acceleration: a numerical failure, never counted as a perch).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tetherperch.config import Scenario
+from tetherperch.twin.control import (
+    DroneState,
+    Setpoint,
+    attitude_control,
+    control_params,
+    position_control,
+    roll_attitude,
+)
+from tetherperch.twin.model import TwinModel, build_model
+from tetherperch.twin.studies import penetration_m
+
+__all__ = [
+    "PERCH_OUTCOMES",
+    "PerchRun",
+    "drone_state",
+    "perch_run",
+    "roll_rad",
+    "wrapped_rope_nodes",
+]
+
+PERCH_OUTCOMES = (
+    "perched",
+    "propeller_strike",
+    "branch_strike",
+    "slip",
+    "no_disarm",
+    "unstable",
+)
+
+#: Rope centre line this far outside the branch's surface when the wrapped start is built.
+_CLEARANCE_M = 0.001
+
+
+def wrapped_rope_nodes(sc: Scenario, turns_extra: int | None = None) -> tuple[np.ndarray, float]:
+    """Node positions of the chain wrapped on the branch, (N + 1, 3), and the wrap angle.
+
+    Node 0 is the tether point of a drone upright at the flip start; node N the weight's
+    centre. The wound part is a helix of radius R = sqrt((r_c + c)^2 + (l / 2)^2) (r_c: branch
+    plus rope radius, c a 1 mm clearance, l the segment length), so that each straight
+    capsule's middle, the point nearest the axis, lies c outside the branch. The helix turns
+    from the bottom of the branch through 3 pi / 2 (to the -y side, where the rope leaves
+    straight down) plus ``turns_extra`` full turns (default: as many as leave at least two
+    segments hanging). Its pitch keeps neighbouring turns two rope diameters apart.
+
+    Returns:
+        (nodes (N + 1, 3) [m], wrapped angle phi [rad]).
+
+    Raises:
+        ValueError: the tether is too short to wind 3 pi / 2 and hang two segments.
+    """
+    t, n = sc.tether, sc.twin.segments
+    seg = t.length_m / n
+    rc = sc.branch.radius_m + t.radius_m + _CLEARANCE_M
+    big_r = math.hypot(rc, 0.5 * seg)
+    # a chord of length l spans this angle on the helix' circle
+    chord_angle = 2.0 * math.asin(0.5 * seg / big_r)
+    free = sc.flip.start_distance_fraction * t.length_m
+    left = t.length_m - free - 2.0 * seg  # rope for the helix, two segments kept hanging
+    rope_per_rad = seg / chord_angle
+    if turns_extra is None:
+        turns_extra = math.floor((left / rope_per_rad - 1.5 * math.pi) / (2.0 * math.pi))
+    if turns_extra < 0:
+        raise ValueError(
+            f"tether.length_m = {t.length_m!r}: too short to wind the start wrap and hang "
+            f"two segments (needs {1.5 * math.pi * rope_per_rad + free + 2 * seg:.3f} m)"
+        )
+    phi_total = 1.5 * math.pi + 2.0 * math.pi * turns_extra
+    pitch = 4.0 * t.radius_m + 2.0 * _CLEARANCE_M  # x advance per turn
+    nodes = [np.array([0.0, -free, -big_r])]
+    # level run to the bottom of the helix, in whole segments ending at y = 0
+    for _ in range(round(free / seg)):
+        nodes.append(nodes[-1] + np.array([0.0, seg, 0.0]))
+    nodes[-1] = np.array([0.0, 0.0, -big_r])
+    # the helix, node by node (chord angle fixed, x advancing with the pitch)
+    psi = -0.5 * math.pi
+    while psi + chord_angle <= -0.5 * math.pi + phi_total + 1e-9 and len(nodes) <= n:
+        psi += chord_angle
+        x = pitch * (psi + 0.5 * math.pi) / (2.0 * math.pi)
+        nodes.append(np.array([x, big_r * math.cos(psi), big_r * math.sin(psi)]))
+    # the rest hangs straight down from the last node
+    while len(nodes) <= n:
+        nodes.append(nodes[-1] + np.array([0.0, 0.0, -seg]))
+    arr = np.array(nodes)
+    # helix chords are a little longer than l when x advances; renormalise every link
+    for i in range(1, n + 1):
+        d = arr[i] - arr[i - 1]
+        arr[i] = arr[i - 1] + d * (seg / np.linalg.norm(d))
+    return arr, psi + 0.5 * math.pi
+
+
+def _axis_angle_quat(axis: np.ndarray, angle: float) -> np.ndarray:
+    return np.concatenate([[math.cos(0.5 * angle)], math.sin(0.5 * angle) * axis])
+
+
+def _quat_matrix(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _set_chain(tm: TwinModel, data, nodes: np.ndarray) -> None:
+    """Ball-joint quaternions that lay the chain (capsules along local -z) on ``nodes``."""
+    rot = np.eye(3)  # drone upright
+    for i in range(len(nodes) - 1):
+        want = (nodes[i + 1] - nodes[i]) / np.linalg.norm(nodes[i + 1] - nodes[i])
+        have = rot @ np.array([0.0, 0.0, -1.0])
+        axis = np.cross(have, want)
+        s, c = float(np.linalg.norm(axis)), float(np.clip(have @ want, -1.0, 1.0))
+        if s < 1e-12:
+            q = np.array([1.0, 0.0, 0.0, 0.0])
+        else:
+            q = _axis_angle_quat(rot.T @ (axis / s), math.atan2(s, c))
+        a = tm.rope_qpos[i]
+        data.qpos[a : a + 4] = q
+        rot = rot @ _quat_matrix(q)
+
+
+def roll_rad(rot: np.ndarray) -> float:
+    """Roll alpha of DESIGN.md: body z = (-sin a, cos a) in (y, z), in (-pi, pi]."""
+    return math.atan2(-rot[1, 2], rot[2, 2])
+
+
+def drone_state(tm: TwinModel, data) -> DroneState:
+    """The drone's state from MuJoCo (free joint: world position, body angular velocity)."""
+    q, v = tm.free_qpos, tm.free_dof
+    return DroneState(
+        pos_m=data.qpos[q : q + 3].copy(),
+        vel_mps=data.qvel[v : v + 3].copy(),
+        rot=_quat_matrix(data.qpos[q + 3 : q + 7]),
+        omega_rad_s=data.qvel[v + 3 : v + 6].copy(),
+    )
+
+
+@dataclass(frozen=True)
+class PerchRun:
+    """One flip-and-hang in the twin; series sampled at ``flip.control_rate_hz``."""
+
+    outcome: str  # one of PERCH_OUTCOMES
+    wrap_angle_rad: float  # rope wound on the branch at the start
+    disarm_time_s: float  # since the flip started; nan when never disarmed
+    energy_j: float  # electrical energy of the flip until disarm (or t_max)
+    max_penetration_m: float  # deepest capsule centre inside the branch (<= 0: none)
+    t_s: np.ndarray  # (T,) since the flip started
+    pos_m: np.ndarray  # (T, 3) drone CoM
+    roll_rad: np.ndarray  # (T,) unwrapped roll
+    roll_setpoint_rad: np.ndarray  # (T,)
+    thrust_n: np.ndarray  # (T,) collective commanded
+    weight_pos_m: np.ndarray  # (T, 3)
+
+
+def _touches(data, geoms_a: set[int], geoms_b: set[int]) -> bool:
+    for k in range(data.ncon):
+        c = data.contact[k]
+        g1, g2 = int(c.geom1), int(c.geom2)
+        pair = (g1 in geoms_a and g2 in geoms_b) or (g2 in geoms_a and g1 in geoms_b)
+        if pair and c.dist < 0.0:
+            return True
+    return False
+
+
+def perch_run(
+    sc: Scenario,
+    controller,
+    *,
+    seed: int = 0,
+    settle_s: float = 0.5,
+    tm: TwinModel | None = None,
+) -> PerchRun:
+    """Fly the flip from the wrapped start in the twin, disarm, hang; classify the outcome.
+
+    Args:
+        sc: the Scenario (flip: rates, thrust, disarm test, noise, start scatter; twin:
+            model, ``hang_s``, ``slip_tolerance_m``; control: gains).
+        controller: a flip controller, ``obs (1, 5) -> action (1, 1)`` in [-1, 1] (with an
+            optional ``reset(n)``), e.g. ``BaselineController.from_scenario(sc)``.
+        seed: draws the start scatter and the position noise.
+        settle_s: hold at the flip start before the flip, so that the contacts settle.
+        tm: a model built by ``build_model(sc)`` to reuse.
+
+    Returns:
+        The :class:`PerchRun`.
+    """
+    import mujoco
+
+    from tetherperch.flip.env import FlipCore
+    from tetherperch.physics.energy import electrical_power_w
+
+    rng = np.random.default_rng(seed)
+    f, tw = sc.flip, sc.twin
+    tm = tm or build_model(sc)
+    m = tm.model
+    data = mujoco.MjData(m)
+    nodes, phi = wrapped_rope_nodes(sc)
+    start = nodes[0] + np.array([0.0, 0.0, sc.drone.attach_offset_m])
+    q = tm.free_qpos
+    data.qpos[q : q + 3] = start
+    data.qpos[q + 3 : q + 7] = [1.0, 0.0, 0.0, 0.0]
+    _set_chain(tm, data, nodes)
+    mujoco.mj_forward(m, data)
+
+    core = FlipCore(sc, 1)
+    core.reset(seeds=[seed])
+    target = core.target[0]
+    params = control_params(sc, carried_mass_kg=0.0)
+    max_thrust = params.max_thrust_n
+    thrust = f.thrust_fraction * max_thrust
+    dt = m.opt.timestep
+    inner = max(1, round(1.0 / (sc.control.rate_hz * dt)))
+    outer = max(1, round(1.0 / (f.control_rate_hz * dt)))
+    rope = set(tm.segment_geoms.tolist()) | {tm.weight_geom}
+    rotors = set(tm.rotor_geoms.tolist())
+    drone_geoms = rotors | {tm.hub_geom}
+    branch = {tm.branch_geom}
+    bad = mujoco.mjtWarning.mjWARN_BADQACC
+
+    def unstable() -> bool:
+        return bool(data.warning[bad].number)
+
+    # hold the flip start (the drone carries nothing: the weight hangs from the branch)
+    # the flip MDP's start scatter: where the drone holds its start point
+    held = start.copy()
+    held[1:] += f.start_position_jitter_m * rng.standard_normal(2)
+    hold = Setpoint(held, np.zeros(3), np.zeros(3))
+    for i in range(round(settle_s / dt)):
+        if i % inner == 0:
+            data.ctrl[:] = position_control(params, drone_state(tm, data), hold)[0]
+        mujoco.mj_step(m, data)
+    worst = penetration_m(tm, data, sc)
+
+    if hasattr(controller, "reset"):
+        controller.reset(1)
+    setpoint, roll_prev, roll_unwrapped = 0.0, 0.0, 0.0
+    rows: list[tuple] = []
+    outcome, disarm_t, energy = "", math.nan, 0.0
+    n_flip = round(f.t_max_s / dt)
+    step = 0
+    w_start = float(data.xpos[tm.weight_body, 2])
+    while step < n_flip and not outcome:
+        st = drone_state(tm, data)
+        r = roll_rad(st.rot)
+        roll_unwrapped += (r - roll_prev + math.pi) % (2.0 * math.pi) - math.pi
+        roll_prev = r
+        t = step * dt
+        rows.append(
+            (t, st.pos_m, roll_unwrapped, setpoint, thrust, data.xpos[tm.weight_body].copy())
+        )
+        rel = st.pos_m[1:] + f.position_noise_std_m * rng.standard_normal(2)
+        obs = np.array([[rel[0], rel[1], roll_unwrapped, st.vel_mps[1], st.vel_mps[2]]])
+        obs = np.clip(obs, core.obs_low, core.obs_high).astype(np.float32)
+        action = float(np.clip(np.asarray(controller(obs)).reshape(-1)[0], -1.0, 1.0))
+        setpoint = float(
+            np.clip(setpoint + action * f.max_roll_step_rad, -0.5 * math.pi, 1.5 * math.pi)
+        )
+        for k in range(outer):
+            if k % inner == 0:
+                st = drone_state(tm, data)
+                data.ctrl[:] = attitude_control(params, st, roll_attitude(setpoint), thrust)
+            mujoco.mj_step(m, data)
+            energy += float(electrical_power_w(float(np.sum(data.ctrl)), sc)) * dt
+            if unstable():
+                outcome = "unstable"
+                break
+            if _touches(data, rotors, rope):
+                outcome = "propeller_strike"
+                break
+            if _touches(data, drone_geoms, branch):
+                outcome = "branch_strike"
+                break
+            if data.xpos[tm.weight_body, 2] - w_start > tw.slip_tolerance_m:
+                outcome = "slip"  # the drone side pulls the rope round the branch
+                break
+        step += outer
+        worst = max(worst, penetration_m(tm, data, sc))
+        st = drone_state(tm, data)
+        arrive = (
+            np.linalg.norm(st.pos_m[1:] - target) < f.success_position_tolerance_m
+            and abs(roll_unwrapped - math.pi) < f.success_roll_tolerance_rad
+            and np.linalg.norm(st.vel_mps) < f.disarm_speed_mps
+        )
+        if arrive and not outcome:
+            disarm_t = step * dt
+            break
+    if not outcome and math.isnan(disarm_t):
+        outcome = "no_disarm"
+    if not outcome:
+        data.ctrl[:] = 0.0
+        settle = round(0.5 * tw.hang_s / dt)
+        ref_w = ref_d = None
+        for i in range(round(tw.hang_s / dt)):
+            mujoco.mj_step(m, data)
+            if unstable():
+                outcome = "unstable"
+                break
+            if i == settle:
+                ref_w = data.xpos[tm.weight_body].copy()
+                ref_d = data.xpos[tm.drone_body].copy()
+            if i % outer == 0:
+                st = drone_state(tm, data)
+                rows.append(
+                    (
+                        disarm_t + i * dt,
+                        st.pos_m,
+                        roll_unwrapped,
+                        setpoint,
+                        0.0,
+                        data.xpos[tm.weight_body].copy(),
+                    )
+                )
+        if not outcome:
+            w_rise = float(data.xpos[tm.weight_body, 2] - ref_w[2])
+            d_drop = float(ref_d[2] - data.xpos[tm.drone_body, 2])
+            slipped = max(w_rise, d_drop) > tw.slip_tolerance_m
+            outcome = "slip" if slipped else "perched"
+        worst = max(worst, penetration_m(tm, data, sc))
+    cols = list(zip(*rows, strict=True)) if rows else [[] for _ in range(6)]
+    return PerchRun(
+        outcome=outcome,
+        wrap_angle_rad=phi,
+        disarm_time_s=disarm_t,
+        energy_j=energy,
+        max_penetration_m=worst,
+        t_s=np.asarray(cols[0], dtype=float),
+        pos_m=np.asarray(cols[1], dtype=float).reshape(-1, 3),
+        roll_rad=np.asarray(cols[2], dtype=float),
+        roll_setpoint_rad=np.asarray(cols[3], dtype=float),
+        thrust_n=np.asarray(cols[4], dtype=float),
+        weight_pos_m=np.asarray(cols[5], dtype=float).reshape(-1, 3),
+    )
