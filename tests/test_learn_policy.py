@@ -34,6 +34,8 @@ def test_shipped_policy_success_and_safety(evals) -> None:
 # Issue 4's return and energy targets are not met by the shipped policy (model card: 0.741x
 # return, 1.033x energy on 500 episodes). They stay asserted at their full values; strict
 # xfail makes this test fail the day a policy meets them, so the marker must then go.
+# Re-scored with R2's near case latched (flip.rewards.near_case): the same 0.741x / 1.033x;
+# no SAC run after the latch met them either (BENCHMARKS.md).
 @pytest.mark.xfail(strict=True, reason="shipped policy: return 0.741x baseline (card)")
 def test_shipped_policy_return_target(evals) -> None:
     nominal, _ = evals

@@ -95,6 +95,7 @@ class FlipCore:
         self.steps = np.zeros(n_envs, dtype=np.int64)
         z = np.zeros(n_envs)
         self.r2_last, self.d_target, self.d_branch = z.copy(), z.copy(), z.copy()
+        self.r2_near = np.zeros(n_envs, dtype=bool)  # R2's near case latched (rewards.py)
         self.energy_j, self.peak_tension_n = z.copy(), z.copy()
         self.disarm_time_s = np.full(n_envs, np.nan)
         self.failure = np.zeros(n_envs, dtype=np.int8)
@@ -151,6 +152,7 @@ class FlipCore:
         self.d_branch[idx] = _norm(fresh.pos_m)
         for arr in (self.r2_last, self.energy_j, self.peak_tension_n):
             arr[idx] = 0.0
+        self.r2_near[idx] = False
         self.disarm_time_s[idx] = np.nan
         self.failure[idx] = 0
         return self.observe(idx)
@@ -261,7 +263,9 @@ class FlipCore:
             d_branch,
             self._rope_length,
             self._drone_size,
+            self.r2_near,
         )
+        self.r2_near = rewards.near_case(d_target, self._drone_size, self.r2_near)
         self.r2_last, self.d_target, self.d_branch = r2, d_target, d_branch
         self.failure = code
         terminated = code != 0

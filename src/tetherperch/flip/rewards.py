@@ -16,6 +16,13 @@ Readings of the paper taken here (docs/assumptions.md):
   rewarded; rising towards the branch (a slack tether) is penalised.
 - R_L is R2 of the previous step of the same episode (0 at reset): R2 is the running sum of
   its increments, a potential that grows with the progress made so far.
+- The near case is latched: once d_target / d_drone <= 1 has held at one step of an episode,
+  every later step of that episode takes the near case (:func:`near_case`). The text says R2
+  rewards "permanently moving towards the final position"; read per step, the two cases'
+  potentials (50 / l_r per metre towards the final point, 100 / d_drone per metre away from
+  the branch) disagree at the boundary, and bobbing across it raises R2 without end
+  (docs/learning.md). Latched, each case telescopes, so R2 depends on where the drone is and
+  how long the far phase took, never on the path: no cycle earns reward.
 - l_r is the whole tether length, d_drone the drone's diagonal (Table I).
 """
 
@@ -30,6 +37,7 @@ __all__ = [
     "R2_MIN_PROGRESS_M",
     "R2_NEAR_GAIN",
     "imitation_term",
+    "near_case",
     "r1",
     "r2",
     "time_decay",
@@ -67,6 +75,23 @@ def r1(
     return np.where(t_s <= t_i_s, i, i * time_decay(t_s, t_max_s, t_i_s))
 
 
+def near_case(
+    d_target_m: np.ndarray, drone_size_m: float, reached: np.ndarray | None = None
+) -> np.ndarray:
+    """Whether R2 takes its near case: d_target / d_drone <= 1 now, or at an earlier step.
+
+    The printed condition (§III-B) with the latch read in this module's docstring.
+
+    Args:
+        d_target_m: distance to the final point after the step (N,).
+        drone_size_m: d_drone.
+        reached: (N,) bool, the near case was taken at an earlier step of the episode
+            (None: never, the printed condition alone).
+    """
+    near = np.asarray(d_target_m) / drone_size_m <= 1.0
+    return near if reached is None else near | reached
+
+
 def r2(
     r_last: np.ndarray,
     d_target_prev_m: np.ndarray,
@@ -75,11 +100,12 @@ def r2(
     d_branch_m: np.ndarray,
     rope_length_m: float,
     drone_size_m: float,
+    near_reached: np.ndarray | None = None,
 ) -> np.ndarray:
     """R2 as printed (§III-B), read as documented in this module.
 
     R2 = R_L + (Delta X_target - 0.005) / l_r * 50     for d_target / d_drone > 1,
-    R2 = R_L + Delta X_branch / d_drone * 100          otherwise.
+    R2 = R_L + Delta X_branch / d_drone * 100          otherwise (and ever after: latched).
 
     Args:
         r_last: R_L, R2 of the previous step (0 at reset) (N,).
@@ -87,11 +113,13 @@ def r2(
         d_branch_prev_m, d_branch_m: distance to the branch axis before/after the step (N,).
         rope_length_m: l_r, the tether length.
         drone_size_m: d_drone, the drone's diagonal.
+        near_reached: (N,) bool, the near case was taken at an earlier step of this episode
+            (:func:`near_case`); None: no latch (the per-step condition alone).
     """
     progress = d_target_prev_m - d_target_m
     far = r_last + (progress - R2_MIN_PROGRESS_M) / rope_length_m * R2_FAR_GAIN
     near = r_last + (d_branch_m - d_branch_prev_m) / drone_size_m * R2_NEAR_GAIN
-    return np.where(d_target_m / drone_size_m > 1.0, far, near)
+    return np.where(near_case(d_target_m, drone_size_m, near_reached), near, far)
 
 
 def total_reward(r1_value: np.ndarray, r2_value: np.ndarray, weights: np.ndarray) -> np.ndarray:
