@@ -69,14 +69,15 @@ def wrapped_rope_nodes(sc: Scenario, turns_extra: int | None = None) -> tuple[np
     plus rope radius, c a 1 mm clearance, l the segment length), so that each straight
     capsule's middle, the point nearest the axis, lies c outside the branch. The helix turns
     from the bottom of the branch through 3 pi / 2 (to the -y side, where the rope leaves
-    straight down) plus ``turns_extra`` full turns (default: as many as leave at least two
-    segments hanging). Its pitch keeps neighbouring turns two rope diameters apart.
+    straight down) plus ``turns_extra`` full turns (default: as many as leave at least one
+    segment, with the weight at its end, hanging). Its pitch keeps neighbouring turns two
+    rope diameters apart.
 
     Returns:
         (nodes (N + 1, 3) [m], wrapped angle phi [rad]).
 
     Raises:
-        ValueError: the tether is too short to wind 3 pi / 2 and hang two segments.
+        ValueError: the tether is too short to wind 3 pi / 2 and hang the weight.
     """
     t, n = sc.tether, sc.twin.segments
     seg = t.length_m / n
@@ -85,14 +86,14 @@ def wrapped_rope_nodes(sc: Scenario, turns_extra: int | None = None) -> tuple[np
     # a chord of length l spans this angle on the helix' circle
     chord_angle = 2.0 * math.asin(0.5 * seg / big_r)
     free = sc.flip.start_distance_fraction * t.length_m
-    left = t.length_m - free - 2.0 * seg  # rope for the helix, two segments kept hanging
+    left = t.length_m - free - seg  # rope for the helix; the last segment hangs the weight
     rope_per_rad = seg / chord_angle
     if turns_extra is None:
         turns_extra = math.floor((left / rope_per_rad - 1.5 * math.pi) / (2.0 * math.pi))
     if turns_extra < 0:
         raise ValueError(
             f"tether.length_m = {t.length_m!r}: too short to wind the start wrap and hang "
-            f"two segments (needs {1.5 * math.pi * rope_per_rad + free + 2 * seg:.3f} m)"
+            f"the weight (needs {1.5 * math.pi * rope_per_rad + free + seg:.3f} m)"
         )
     phi_total = 1.5 * math.pi + 2.0 * math.pi * turns_extra
     pitch = 4.0 * t.radius_m + 2.0 * _CLEARANCE_M  # x advance per turn
