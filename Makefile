@@ -15,6 +15,7 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml constraints.txt
 	$(PIP) -e '.[learn]'
 	touch $@
 
+# dev pulls in every extra: learn, twin and cluster (Ray, for the sweep's ray backend tests)
 $(VENV)/.installed-dev: $(BIN)/python pyproject.toml constraints.txt
 	$(PIP) -e '.[dev]'
 	touch $@ $(VENV)/.installed
