@@ -10,8 +10,15 @@ import pytest
 pytest.importorskip("mujoco")
 
 from tetherperch.config import load_scenario
+from tetherperch.errors import UserError
 from tetherperch.flip.baseline import BaselineController
-from tetherperch.twin.perch import PERCH_OUTCOMES, perch_run, wrapped_rope_nodes
+from tetherperch.twin.perch import (
+    PERCH_OUTCOMES,
+    make_controller,
+    perch_batch,
+    perch_run,
+    wrapped_rope_nodes,
+)
 
 SC = load_scenario("paper")
 
@@ -76,3 +83,20 @@ def test_a_wrap_that_holds_too_little_is_reported_as_slip() -> None:
     assert run.outcome == "slip"
     assert math.isnan(run.disarm_time_s)
     assert run.weight_pos_m[-1, 2] - run.weight_pos_m[0, 2] > 0.5 * sc.twin.slip_tolerance_m
+
+
+def test_batches_in_two_processes_equal_one_process() -> None:
+    """Seeded runs are the same in a worker process as in this one (N = 20: fast)."""
+    sc = SC.with_values(twin={"segments": 20})
+    keys = ("seed", "outcome", "disarm_time_s", "energy_j", "simulated_s")
+    one = perch_batch(sc, [0, 1], jobs=1)
+    two = perch_batch(sc, [0, 1], jobs=2)
+    assert [r["seed"] for r in two] == [0, 1]
+    for a, b in zip(one, two, strict=True):
+        assert {k: a[k] for k in keys} == pytest.approx({k: b[k] for k in keys}, nan_ok=True)
+        assert a["outcome"] in PERCH_OUTCOMES
+
+
+def test_an_unknown_controller_is_a_user_error() -> None:
+    with pytest.raises(UserError, match="--controller 'pid'"):
+        make_controller(SC, "pid")

@@ -43,6 +43,8 @@ __all__ = [
     "PERCH_OUTCOMES",
     "PerchRun",
     "drone_state",
+    "make_controller",
+    "perch_batch",
     "perch_run",
     "roll_rad",
     "wrapped_rope_nodes",
@@ -362,3 +364,54 @@ def perch_run(
         thrust_n=np.asarray(cols[4], dtype=float),
         weight_pos_m=np.asarray(cols[5], dtype=float).reshape(-1, 3),
     )
+
+
+def make_controller(sc: Scenario, controller: str):
+    """The flip controller named ``controller``: ``baseline``, ``policy`` (the shipped SAC
+    policy) or ``policy:PATH``, as ``tetherperch flip --controller`` reads it."""
+    from tetherperch.errors import UserError
+    from tetherperch.flip.baseline import BaselineController
+
+    if controller == "baseline":
+        return BaselineController.from_scenario(sc)
+    if controller == "policy" or controller.startswith("policy:"):
+        from tetherperch.learn.policy import PolicyController
+
+        return PolicyController.load(controller.partition(":")[2] or None)
+    raise UserError(f"--controller {controller!r}: expected baseline, policy or policy:PATH")
+
+
+def _one(args: tuple[Scenario, str, int]) -> dict:
+    import time
+
+    sc, controller, seed = args
+    t0 = time.perf_counter()
+    run = perch_run(sc, make_controller(sc, controller), seed=seed)
+    sim_s = (run.t_s[-1] if run.t_s.size else 0.0) + 0.5  # + the settle at the start
+    return {
+        "seed": seed,
+        "outcome": run.outcome,
+        "disarm_time_s": run.disarm_time_s,
+        "energy_j": run.energy_j,
+        "simulated_s": float(sim_s),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def perch_batch(
+    sc: Scenario, seeds: list[int], *, controller: str = "baseline", jobs: int = 1
+) -> list[dict]:
+    """:func:`perch_run` for each seed, in ``jobs`` processes; one dict per run, seed order.
+
+    Each dict: seed, outcome, disarm_time_s, energy_j, simulated_s, wall_s. The processes
+    are started with ``forkserver`` (MuJoCo and torch do not survive a plain fork well).
+    """
+    work = [(sc, controller, int(s)) for s in seeds]
+    if jobs <= 1:
+        return [_one(w) for w in work]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = mp.get_context("forkserver")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        return list(pool.map(_one, work))
