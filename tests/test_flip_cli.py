@@ -89,6 +89,8 @@ def test_set_changes_the_outcome(cli) -> None:
         (["--episodes", "-5"], "--episodes = -5"),
         (["--controller", "nope"], "--controller 'nope'"),
         (["--seed", "-1"], "--seed = -1"),
+        (["--twin", "-1"], "--twin = -1"),
+        (["--twin", "1", "--jobs", "0"], "--jobs = 0"),
         (["--set", "flip.start_distance_fraction=0.95"], "flip.start_distance_fraction"),
     ],
 )
@@ -104,3 +106,17 @@ def test_bad_input_is_one_line_exit_2(cli, tmp_path, args, needle) -> None:
 def test_episodes_not_a_number_is_a_usage_error(cli) -> None:
     run = cli("flip", "--episodes", "many")
     assert run.code == 2 and "Traceback" not in run.stderr
+
+
+def test_twin_runs_are_reported_per_controller(cli) -> None:
+    """--twin: the flip, disarm and hang in MuJoCo (twin/perch.py), counted by outcome.
+    N = 20 keeps it fast: its coarse chain winds too little and slips (docs/twin.md); the
+    paper preset's perch is tested in test_twin_perch.py."""
+    pytest.importorskip("mujoco")
+    args = ("flip", "--episodes", "4", "--twin", "2", "--jobs", "2", "--json")
+    d = cli(*args, "--set", "twin.segments=20").json()
+    twin = d["twin"]
+    assert twin["runs"] == 2 and sum(twin["outcomes"].values()) == 2
+    assert twin["outcomes"]["slip"] == 2 and twin["success_rate"] == 0.0
+    assert twin["mean_disarm_time_s"] is None  # none disarmed: null in JSON, not a number
+    assert twin["real_time_factor"] > 0.0

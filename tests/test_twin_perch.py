@@ -10,11 +10,9 @@ import pytest
 pytest.importorskip("mujoco")
 
 from tetherperch.config import load_scenario
-from tetherperch.errors import UserError
 from tetherperch.flip.baseline import BaselineController
 from tetherperch.twin.perch import (
     PERCH_OUTCOMES,
-    make_controller,
     perch_batch,
     perch_run,
     wrapped_rope_nodes,
@@ -95,8 +93,3 @@ def test_batches_in_two_processes_equal_one_process() -> None:
     for a, b in zip(one, two, strict=True):
         assert {k: a[k] for k in keys} == pytest.approx({k: b[k] for k in keys}, nan_ok=True)
         assert a["outcome"] in PERCH_OUTCOMES
-
-
-def test_an_unknown_controller_is_a_user_error() -> None:
-    with pytest.raises(UserError, match="--controller 'pid'"):
-        make_controller(SC, "pid")

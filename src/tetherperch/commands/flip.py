@@ -7,6 +7,9 @@ SAC policy), ``policy:PATH`` (a policy .zip or a train output folder), ``both`` 
 and policy side by side, with ratios policy / baseline, and Fig. 7 a vs b). Every controller
 is scored with the curriculum's final reward weights (``learn.final_weight_r1/r2``), so
 returns compare; ``--randomize`` evaluates under the training randomisation ranges.
+``--twin RUNS`` also flies each controller's flip in the MuJoCo twin from a wound start
+(twin/perch.py: flip, disarm, 3 s hang; the approach and wrap are not in the twin yet) and
+reports how often it perches and why it fails.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ FIGURE = "flip_trajectory.png"
 TRAJECTORY = "flip_trajectory.csv"
 COMPARISON = "flip_fig7_baseline_vs_policy.png"
 MAX_EPISODES = 100_000  # one batch lives in memory
+MAX_TWIN_RUNS = 10_000
+MAX_JOBS = 64
 RATIO_KEYS = ("success_rate", "mean_return", "mean_time_to_disarm_s", "mean_energy_j")
 
 
@@ -48,6 +53,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="draw each episode's rope, thrust, mass, noise, lag, dropouts from [learn] ranges",
     )
+    p.add_argument(
+        "--twin",
+        type=int,
+        default=0,
+        metavar="RUNS",
+        help="also fly RUNS seeded flips in the MuJoCo twin from a wound start: flip, disarm, "
+        "hang (needs the twin extra; about 30 s per run at N = 40)",
+    )
+    p.add_argument("--jobs", type=int, default=1, help="processes for the --twin runs (default: 1)")
 
 
 def _names(controller: str) -> list[str]:
@@ -55,6 +69,40 @@ def _names(controller: str) -> list[str]:
     if controller == "both":
         return ["baseline", "policy"]
     return [controller]
+
+
+def _check_twin(runs: int, jobs: int, sc: Scenario) -> None:
+    """The --twin and --jobs options (UserError / ConfigError before anything runs)."""
+    if not 0 <= runs <= MAX_TWIN_RUNS:
+        raise UserError(f"--twin = {runs}: expected an integer in [0, {MAX_TWIN_RUNS}]")
+    if not 1 <= jobs <= MAX_JOBS:
+        raise UserError(f"--jobs = {jobs}: expected an integer in [1, {MAX_JOBS}]")
+    if runs:
+        import importlib.util
+
+        if importlib.util.find_spec("mujoco") is None:
+            raise UserError(
+                f"--twin = {runs}: needs mujoco; expected the twin extra "
+                "(pip install 'tetherperch[twin]')"
+            )
+        from tetherperch.twin.perch import wrapped_rope_nodes
+
+        try:
+            wrapped_rope_nodes(sc)
+        except ValueError as exc:
+            raise UserError(f"--twin: {exc}") from None
+
+
+def twin_summaries(
+    sc: Scenario, controller: str, runs: int, seed: int, jobs: int
+) -> dict[str, dict[str, Any]]:
+    """The twin's perch-phase summary per controller name (twin/perch.py ``summarize``)."""
+    from tetherperch.twin.perch import perch_batch, summarize
+
+    seeds = list(range(seed, seed + runs))
+    return {
+        n: summarize(perch_batch(sc, seeds, controller=n, jobs=jobs)) for n in _names(controller)
+    }
 
 
 def _check(controller: str, episodes: int, seed: int, sc: Scenario) -> None:
@@ -174,13 +222,29 @@ def _rows(ev) -> list[tuple[str, str]]:
     ]
 
 
+def _twin_rows(summary: dict[str, Any] | None) -> list[tuple[str, str]]:
+    if not summary:
+        return []
+    counts = ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items() if v)
+    return [
+        (f"twin: perched of {summary['runs']} (flip + hang)", f"{summary['success_rate']:.0%}"),
+        ("twin: outcomes", counts),
+        ("twin: mean time to disarm", _fmt(summary["mean_disarm_time_s"], ".2f", "s")),
+        ("twin: real-time factor", f"{summary['real_time_factor']:.2f}"),
+    ]
+
+
 def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Evaluate the controller(s) and print the summary (table, or --json)."""
     _check(args.controller, args.episodes, args.seed, sc)
+    _check_twin(args.twin, args.jobs, sc)
     out = out_dir(args.out)
     res = produce(sc, out, args.controller, args.episodes, args.seed, args.randomize)
     evs = res if isinstance(res, dict) else {args.controller: res}
     dicts = {n: {**ev.to_dict(), "randomized": args.randomize} for n, ev in evs.items()}
+    twin = twin_summaries(sc, args.controller, args.twin, args.seed, args.jobs) if args.twin else {}
+    for n, summary in twin.items():
+        dicts[n]["twin"] = summary
     if len(evs) == 2:
         obj = {**dicts, "ratios": ratios(dicts["policy"], dicts["baseline"])}
     else:
@@ -197,6 +261,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     if len(evs) == 1:
         rows = [("episodes", head), *_rows(first)]
         rows.insert(5, ("capstan limit", f"{first.capstan_limit_n:.0f} N"))
+        rows += _twin_rows(twin.get(args.controller))
         print_table(f"Flip-over, {first.controller} controller ({where}, §III-B)", rows)
     else:
         from rich.console import Console
@@ -211,6 +276,10 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         for i, ((k, vb), (_, vp)) in enumerate(zip(rb, rp, strict=True)):
             r = _fmt(rat[keys[i]], ".3f", "") if i < len(keys) else ""
             table.add_row(k, vb, vp, r)
+        if twin:
+            tb, tp = _twin_rows(twin["baseline"]), _twin_rows(twin["policy"])
+            for (k, vb), (_, vp) in zip(tb, tp, strict=True):
+                table.add_row(k, vb, vp, "")
         Console().print(table)
     if out is not None:
         print(f"figures and trajectories: {out}")

@@ -43,10 +43,10 @@ __all__ = [
     "PERCH_OUTCOMES",
     "PerchRun",
     "drone_state",
-    "make_controller",
     "perch_batch",
     "perch_run",
     "roll_rad",
+    "summarize",
     "wrapped_rope_nodes",
 ]
 
@@ -366,27 +366,14 @@ def perch_run(
     )
 
 
-def make_controller(sc: Scenario, controller: str):
-    """The flip controller named ``controller``: ``baseline``, ``policy`` (the shipped SAC
-    policy) or ``policy:PATH``, as ``tetherperch flip --controller`` reads it."""
-    from tetherperch.errors import UserError
-    from tetherperch.flip.baseline import BaselineController
-
-    if controller == "baseline":
-        return BaselineController.from_scenario(sc)
-    if controller == "policy" or controller.startswith("policy:"):
-        from tetherperch.learn.policy import PolicyController
-
-        return PolicyController.load(controller.partition(":")[2] or None)
-    raise UserError(f"--controller {controller!r}: expected baseline, policy or policy:PATH")
-
-
 def _one(args: tuple[Scenario, str, int]) -> dict:
     import time
 
+    from tetherperch.flip.evaluate import make_controller
+
     sc, controller, seed = args
     t0 = time.perf_counter()
-    run = perch_run(sc, make_controller(sc, controller), seed=seed)
+    run = perch_run(sc, make_controller(controller, sc), seed=seed)
     sim_s = (run.t_s[-1] if run.t_s.size else 0.0) + 0.5  # + the settle at the start
     return {
         "seed": seed,
@@ -415,3 +402,28 @@ def perch_batch(
     ctx = mp.get_context("forkserver")
     with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         return list(pool.map(_one, work))
+
+
+def summarize(rows: list[dict]) -> dict:
+    """Success rate, outcome counts, means and real-time factor of :func:`perch_batch` rows.
+
+    ``success_rate`` is the share of ``perched`` runs; the disarm time and energy are means
+    over the runs that disarmed (nan when none did).
+    """
+    counts = {name: 0 for name in PERCH_OUTCOMES}
+    for r in rows:
+        counts[r["outcome"]] += 1
+    disarmed = [r for r in rows if math.isfinite(r["disarm_time_s"])]
+    wall = sum(r["wall_s"] for r in rows)
+
+    def mean(key: str) -> float:
+        return float(np.mean([r[key] for r in disarmed])) if disarmed else math.nan
+
+    return {
+        "runs": len(rows),
+        "success_rate": counts["perched"] / len(rows) if rows else math.nan,
+        "outcomes": counts,
+        "mean_disarm_time_s": mean("disarm_time_s"),
+        "mean_energy_j": mean("energy_j"),
+        "real_time_factor": sum(r["simulated_s"] for r in rows) / wall if wall else math.nan,
+    }
