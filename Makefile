@@ -10,9 +10,10 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 
-# the demo runs the shipped SAC policy: the learn extra (torch CPU 2.13.0 via constraints.txt)
+# the demo runs the shipped SAC policy (learn extra: torch CPU 2.13.0 via constraints.txt)
+# and the twin's perch phase in its report (twin extra: mujoco)
 $(VENV)/.installed: $(BIN)/python pyproject.toml constraints.txt
-	$(PIP) -e '.[learn]'
+	$(PIP) -e '.[learn,twin]'
 	touch $@
 
 # dev pulls in every extra: learn, twin and cluster (Ray, for the sweep's ray backend tests)

@@ -6,13 +6,18 @@ import json
 
 
 def test_demo_writes_every_stage(cli, tmp_path) -> None:
+    """The twin's perch runs are left out here (--perch-seeds 0, ~30 s each);
+    tests/test_reproduce.py runs the report with one."""
     out = tmp_path / "demo-out"
-    run = cli("demo", "--out", str(out), "--episodes", "20")
+    run = cli("demo", "--out", str(out), "--episodes", "20", "--perch-seeds", "0")
     assert run.code == 0, run.stderr
-    assert str(out.resolve()) in run.stdout  # ends with the path of its outputs
+    assert str(out.resolve()) in run.stdout  # the path of its outputs
+    # ends with the report's path
+    assert run.stdout.splitlines()[-1] == f"report: {(out / 'report.md').resolve()}"
     assert "break-even" in run.stdout and "flip success, baseline / policy" in run.stdout
+    assert "paper claims that agree" in run.stdout
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary) == {"design", "energy", "flip", "plan"}
+    assert set(summary) == {"design", "energy", "flip", "plan", "report"}
     for key, stage in summary.items():
         assert json.loads((out / f"{key}.json").read_text()) == stage
     assert summary["design"]["wraps_to_hold"] == 2
@@ -22,23 +27,45 @@ def test_demo_writes_every_stage(cli, tmp_path) -> None:
         assert summary["flip"][name]["reward_weights"] == [0.2, 0.8]  # scored alike
     assert summary["plan"]["rows"] > 100 and summary["plan"]["controller"] == "policy"
     assert (out / "plan_ned.csv").exists() and (out / "plan_enu.csv").exists()
+    # the report reuses the stages' results: its numbers are theirs
+    claims = {c["key"]: c for c in summary["report"]["claims"]}
+    assert claims["wrap_time"]["values"]["wrap_time_s"] == summary["design"]["wrap_time_s"]
+    assert (
+        claims["break_even"]["values"]["break_even_perch_share"]
+        == (summary["energy"]["break_even_perch_share"])
+    )
+    ratio = summary["flip"]["policy"]["mean_return"] / summary["flip"]["baseline"]["mean_return"]
+    assert claims["reward_ratio"]["values"]["mean_return_ratio"] == ratio
+    md = (out / "report.md").read_text()
+    assert "made by `tetherperch demo --episodes 20" in md
+    assert "Not run: --perch-seeds 0." in md
     for png in (
         "design_reachable_region.png",
         "design_wrap_time_fig5.png",
         "energy_operating_time.png",
         "flip_fig7_baseline_vs_policy.png",
         "plan.png",
+        "fig3_geometry.png",
+        "fig4_reward_weights.png",
     ):
         assert (out / png).stat().st_size > 10_000, png
 
 
 def test_demo_default_folder_in_cwd(cli, tmp_path) -> None:
-    run = cli("demo", "--episodes", "4", cwd=tmp_path)
+    run = cli("demo", "--episodes", "4", "--perch-seeds", "0", cwd=tmp_path)
     assert run.code == 0, run.stderr
     assert (tmp_path / "tetherperch-out" / "summary.json").exists()
+    assert (tmp_path / "tetherperch-out" / "report.md").exists()
 
 
 def test_demo_bad_episodes(cli, tmp_path) -> None:
     run = cli("demo", "--episodes", "0", "--out", str(tmp_path / "x"))
     assert run.code == 2 and "--episodes" in run.stderr and "Traceback" not in run.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_demo_bad_perch_seeds(cli, tmp_path) -> None:
+    run = cli("demo", "--perch-seeds", "-2", "--out", str(tmp_path / "x"))
+    assert run.code == 2 and run.stderr.count("\n") == 1 and "Traceback" not in run.stderr
+    assert "--perch-seeds = -2" in run.stderr and "expected" in run.stderr
     assert not (tmp_path / "x").exists()

@@ -1,7 +1,9 @@
 """``tetherperch demo``: the whole story on the chosen preset (default: the paper's).
 
-Runs each stage that exists, writes its JSON and figures to ``--out`` (default
-``tetherperch-out/``), shows progress as it goes and ends with a one-screen summary.
+Runs each stage that exists (design, energy, the flip baseline vs the shipped policy, the
+flight plan, and last the reproduce report with the twin's perch phase), writes its JSON and
+figures to ``--out`` (default ``tetherperch-out/``), shows progress as it goes and ends with
+a one-screen summary and the path of ``report.md``.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ import argparse
 import json
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -29,28 +32,50 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--episodes", type=int, default=200, help="flip episodes per controller (default: 200)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the flip batch (default: 0)")
+    p.add_argument(
+        "--perch-seeds",
+        type=int,
+        default=2,
+        metavar="K",
+        help="twin perch-phase runs in the report, seeds 0..K-1, ~30 s each, one per core; "
+        "0: none (default: 2)",
+    )
 
 
-def _design(sc: Scenario, out: Path, args: argparse.Namespace) -> dict[str, Any]:
+@dataclass
+class _Context:
+    """What the stages share: the results as objects (the report reuses them) and a way to
+    show a sub-step's label."""
+
+    label: Callable[[str], None]
+    twin_skip: str  # why the report's twin stage is skipped ("" when it runs)
+    started: float  # time.perf_counter() when the demo started
+    objects: dict[str, Any] = field(default_factory=dict)
+
+
+def _design(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
     from tetherperch.commands.design import produce
 
-    return produce(sc, out).to_dict()
+    ctx.objects["design"] = produce(sc, out)
+    return ctx.objects["design"].to_dict()
 
 
-def _energy(sc: Scenario, out: Path, args: argparse.Namespace) -> dict[str, Any]:
+def _energy(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
     from tetherperch.commands.energy import produce
 
-    return produce(sc, out).to_dict()
+    ctx.objects["energy"] = produce(sc, out)
+    return ctx.objects["energy"].to_dict()
 
 
-def _flip(sc: Scenario, out: Path, args: argparse.Namespace) -> dict[str, Any]:
+def _flip(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
     from tetherperch.commands.flip import produce
 
     evs = produce(sc, out, "both", args.episodes, args.seed)
+    ctx.objects["flip"] = evs
     return {name: ev.to_dict() for name, ev in evs.items()}
 
 
-def _plan(sc: Scenario, out: Path, args: argparse.Namespace) -> dict[str, Any]:
+def _plan(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
     from tetherperch.commands.plan import write_plan
     from tetherperch.mission import plan_flight
 
@@ -58,11 +83,36 @@ def _plan(sc: Scenario, out: Path, args: argparse.Namespace) -> dict[str, Any]:
     return {**plan.summary.to_dict(), "rows": int(plan.time_s.size), "paths": write_plan(plan, out)}
 
 
-STAGES: list[tuple[str, str, Callable[[Scenario, Path, argparse.Namespace], dict[str, Any]]]] = [
+def _report(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
+    from tetherperch.commands.reproduce import produce, scenario_options
+
+    options = scenario_options(args)
+    report = produce(
+        sc,
+        out,
+        episodes=args.episodes,
+        seed=args.seed,
+        perch_seeds=args.perch_seeds,
+        options=options,
+        skip_twin=ctx.twin_skip,
+        step=lambda label: ctx.label(f"reproduce report: {label}"),
+        made_by=f"tetherperch demo --episodes {args.episodes} --seed {args.seed} "
+        f"--perch-seeds {args.perch_seeds}{options}",
+        started=ctx.started,
+        design=ctx.objects["design"],
+        energy=ctx.objects["energy"],
+        flip=ctx.objects["flip"],
+    )
+    return report.to_dict()
+
+
+Stage = Callable[[Scenario, Path, argparse.Namespace, _Context], dict[str, Any]]
+STAGES: list[tuple[str, str, Stage]] = [
     ("design", "design calculator (Eq. 1-2, capstan, Fig. 5)", _design),
     ("energy", "energy budget (§III-C)", _energy),
     ("flip", "flip-over, baseline vs the shipped SAC policy (§III-B, Fig. 7)", _flip),
     ("plan", "flight plan: approach + learned flip + disarm (ENU and PX4 NED)", _plan),
+    ("report", "reproduce report: the paper's claims and figures, twin perch phase", _report),
 ]
 
 
@@ -103,6 +153,18 @@ def _summary_rows(results: dict[str, dict[str, Any]]) -> list[tuple[str, str]]:
             "yes" if pl["brake_clears_branch"] else "NO: free-flight brake passes the branch",
         ),
     ]
+    rep = results["report"]
+    perch = rep["perch"]
+    agree = sum(c["status"] == "agrees" for c in rep["claims"])
+    rows += [
+        (
+            "twin perch phase (flip + hang)",
+            f"{perch['perched']}/{len(perch['seeds'])} perched ({perch['controller']})"
+            if not perch["skipped"]
+            else f"not run: {perch['skipped']}",
+        ),
+        ("paper claims that agree", f"{agree} of {len(rep['claims'])} (report.md)"),
+    ]
     return rows
 
 
@@ -112,10 +174,9 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from tetherperch.commands._output import print_table
-    from tetherperch.errors import UserError
+    from tetherperch.commands.reproduce import REPORT_MD, check
 
-    if args.episodes < 1:
-        raise UserError(f"--episodes = {args.episodes}: expected an integer >= 1")
+    twin_skip = check(sc, args.episodes, args.seed, args.perch_seeds)  # before any write
     out = out_dir(args.out)
     assert out is not None
     console = Console(stderr=True)
@@ -129,9 +190,10 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         console=console,
     ) as progress:
         task = progress.add_task("demo", total=len(STAGES))
+        ctx = _Context(lambda text: progress.update(task, description=text), twin_skip, t0)
         for key, label, stage in STAGES:
             progress.update(task, description=label)
-            results[key] = stage(sc, out, args)
+            results[key] = stage(sc, out, args, ctx)
             (out / f"{key}.json").write_text(json.dumps(_clean(results[key]), indent=2) + "\n")
             progress.advance(task)
     (out / "summary.json").write_text(json.dumps(_clean(results), indent=2) + "\n")
@@ -140,4 +202,5 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         _summary_rows(results),
     )
     print(f"tables and figures: {out.resolve()}")
+    print(f"report: {(out / REPORT_MD).resolve()}")
     return 0

@@ -1,0 +1,467 @@
+"""The reproduce report: each claim of the paper against this project's number (issue 6).
+
+Pure functions from one run's results to the rows of ``report.md``: the design summary
+(§III-A Eq. 1 contact angle, §V-A wrap time, Fig. 3, 5), the flip evaluation (§V-B reward
+over the baseline, Fig. 7), the twin's perch phase (§V-C, flip and hang only), the energy
+budget (§III-C flight time, §VI break-even, Fig. 10). Nothing here computes physics: every
+number of "ours" is read from a result passed in, so a report states what that run found.
+:func:`plot_twin_flip_hang` draws the Fig. 9-like series of one twin run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from tetherperch.physics.design import PAPER_CONTACT_ANGLE_RAD, PAPER_WRAP_TIME_S
+
+if TYPE_CHECKING:
+    from tetherperch.flip.evaluate import FlipEvaluation
+    from tetherperch.physics.design import DesignSummary
+    from tetherperch.physics.energy import EnergyBudget
+    from tetherperch.twin.perch import PerchRun
+
+__all__ = [
+    "ABOUT",
+    "Claim",
+    "FigureEntry",
+    "PerchPhase",
+    "Report",
+    "ScheduleOnly",
+    "build_claims",
+    "perch_phase",
+    "plot_twin_flip_hang",
+]
+
+#: "about", "roughly", "at least": ours agrees when within this share of the paper's number.
+ABOUT = 0.10
+#: The contact angle agrees to this many radians.
+ANGLE_TOL_RAD = 1e-3
+#: §V-B: "a performance improvement of about 18 % above the baseline" (issue 4's target).
+PAPER_REWARD_RATIO = 1.18
+#: §V-C: "Sixteen out of these twenty-one attempts resulted in successful perching".
+PAPER_PERCHED = (16, 21)
+#: §III-C: "we assume that the tether increases the weight of the drone by 8 %".
+PAPER_ADDED_MASS_FRACTION = 0.08
+#: §III-C: "an increase in weight of approximately 8 % reduces flight time by roughly 12 %".
+PAPER_FLIGHT_TIME_LOSS = 0.12
+#: §VI: "necessitating at least 12 % perching time to achieve energy-saving benefits".
+PAPER_BREAK_EVEN_SHARE = 0.12
+#: §V-A: the rectangular branch's equivalent radius.
+PAPER_BRANCH_RADIUS_M = 0.036
+#: §V-A: three wraps.
+PAPER_WRAPS = 3
+
+AGREES, DIFFERS, NOT_COMPARABLE, NOT_RUN = "agrees", "differs", "not comparable", "not run"
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One row of the report's table: a claim of the paper against ours."""
+
+    key: str  # stable id (report.json)
+    claim: str  # what the paper says, with its section
+    paper: str  # the paper's number, as printed
+    ours: str  # ours, formatted from ``values``
+    command: str  # the command whose output gives ours
+    keys: tuple[str, ...]  # where in that output (its --json keys)
+    status: str  # AGREES, DIFFERS, NOT_COMPARABLE or NOT_RUN
+    why: str  # one line: why ours differs, or what it is
+    values: dict[str, Any]  # the numbers ``ours`` is made of, under their --json keys
+
+
+@dataclass(frozen=True)
+class FigureEntry:
+    """One paper figure: the file this run wrote for it, or why none."""
+
+    figure: str  # "Fig. 3"
+    shows: str  # what the file shows
+    file: str | None  # relative to the report's folder; None: not made
+    source: str  # the function or command that drew it
+    note: str = ""  # how it differs from the paper's, or why it was not made
+
+
+@dataclass(frozen=True)
+class PerchPhase:
+    """The twin's perch phase (wrapped start, flip, disarm, hang) over a few seeds (§V-C).
+
+    Not the paper's 16/21: that counts whole flown manoeuvres, whose failures were in the wrap.
+    """
+
+    controller: str
+    seeds: tuple[int, ...]
+    outcomes: tuple[str, ...]  # twin.perch.PERCH_OUTCOMES, one per seed
+    disarm_time_s: tuple[float, ...]  # nan: never disarmed
+    energy_j: tuple[float, ...]
+    skipped: str = ""  # why it was not run ("" when it was)
+
+    @property
+    def perched(self) -> int:
+        """Runs whose outcome is ``perched``."""
+        return sum(o == "perched" for o in self.outcomes)
+
+
+def perch_phase(controller: str, seeds: Sequence[int], runs: Sequence[PerchRun]) -> PerchPhase:
+    """Summarise :func:`~tetherperch.twin.perch.perch_run` results, one per seed."""
+    return PerchPhase(
+        controller=controller,
+        seeds=tuple(int(s) for s in seeds),
+        outcomes=tuple(r.outcome for r in runs),
+        disarm_time_s=tuple(float(r.disarm_time_s) for r in runs),
+        energy_j=tuple(float(r.energy_j) for r in runs),
+    )
+
+
+@dataclass(frozen=True)
+class ScheduleOnly:
+    """What :func:`~tetherperch.report.learn_figures.plot_reward_weights` reads of a
+    TrainResult, when only the run's length is known (no applied-weights log)."""
+
+    total_timesteps: int
+    timesteps: int
+    weights_log: tuple = ()
+
+
+def _close(ours: float, paper: float, tol: float = ABOUT) -> str:
+    if not math.isfinite(ours):
+        return DIFFERS
+    return AGREES if abs(ours - paper) <= tol * abs(paper) else DIFFERS
+
+
+def _s(x: float, spec: str, unit: str = "") -> str:
+    """``x`` formatted, or 'none' where it is not finite (a wrap that never completes)."""
+    return f"{x:{spec}}{unit}" if math.isfinite(x) else "none"
+
+
+def contact_angle_claim(d: DesignSummary, radius_m: float, command: str) -> Claim:
+    """§III-A: "the ideal contact angle for energy minimisation ... pi/2"."""
+    ok = math.isfinite(d.contact_angle_rad)
+    same = ok and abs(d.contact_angle_rad - PAPER_CONTACT_ANGLE_RAD) <= ANGLE_TOL_RAD
+    why = (
+        "Eq. 1 read as the weight's energy balance (docs/geometry.md) is concave in θ, so its "
+        f"minimum is an end of [0, π/2]; θ = 0 is cheaper since L1 = {d.l1_m:.3f} m > "
+        f"d/2 = {radius_m:.3f} m"
+        if ok and not same
+        else ""
+    )
+    return Claim(
+        key="contact_angle",
+        claim="energy-optimal contact angle θ of Eq. 1 (§III-A)",
+        paper=f"π/2 = {PAPER_CONTACT_ANGLE_RAD:.3f} rad",
+        ours=f"{_s(d.contact_angle_rad, '.3f', ' rad')} (Eq. 1 speed "
+        f"{_s(d.contact_speed_mps, '.2f', ' m/s')}; at π/2: "
+        f"{_s(d.paper_contact_speed_mps, '.2f', ' m/s')})",
+        command=command,
+        keys=("contact_angle_rad",),
+        status=AGREES if same else DIFFERS,
+        why=why or ("no design on this branch wraps" if not ok else ""),
+        values={
+            "contact_angle_rad": d.contact_angle_rad,
+            "contact_speed_mps": d.contact_speed_mps,
+            "paper_contact_speed_mps": d.paper_contact_speed_mps,
+            "l1_m": d.l1_m,
+        },
+    )
+
+
+def wrap_time_claim(d: DesignSummary, radius_m: float, speed_factor: float, command: str) -> Claim:
+    """§V-A: "approximately 1.6 s on average ... to make three wraps" (r = 0.036 m)."""
+    status = _close(d.wrap_time_s, PAPER_WRAP_TIME_S)
+    free = d.paper_wrap_time_gravity_free_s
+    if status == AGREES:
+        why = f"gravity-free at π/2 and its Eq. 1 speed: {_s(free, '.2f', ' s')}"
+    else:
+        why = (
+            f"ours swings the weight under gravity at θ = {d.contact_angle_rad:.2f} rad and "
+            f"{speed_factor:g}x the Eq. 1 speed (taut over the top); the gravity-free time at "
+            f"π/2 and its Eq. 1 speed is {_s(free, '.2f', ' s')} (docs/geometry.md)"
+        )
+    same_branch = abs(radius_m - PAPER_BRANCH_RADIUS_M) < 1e-9 and d.wraps == PAPER_WRAPS
+    if not same_branch:
+        why += f"; this Scenario: r = {radius_m:.3f} m, {d.wraps} wraps"
+    return Claim(
+        key="wrap_time",
+        claim=f"time for {PAPER_WRAPS} wraps on an r = {PAPER_BRANCH_RADIUS_M} m branch (§V-A)",
+        paper=f"about {PAPER_WRAP_TIME_S:g} s",
+        ours=f"{_s(d.wrap_time_s, '.2f', ' s')} ({d.wraps} wraps, r = {radius_m:.3f} m, at "
+        f"{d.contact_speed_used_mps:.2f} m/s); gravity-free at π/2: {_s(free, '.2f', ' s')}",
+        command=command,
+        keys=("wrap_time_s", "paper_wrap_time_gravity_free_s"),
+        status=status,
+        why=why,
+        values={
+            "wrap_time_s": d.wrap_time_s,
+            "paper_wrap_time_gravity_free_s": free,
+            "contact_speed_used_mps": d.contact_speed_used_mps,
+            "wraps": d.wraps,
+        },
+    )
+
+
+def reward_claim(
+    baseline: FlipEvaluation, policy: FlipEvaluation, command: str, *, shipped_scenario: bool
+) -> Claim:
+    """§V-B, Fig. 6: "a performance improvement of about 18 % above the baseline".
+
+    ``shipped_scenario``: the Scenario is the one the shipped policy was trained on.
+    """
+    b, p = baseline.mean_return, policy.mean_return
+    ratio = p / b if b and math.isfinite(b) and math.isfinite(p) else math.nan
+    met = math.isfinite(ratio) and ratio >= PAPER_REWARD_RATIO
+    w1, w2 = baseline.reward_weights
+    why = (
+        ""
+        if met
+        else "R1 pays only very near the baseline's roll, so a closed-loop policy loses most of "
+        "it, and R2 pays nearly as much for hovering beside the final point as for disarming "
+        "(docs/learning.md, docs/assumptions.md)"
+    )
+    if not met and not shipped_scenario:
+        why = f"the shipped policy was trained on the paper preset, not this Scenario; {why}"
+    last = baseline.seed + baseline.episodes - 1
+    return Claim(
+        key="reward_ratio",
+        claim="learned flip's reward over the baseline's (§V-B, Fig. 6)",
+        paper=f"about {PAPER_REWARD_RATIO:.2f}x (+{PAPER_REWARD_RATIO - 1:.0%})",
+        ours=f"{_s(ratio, '.3f', 'x')} (shipped policy {p:.0f} / baseline {b:.0f}, "
+        f"{baseline.episodes} nominal episodes, seeds {baseline.seed}..{last}, "
+        f"w1 = {w1:g}, w2 = {w2:g}; success {policy.success_rate:.0%} / "
+        f"{baseline.success_rate:.0%})",
+        command=command,
+        keys=("ratios.mean_return",),
+        status=AGREES if met else DIFFERS,
+        why=why,
+        values={
+            "mean_return_ratio": ratio,
+            "policy_mean_return": p,
+            "baseline_mean_return": b,
+            "policy_success_rate": policy.success_rate,
+            "baseline_success_rate": baseline.success_rate,
+            "episodes": baseline.episodes,
+            "seed": baseline.seed,
+        },
+    )
+
+
+def perch_claim(perch: PerchPhase, command: str) -> Claim:
+    """§V-C: 16 of 21 flown manoeuvres perched; ours: the twin's perch phase only."""
+    n, k = len(perch.seeds), perch.perched
+    if perch.skipped:
+        ours = f"perch phase not run: {perch.skipped}"
+        status = NOT_RUN
+    else:
+        seeds = ", ".join(str(s) for s in perch.seeds)
+        disarm = ", ".join(_s(t, ".2f") for t in perch.disarm_time_s)
+        ours = (
+            f"perch phase only (twin: wound start, flip, disarm, hang; {perch.controller}): "
+            f"{k}/{n} perched (seeds {seeds}; disarm at {disarm} s)"
+        )
+        status = NOT_COMPARABLE
+    return Claim(
+        key="perched",
+        claim="flown manoeuvres that perched, flight arena (§V-C)",
+        paper=f"{PAPER_PERCHED[0]}/{PAPER_PERCHED[1]}",
+        ours=ours,
+        command=command,
+        keys=("perch.outcomes",),
+        status=status,
+        why=f"the twin's flown approach and wrap are not built yet, and the paper's "
+        f"{PAPER_PERCHED[1] - PAPER_PERCHED[0]} failures were in the wrap; this counts only "
+        "the phases after it, not the paper's measure",
+        values={"perched": k, "runs": n, "outcomes": list(perch.outcomes)},
+    )
+
+
+def flight_time_claim(e: EnergyBudget, command: str) -> Claim:
+    """§III-C: +8 % mass costs roughly 12 % of the flight time (xcopterCalc)."""
+    status = _close(e.flight_time_loss, PAPER_FLIGHT_TIME_LOSS)
+    if abs(e.added_mass_fraction - PAPER_ADDED_MASS_FRACTION) > 1e-12:
+        status = DIFFERS
+    momentum = 1.0 - (1.0 + e.added_mass_fraction) ** -1.5
+    why = (
+        f"ours is momentum theory at a fixed figure of merit, hover power ∝ m^1.5: "
+        f"1 - {1 + e.added_mass_fraction:g}^-1.5 = {momentum:.1%}; the paper's comes from "
+        f"xcopterCalc's motor and propeller model of another drone; the Scenario's rope "
+        f"and weight are {e.kit_mass_fraction_of_preset:.1%} of the drone"
+    )
+    return Claim(
+        key="flight_time_loss",
+        claim="flight time lost to the kit's added mass (§III-C)",
+        paper=f"{PAPER_ADDED_MASS_FRACTION:.0%} mass: roughly {PAPER_FLIGHT_TIME_LOSS:.0%}",
+        ours=f"{e.added_mass_fraction:.0%} mass: {e.flight_time_loss:.1%} "
+        f"({e.flight_time_free_s / 60:.2f} → {e.flight_time_kit_s / 60:.2f} min)",
+        command=command,
+        keys=("added_mass_fraction", "flight_time_loss"),
+        status=status,
+        why=why,
+        values={
+            "added_mass_fraction": e.added_mass_fraction,
+            "flight_time_loss": e.flight_time_loss,
+            "flight_time_free_s": e.flight_time_free_s,
+            "flight_time_kit_s": e.flight_time_kit_s,
+            "kit_mass_fraction_of_preset": e.kit_mass_fraction_of_preset,
+        },
+    )
+
+
+def break_even_claim(e: EnergyBudget, command: str) -> Claim:
+    """§VI: "at least 12 % perching time to achieve energy-saving benefits"."""
+    return Claim(
+        key="break_even",
+        claim="perched share of the operating time to break even (§VI, Fig. 10)",
+        paper=f"at least {PAPER_BREAK_EVEN_SHARE:.0%}",
+        ours=f"{_s(e.break_even_perch_share, '.1%')}",
+        command=command,
+        keys=("break_even_perch_share",),
+        status=_close(e.break_even_perch_share, PAPER_BREAK_EVEN_SHARE),
+        why=f"free perching would break even at the flight-time loss ({e.flight_time_loss:.1%}); "
+        f"the Scenario's {e.perched_power_w:g} W perched and one {e.perch_manoeuvre_energy_j:g} J "
+        f"manoeuvre per battery add the rest; the paper's {PAPER_BREAK_EVEN_SHARE:.0%} equals "
+        f"its {PAPER_FLIGHT_TIME_LOSS:.0%} loss, as if perching were free",
+        values={
+            "break_even_perch_share": e.break_even_perch_share,
+            "flight_time_loss": e.flight_time_loss,
+            "perched_power_w": e.perched_power_w,
+            "perch_manoeuvre_energy_j": e.perch_manoeuvre_energy_j,
+        },
+    )
+
+
+@dataclass(frozen=True)
+class Commands:
+    """The commands that give each claim's number, with the run's Scenario options."""
+
+    design: str
+    energy: str
+    flip: str
+    perch: str
+
+
+def build_claims(
+    design: DesignSummary,
+    energy: EnergyBudget,
+    flip: dict[str, FlipEvaluation],
+    perch: PerchPhase,
+    *,
+    radius_m: float,
+    speed_factor: float,
+    commands: Commands,
+    shipped_scenario: bool = True,
+) -> tuple[Claim, ...]:
+    """Every claim of the paper this project can put a number to, in the paper's order.
+
+    ``shipped_scenario``: the Scenario is the paper preset the shipped policy was trained on.
+    """
+    return (
+        contact_angle_claim(design, radius_m, commands.design),
+        wrap_time_claim(design, radius_m, speed_factor, commands.design),
+        reward_claim(
+            flip["baseline"], flip["policy"], commands.flip, shipped_scenario=shipped_scenario
+        ),
+        perch_claim(perch, commands.perch),
+        flight_time_claim(energy, commands.energy),
+        break_even_claim(energy, commands.energy),
+    )
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+@dataclass(frozen=True)
+class Report:
+    """The whole report: what ``report.md`` and ``report.json`` hold."""
+
+    scenario: str  # the Scenario's name
+    command: str  # the command that made the report
+    wall_s: float
+    claims: tuple[Claim, ...]
+    figures: tuple[FigureEntry, ...]
+    perch: PerchPhase
+    notes: tuple[str, ...] = field(default=())
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready (non-finite floats are cleaned by the writer)."""
+        d = asdict(self)
+        d["perch"]["perched"] = self.perch.perched
+        return d
+
+    def markdown(self) -> str:
+        """``report.md``: the claims table, the figures, the perch phase, what is missing."""
+        agree = sum(c.status == AGREES for c in self.claims)
+        lines = [
+            "# tetherperch reproduce: the paper's claims against this project",
+            "",
+            f"Scenario `{self.scenario}`; made by `{self.command}` in {self.wall_s:.1f} s. "
+            f"Every number under *ours* comes from this run. {agree} of {len(self.claims)} "
+            "claims agree.",
+            "",
+            f'*agrees*: within {ABOUT:.0%} of the paper\'s "about", "roughly" and '
+            f'"at least" numbers, to {ANGLE_TOL_RAD:g} rad for the angle, at least '
+            f"{PAPER_REWARD_RATIO:.2f}x for the reward (issue 4's target).",
+            "",
+            "| claim (paper) | paper | ours | command | status | why |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
+        for c in self.claims:
+            where = ", ".join(f"`{k}`" for k in c.keys)
+            cells = (c.claim, c.paper, c.ours, f"`{c.command}` → {where}", c.status, c.why)
+            lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
+        lines += ["", "## Figures", "", "| paper | file | shows | made by | note |"]
+        lines.append("| --- | --- | --- | --- | --- |")
+        for f in self.figures:
+            file = f"[{f.file}]({f.file})" if f.file else "not made"
+            cells = (f.figure, file, f.shows, f"`{f.source}`", f.note)
+            lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
+        lines += ["", "## The twin's perch phase (flip and hang only, §V-C)", ""]
+        p = self.perch
+        if p.skipped:
+            lines.append(f"Not run: {p.skipped}.")
+        else:
+            lines += [
+                f"Controller `{p.controller}`, wound start; {p.perched}/{len(p.seeds)} perched. "
+                "This is not the paper's 16/21, which counts whole flown manoeuvres.",
+                "",
+                "| seed | outcome | disarm [s] | flip energy [J] |",
+                "| ---: | --- | ---: | ---: |",
+            ]
+            for s, o, t, e in zip(p.seeds, p.outcomes, p.disarm_time_s, p.energy_j, strict=True):
+                lines.append(f"| {s} | {o} | {_s(t, '.2f')} | {_s(e, '.1f')} |")
+        if self.notes:
+            lines += ["", "## Not reproduced", ""]
+            lines += [f"- {n}" for n in self.notes]
+        return "\n".join(lines) + "\n"
+
+
+def plot_twin_flip_hang(run: PerchRun, path: Path, title: str) -> Path:
+    """Fig. 9-like: roll and its set-point, thrust, position of one twin flip-and-hang.
+
+    The paper's Fig. 9 is the whole flown manoeuvre with a dimensionless thrust; this is the
+    twin's perch phase only (from the wound start), thrust in newtons; the disarm is marked.
+    """
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.0, 7.2), layout="constrained")
+    ax_roll, ax_thrust, ax_pos = fig.subplots(3, 1, sharex=True)
+    ax_roll.plot(run.t_s, run.roll_rad, color="C0", label="roll")
+    ax_roll.plot(run.t_s, run.roll_setpoint_rad, color="C1", ls="--", label="roll set-point")
+    ax_roll.axhline(np.pi, color="0.6", lw=0.8)
+    ax_roll.set_ylabel("roll [rad]")
+    ax_thrust.step(run.t_s, run.thrust_n, where="post", color="C2", label="collective thrust")
+    ax_thrust.set_ylabel("thrust [N]")
+    ax_pos.plot(run.t_s, run.pos_m[:, 1], color="C3", label="y (branch at 0)")
+    ax_pos.plot(run.t_s, run.pos_m[:, 2], color="C4", label="z (branch at 0)")
+    ax_pos.set_ylabel("drone position [m]")
+    ax_pos.set_xlabel("time since the flip started [s]")
+    for ax in (ax_roll, ax_thrust, ax_pos):
+        if math.isfinite(run.disarm_time_s):
+            ax.axvline(run.disarm_time_s, color="k", lw=0.8, ls=":", label="disarm")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    ax_roll.set_title(title, fontsize=10)
+    fig.savefig(path, dpi=120)
+    return path

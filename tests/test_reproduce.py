@@ -1,0 +1,186 @@
+"""`tetherperch reproduce`: the paper's claims against ours, the figures, bad input (issue 6)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import sys
+
+import pytest
+
+from conftest import run_cli
+from tetherperch.commands.reproduce import check, training_figures
+from tetherperch.physics.design import design_summary
+from tetherperch.report.reproduce import (
+    NOT_RUN,
+    PerchPhase,
+    contact_angle_claim,
+    perch_claim,
+)
+
+EPISODES = "20"
+CLAIMS = (
+    "contact_angle",
+    "wrap_time",
+    "reward_ratio",
+    "perched",
+    "flight_time_loss",
+    "break_even",
+)
+HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    """One run on the paper preset (20 flip episodes, one twin perch run), reused."""
+    out = tmp_path_factory.mktemp("reproduce") / "out"
+    run = run_cli("reproduce", "--out", str(out), "--episodes", EPISODES, "--perch-seeds", "1")
+    return run, out
+
+
+@pytest.fixture(scope="module")
+def claims(reproduced):
+    _, out = reproduced
+    report = json.loads((out / "report.json").read_text())
+    return {c["key"]: c for c in report["claims"]}
+
+
+def test_writes_the_report_with_every_claim_and_figure(reproduced, claims) -> None:
+    run, out = reproduced
+    assert run.code == 0, run.stderr
+    assert str((out / "report.md").resolve()) in run.stdout.splitlines()[-1]
+    md = (out / "report.md").read_text()
+    assert set(claims) == set(CLAIMS)
+    rows = [line for line in md.splitlines() if line.startswith("| ")]
+    for c in claims.values():
+        row = next(r for r in rows if r.startswith(f"| {c['claim']} |"))
+        assert c["paper"] in row and c["ours"] in row and c["status"] in row
+        assert f"`{c['command']}` → " in row
+        if c["status"] != "agrees":
+            assert c["why"] and c["why"] in row  # ours differs: one line why
+    for paper in ("π/2", "about 1.6 s", "1.18x", "16/21", "roughly 12%", "at least 12%"):
+        assert paper in md
+    linked = re.findall(r"\]\(([^)]+\.png)\)", md)
+    for png in (
+        "fig3_geometry.png",
+        "fig4_reward_weights.png",
+        "design_wrap_time_fig5.png",
+        "flip_fig7_baseline_vs_policy.png",
+        "energy_operating_time.png",
+    ):
+        assert png in linked
+    for png in linked:
+        assert (out / png).stat().st_size > 10_000, png
+    assert "Fig. 6: not made" in md and "no training.json" in md  # not shipped, not invented
+
+
+def test_numbers_equal_design_and_energy_json(reproduced, claims) -> None:
+    _, out = reproduced
+    md = (out / "report.md").read_text()
+    d = run_cli("design", "--json").json()
+    e = run_cli("energy", "--json").json()
+    for key in ("contact_angle_rad", "contact_speed_mps", "paper_contact_speed_mps"):
+        assert claims["contact_angle"]["values"][key] == d[key]
+    for key in ("wrap_time_s", "paper_wrap_time_gravity_free_s", "contact_speed_used_mps"):
+        assert claims["wrap_time"]["values"][key] == d[key]
+    for key in ("added_mass_fraction", "flight_time_loss", "flight_time_free_s"):
+        assert claims["flight_time_loss"]["values"][key] == e[key]
+    assert claims["break_even"]["values"]["break_even_perch_share"] == e["break_even_perch_share"]
+    assert f"{d['contact_angle_rad']:.3f} rad" in md
+    assert f"{d['wrap_time_s']:.2f} s" in md
+    assert f"gravity-free at π/2: {d['paper_wrap_time_gravity_free_s']:.2f} s" in md
+    assert f"{e['flight_time_loss']:.1%}" in md and f"{e['break_even_perch_share']:.1%}" in md
+    assert claims["contact_angle"]["status"] == "differs"  # docs/geometry.md: theta* = 0
+
+
+def test_reward_ratio_equals_flip_json(reproduced, claims) -> None:
+    c = claims["reward_ratio"]
+    flip = run_cli(*c["command"].split()[1:]).json()  # the command the table names
+    assert c["values"]["mean_return_ratio"] == pytest.approx(
+        flip["ratios"]["mean_return"], rel=1e-12
+    )
+    assert c["values"]["episodes"] == int(EPISODES)
+    assert c["status"] == "differs"  # the shipped policy: 0.74x (docs/learning.md)
+
+
+def test_perch_phase_is_labelled_as_such(reproduced, claims) -> None:
+    _, out = reproduced
+    report = json.loads((out / "report.json").read_text())
+    c, perch = claims["perched"], report["perch"]
+    assert c["paper"] == "16/21"
+    if not HAS_MUJOCO:
+        assert c["status"] == NOT_RUN and "import mujoco" in perch["skipped"]
+        return
+    assert c["status"] == "not comparable" and c["ours"].startswith("perch phase only")
+    assert perch["seeds"] == [0] and perch["controller"] == "baseline"
+    assert perch["outcomes"] == ["perched"]  # the baseline perches on the paper preset
+    assert 1.0 < perch["disarm_time_s"][0] < 3.0
+    assert (out / "fig9_twin_flip_hang.png").stat().st_size > 10_000
+
+
+def test_out_is_a_file(tmp_path) -> None:
+    target = tmp_path / "taken"
+    target.write_text("keep\n")
+    run = run_cli("reproduce", "--out", str(target), "--episodes", "2", "--perch-seeds", "0")
+    assert run.code == 2 and "Traceback" not in run.stderr
+    assert run.stderr.count("\n") == 1 and "--out" in run.stderr
+    assert "expected a folder" in run.stderr
+    assert target.read_text() == "keep\n" and sorted(tmp_path.iterdir()) == [target]
+
+
+@pytest.mark.parametrize(
+    ("option", "value"), [("--perch-seeds", "-1"), ("--episodes", "0"), ("--seed", "-3")]
+)
+def test_bad_numbers_write_nothing(tmp_path, option, value) -> None:
+    out = tmp_path / "x"
+    run = run_cli("reproduce", "--out", str(out), option, value)
+    assert run.code == 2 and run.stderr.count("\n") == 1 and "Traceback" not in run.stderr
+    assert option in run.stderr and value in run.stderr and "expected" in run.stderr
+    assert not out.exists()
+
+
+def test_twin_skipped_when_mujoco_does_not_import(paper, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # `import mujoco` raises ImportError
+    assert "import mujoco" in check(paper, 1, 0, 2)
+    assert check(paper, 1, 0, 0) == "--perch-seeds 0"
+
+
+def test_skipped_perch_phase_and_contact_angle_rows(paper) -> None:
+    skipped = PerchPhase("baseline", (), (), (), (), skipped="--perch-seeds 0")
+    row = perch_claim(skipped, "tetherperch reproduce --perch-seeds 1")
+    assert row.status == NOT_RUN and "not run: --perch-seeds 0" in row.ours
+    d = design_summary(paper)
+    angle = contact_angle_claim(d, paper.branch.radius_m, "tetherperch design --json")
+    assert angle.values["contact_angle_rad"] == d.contact_angle_rad
+    assert f"L1 = {d.l1_m:.3f} m" in angle.why
+
+
+def test_training_history_beside_the_policy_draws_fig4_and_fig6(paper, tmp_path) -> None:
+    """Without a training.json Fig. 6 is not made; with one both are drawn from it."""
+    policies, out = tmp_path / "policies", tmp_path / "out"
+    policies.mkdir()
+    out.mkdir()
+    (policies / "flip_sac.json").write_text(json.dumps({"timesteps": 1000}))
+    fig4, note = training_figures(paper, out, policies)
+    assert "no training.json" in note and "1000 steps" in fig4.shows
+    assert not (out / "fig6_reward_vs_baseline.png").exists()
+    history = [
+        {"timesteps": t, "return_r1": 10.0, "return_r2": 20.0, "return_std": 1.0, "mean_return": m}
+        for t, m in ((500, 18.0), (1000, 19.0))
+    ]
+    (policies / "training.json").write_text(
+        json.dumps(
+            {
+                "timesteps": 1000,
+                "total_timesteps": 1000,
+                "history": history,
+                "weights_log": [[0, 1.0, 0.0], [600, 0.2, 0.8]],
+                "reference": {"return_r1": 10.0, "return_r2": 20.0, "return": 18.0},
+            }
+        )
+    )
+    fig4, note = training_figures(paper, out, policies)
+    assert note == "" and fig4.file == "fig4_reward_weights.png"
+    assert (out / "fig6_reward_vs_baseline.png").stat().st_size > 10_000
+    assert (out / "fig4_reward_weights.png").stat().st_size > 10_000
