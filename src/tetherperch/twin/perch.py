@@ -334,6 +334,9 @@ def perch_run(
                 ref_d = data.xpos[tm.drone_body].copy()
             if i % outer == 0:
                 st = drone_state(tm, data)
+                r = roll_rad(st.rot)  # the hanging body still turns: record its real roll
+                roll_unwrapped += (r - roll_prev + math.pi) % (2.0 * math.pi) - math.pi
+                roll_prev = r
                 rows.append(
                     (
                         disarm_t + i * dt,
