@@ -130,3 +130,41 @@ def test_hanging_still_is_stable(sc, tm):
     assert drop == pytest.approx(sc.tether.length_m + sc.drone.attach_offset_m, rel=1e-3)
     assert abs(d.qvel[tm.free_dof + 2]) < 0.05
     assert math.isfinite(float(d.qacc.sum()))
+
+
+def test_inextensible_by_default_no_slide_joints(sc, tm):
+    slides = [
+        j for j in range(tm.model.njnt) if tm.model.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE
+    ]
+    assert sc.twin.rope_axial_stiffness_n == 0.0 and slides == []
+
+
+def test_axial_compliance_stretches_by_hookes_law(sc):
+    """EA > 0: a chain hanging from a held drone is at rest when link i is stretched by
+    T_i / (EA / l), T_i the weight below it (the weight and the capsules under it). Started
+    there, it stays there; started unstretched, it is not at rest."""
+    ea, n = 300.0, 20
+    s2 = sc.with_values(twin={"segments": n, "rope_axial_stiffness_n": ea})
+    tm2 = build_model(s2, drone_free=False, drone_pos_m=(0.0, -2.0, 2.0))
+    m = tm2.model
+    # a welded drone belongs to the world body, so MuJoCo's parent-child filter does not
+    # keep the first capsule (its top inside the 6 cm hub) off the hub: switch the hub off
+    m.geom_contype[tm2.hub_geom] = m.geom_conaffinity[tm2.hub_geom] = 0
+    slides = [j for j in range(m.njnt) if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE]
+    t, g = s2.tether, s2.world.gravity_mps2
+    seg = t.length_m / n
+    tension = (t.weight_mass_kg + (n - np.arange(n)) * t.linear_density_kg_m * seg) * g
+    stretch = tension / (ea / seg)  # (n,) per link [m]
+    assert len(slides) == n and m.jnt_stiffness[slides[0]] == pytest.approx(ea / seg)
+
+    def drift(start: np.ndarray) -> float:
+        d = mujoco.MjData(m)
+        for j, q in zip(slides, start, strict=True):
+            d.qpos[m.jnt_qposadr[j]] = -q  # the slide axis is +z: stretching is negative
+        for _ in range(1000):  # 0.5 s
+            mujoco.mj_step(m, d)
+        now = np.array([-d.qpos[m.jnt_qposadr[j]] for j in slides])
+        return float(np.max(np.abs(now - start)))
+
+    assert drift(stretch) < 0.02 * stretch.sum()
+    assert drift(np.zeros(n)) > 0.3 * stretch.max()

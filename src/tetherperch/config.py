@@ -306,6 +306,14 @@ class TwinConfig:
     branch_length_m: float = _p(1.2, unit="m")  # a straight piece of branch along x
     # Yaw reaction torque per newton of rotor thrust (9-10 in props: ~0.016 m).
     rotor_torque_coefficient_m: float = _p(0.016, unit="m")
+    # Axial compliance of the tether (EA, N): 0 keeps the chain inextensible (every study and
+    # test so far). > 0 adds a slide joint per capsule with stiffness EA / l and critical
+    # damping, so a yank stretches the rope instead of meeting a rigid chain: a 7 m/s
+    # fly-over ran stable with EA = 300 N and went unstable inextensible (docs/twin.md).
+    rope_axial_stiffness_n: float = _p(0.0, ge=0.0, gt=None, unit="N")
+    # Armature on those slide joints: slows the axial mode sqrt(k / m) below what the step
+    # resolves (it acts along the rope only); 0.5 g per capsule in the fly-over probe.
+    rope_axial_armature_kg: float = _p(5e-4, ge=0.0, gt=None, unit="kg")
     # The perch (twin/perch.py): after the disarm the drone hangs this long, and the rope has
     # slipped if the weight rose or the drone dropped by more than the tolerance over its
     # second half (the first half lets the swing after the disarm settle).

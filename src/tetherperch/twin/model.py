@@ -82,12 +82,24 @@ def _chain(sc: Scenario) -> str:
         f'<geom name="weight" type="sphere" size="{_f(t.weight_radius_m)}" '
         f'mass="{_f(t.weight_mass_kg)}" friction="{fric}" rgba="0.8 0.6 0.1 1"/></body>'
     )
+    stretch = ""
+    if tw.rope_axial_stiffness_n > 0.0:
+        # A slide joint before the ball joint moves the capsule along its parent's axis: the
+        # link to the parent stretches by q. Stiffness EA / l; damping critical for the
+        # capsule's axial mode (capsule mass plus the joint's armature).
+        k_ax = tw.rope_axial_stiffness_n / seg
+        c_ax = 2.0 * math.sqrt(k_ax * (seg_mass + tw.rope_axial_armature_kg))
+        stretch = (
+            f'type="slide" axis="0 0 1" stiffness="{_f(k_ax)}" damping="{_f(c_ax)}" '
+            f'armature="{_f(tw.rope_axial_armature_kg)}"/>'
+        )
     inner = weight
     for i in reversed(range(tw.segments)):
         pos = _v(0, 0, -sc.drone.attach_offset_m) if i == 0 else _v(0, 0, -seg)
         inner = (
             f'<body name="seg{i}" pos="{pos}">'
-            f'<joint name="rope{i}" type="ball" stiffness="{_f(k)}" damping="{_f(c)}" '
+            + (f'<joint name="stretch{i}" {stretch}' if stretch else "")
+            + f'<joint name="rope{i}" type="ball" stiffness="{_f(k)}" damping="{_f(c)}" '
             f'armature="{_f(tw.rope_armature_kg_m2)}"/>'
             f'<geom name="seg{i}" type="capsule" fromto="0 0 0 0 0 {_f(-seg)}" '
             f'size="{_f(t.radius_m)}" mass="{_f(seg_mass)}" friction="{fric}" '
