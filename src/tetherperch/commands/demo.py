@@ -28,18 +28,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="tetherperch-out",
         help="folder for the tables and figures (default: tetherperch-out)",
     )
-    p.add_argument(
-        "--episodes", type=int, default=200, help="flip episodes per controller (default: 200)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="seed of the flip batch (default: 0)")
-    p.add_argument(
-        "--perch-seeds",
-        type=int,
-        default=2,
-        metavar="K",
-        help="twin perch-phase runs in the report, seeds 0..K-1, ~30 s each, one per core; "
-        "0: none (default: 2)",
-    )
+    from tetherperch.commands.reproduce import add_report_arguments
+
+    add_report_arguments(p)  # episodes, seed, perch seeds: the demo hands them to the report
 
 
 @dataclass

@@ -44,10 +44,8 @@ PERCH_CONTROLLER = "baseline"  # the controller that perches on the paper preset
 Step = Callable[[str], None]
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """Options of ``reproduce``."""
-    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"(default: {DEFAULT_OUT})")
-    p.add_argument("--json", action="store_true", help="print report.json on stdout too")
+def add_report_arguments(p: argparse.ArgumentParser) -> None:
+    """The options the report reads (``reproduce`` and ``demo`` share them)."""
     p.add_argument(
         "--episodes", type=int, default=200, help="flip episodes per controller (default: 200)"
     )
@@ -59,6 +57,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="K",
         help="twin perch-phase runs, seeds 0..K-1, ~30 s each, one per core; 0: none (default: 2)",
     )
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``reproduce``."""
+    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"(default: {DEFAULT_OUT})")
+    p.add_argument("--json", action="store_true", help="print report.json on stdout too")
+    add_report_arguments(p)
 
 
 def scenario_options(args: argparse.Namespace) -> str:
