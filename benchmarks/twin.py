@@ -8,7 +8,10 @@ Rows, all on one core unless said (simulated seconds per wall second = real-time
 - drone + hanging chain (no contacts) at N = 20, 40, 80, hover;
 - the perch phases (twin/perch.py: wound start, baseline flip, disarm, hang) at N = 20, 40:
   rope on the branch, noslip, contacts; the mission's costliest part;
-- perch runs per minute with ``--jobs 1`` and ``--jobs 2`` (N = 40, baseline, seeds 0..).
+- perch runs per minute with ``--jobs 1`` and ``--jobs 2`` (N = 40, baseline, seeds 0..);
+- whole missions (twin/mission.py: approach, wind-up, wrap, the way round, flip, hang;
+  figure-of-eight swing, baseline) per minute with ``--jobs 1`` and ``--jobs 2``, and their
+  real-time factor (``--mission-runs``; 0 leaves them out).
 
 The twin's step is ``twin.timestep_s`` (0.5 ms) for every row.
 """
@@ -67,10 +70,23 @@ def runs_per_minute(sc: Scenario, runs: int, jobs: int) -> tuple[float, list[str
     return 60.0 * runs / (time.perf_counter() - t0), [r["outcome"] for r in rows]
 
 
+def missions_per_minute(sc: Scenario, runs: int, jobs: int) -> tuple[float, float, list[str]]:
+    """Whole missions per wall minute with ``jobs`` processes, their real-time factor (one
+    core per run) and outcomes."""
+    from tetherperch.twin.mission import mission_batch, summarize_missions
+
+    t0 = time.perf_counter()
+    rows, _ = mission_batch(sc, range(runs), swing="figure8", jobs=jobs)
+    wall = time.perf_counter() - t0
+    rtf = summarize_missions(rows)["real_time_factor"]
+    return 60.0 * runs / wall, rtf, [r["outcome"] for r in rows]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hover-s", type=float, default=2.0, help="simulated hover per row [s]")
     ap.add_argument("--runs", type=int, default=4, help="perch runs per --jobs row")
+    ap.add_argument("--mission-runs", type=int, default=2, help="missions per --jobs row")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
     base = load_scenario("paper")
@@ -88,6 +104,11 @@ def main() -> None:
         rpm, outcomes = runs_per_minute(base, args.runs, jobs)
         out[f"perch_runs_per_min_jobs{jobs}"] = rpm
         out[f"perch_outcomes_jobs{jobs}"] = outcomes
+    for jobs in (1, 2) if args.mission_runs else ():
+        rpm, rtf, outcomes = missions_per_minute(base, args.mission_runs, jobs)
+        out[f"mission_runs_per_min_jobs{jobs}"] = rpm
+        out[f"mission_jobs{jobs}_rtf"] = rtf
+        out[f"mission_outcomes_jobs{jobs}"] = outcomes
     if args.json:
         print(json.dumps(out, indent=2))
         return
@@ -97,6 +118,9 @@ def main() -> None:
             print(f"{key:<34} {value:>16.3f} {value / ref:>12.4f}")
     for jobs in (1, 2):
         print(f"perch runs/min, --jobs {jobs}: {out[f'perch_runs_per_min_jobs{jobs}']:.2f}")
+        if f"mission_runs_per_min_jobs{jobs}" in out:
+            rpm = out[f"mission_runs_per_min_jobs{jobs}"]
+            print(f"missions/min, --jobs {jobs}: {rpm:.2f} {out[f'mission_outcomes_jobs{jobs}']}")
     print(
         "outcomes:", out["perch_n20_outcome"], out["perch_n40_outcome"], out["perch_outcomes_jobs2"]
     )

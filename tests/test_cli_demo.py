@@ -6,16 +6,20 @@ import json
 
 
 def test_demo_writes_every_stage(cli, tmp_path) -> None:
-    """The twin's perch runs are left out here (--perch-seeds 0, ~30 s each);
-    tests/test_reproduce.py runs the report with one."""
+    """The twin mission is left out here (--missions 0, 40-140 s); tests/test_reproduce.py
+    runs the report with one and checks the demo's summary lines of it."""
     out = tmp_path / "demo-out"
-    run = cli("demo", "--out", str(out), "--episodes", "20", "--perch-seeds", "0")
+    run = cli("demo", "--out", str(out), "--episodes", "20", "--missions", "0")
     assert run.code == 0, run.stderr
     assert str(out.resolve()) in run.stdout  # the path of its outputs
     # ends with the report's path
     assert run.stdout.splitlines()[-1] == f"report: {(out / 'report.md').resolve()}"
     assert "break-even" in run.stdout and "flip success, baseline / policy" in run.stdout
     assert "paper claims that agree" in run.stdout
+    assert (
+        "twin mission (figure8, baseline flip)" in run.stdout
+        and "not run: --missions 0" in run.stdout
+    )
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary) == {"design", "energy", "flip", "plan", "report"}
     for key, stage in summary.items():
@@ -38,7 +42,7 @@ def test_demo_writes_every_stage(cli, tmp_path) -> None:
     assert claims["reward_ratio"]["values"]["mean_return_ratio"] == ratio
     md = (out / "report.md").read_text()
     assert "made by `tetherperch demo --episodes 20" in md
-    assert "Not run: --perch-seeds 0." in md
+    assert "Not run: --missions 0." in md
     for png in (
         "design_reachable_region.png",
         "design_wrap_time_fig5.png",
@@ -47,12 +51,13 @@ def test_demo_writes_every_stage(cli, tmp_path) -> None:
         "plan.png",
         "fig3_geometry.png",
         "fig4_reward_weights.png",
+        "fig6_reward_vs_baseline.png",
     ):
         assert (out / png).stat().st_size > 10_000, png
 
 
 def test_demo_default_folder_in_cwd(cli, tmp_path) -> None:
-    run = cli("demo", "--episodes", "4", "--perch-seeds", "0", cwd=tmp_path)
+    run = cli("demo", "--episodes", "4", "--missions", "0", cwd=tmp_path)
     assert run.code == 0, run.stderr
     assert (tmp_path / "tetherperch-out" / "summary.json").exists()
     assert (tmp_path / "tetherperch-out" / "report.md").exists()
@@ -64,8 +69,19 @@ def test_demo_bad_episodes(cli, tmp_path) -> None:
     assert not (tmp_path / "x").exists()
 
 
-def test_demo_bad_perch_seeds(cli, tmp_path) -> None:
-    run = cli("demo", "--perch-seeds", "-2", "--out", str(tmp_path / "x"))
+def test_demo_bad_missions(cli, tmp_path) -> None:
+    run = cli("demo", "--missions", "-2", "--out", str(tmp_path / "x"))
     assert run.code == 2 and run.stderr.count("\n") == 1 and "Traceback" not in run.stderr
-    assert "--perch-seeds = -2" in run.stderr and "expected" in run.stderr
+    assert "--missions = -2" in run.stderr and "expected" in run.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_demo_flies_one_twin_mission_by_default_and_reproduce_two() -> None:
+    import argparse
+
+    from tetherperch.commands import demo, reproduce
+
+    for module, k in ((demo, 1), (reproduce, 2)):
+        p = argparse.ArgumentParser()
+        module.add_arguments(p)
+        assert p.parse_args([]).missions == k

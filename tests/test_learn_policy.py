@@ -35,7 +35,7 @@ def test_shipped_policy_success_and_safety(evals) -> None:
 # return, 1.033x energy on 500 episodes). They stay asserted at their full values; strict
 # xfail makes this test fail the day a policy meets them, so the marker must then go.
 # Re-scored with R2's near case latched (flip.rewards.near_case): the same 0.741x / 1.033x;
-# no SAC run after the latch met them either (BENCHMARKS.md).
+# no SAC run after the latch met all five either (23 runs, the best 4 of 5: BENCHMARKS.md).
 @pytest.mark.xfail(strict=True, reason="shipped policy: return 0.741x baseline (card)")
 def test_shipped_policy_return_target(evals) -> None:
     nominal, _ = evals

@@ -55,7 +55,7 @@ def test_thrust_and_phases(plan, paper) -> None:
     assert s.flip_success and s.flip_failure == ""
     assert s.approach_peak_tilt_rad <= paper.drone.max_tilt_rad * 1.002
     assert s.flip_peak_tension_n < s.capstan_limit_n and s.tension_margin > 1.0
-    assert not s.brake_clears_branch  # the known limitation of the approach, reported honestly
+    assert s.brake_clears_branch  # the wind-up stops above the branch: the rotors stay clear
 
 
 def test_flatness_hover_and_tilt() -> None:

@@ -10,13 +10,17 @@ import sys
 import pytest
 
 from conftest import run_cli
-from tetherperch.commands.reproduce import check, training_figures
+from tetherperch.commands.reproduce import TRAINING_JSON, check, training_figures
 from tetherperch.physics.design import design_summary
 from tetherperch.report.reproduce import (
+    AGREES,
+    DIFFERS,
+    NOT_COMPARABLE,
     NOT_RUN,
-    PerchPhase,
     contact_angle_claim,
-    perch_claim,
+    perched_claim,
+    skipped_missions,
+    twin_missions,
 )
 
 EPISODES = "20"
@@ -33,9 +37,11 @@ HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None
 
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory):
-    """One run on the paper preset (20 flip episodes, one twin perch run), reused."""
+    """One run on the paper preset (20 flip episodes, one whole twin mission), reused."""
     out = tmp_path_factory.mktemp("reproduce") / "out"
-    run = run_cli("reproduce", "--out", str(out), "--episodes", EPISODES, "--perch-seeds", "1")
+    run = run_cli(
+        "reproduce", "--out", str(out), "--episodes", EPISODES, "--missions", "1", timeout=900
+    )
     return run, out
 
 
@@ -66,13 +72,15 @@ def test_writes_the_report_with_every_claim_and_figure(reproduced, claims) -> No
         "fig3_geometry.png",
         "fig4_reward_weights.png",
         "design_wrap_time_fig5.png",
+        "fig6_reward_vs_baseline.png",  # from policies/flip_sac_training.json
         "flip_fig7_baseline_vs_policy.png",
         "energy_operating_time.png",
+        *(("fig8_mission_path.png", "fig9_mission_attitude.png") if HAS_MUJOCO else ()),
     ):
         assert png in linked
     for png in linked:
         assert (out / png).stat().st_size > 10_000, png
-    assert "Fig. 6: not made" in md and "no training.json" in md  # not shipped, not invented
+    assert "Fig. 6: not made" not in md and f"from policies/{TRAINING_JSON}" in md
 
 
 def test_numbers_equal_design_and_energy_json(reproduced, claims) -> None:
@@ -104,25 +112,87 @@ def test_reward_ratio_equals_flip_json(reproduced, claims) -> None:
     assert c["status"] == "differs"  # the shipped policy: 0.74x (docs/learning.md)
 
 
-def test_perch_phase_is_labelled_as_such(reproduced, claims) -> None:
+def test_the_twin_mission_gives_the_16_21_row_and_fig8_fig9(reproduced, claims) -> None:
     _, out = reproduced
     report = json.loads((out / "report.json").read_text())
-    c, perch = claims["perched"], report["perch"]
+    c, m = claims["perched"], report["missions"]
     assert c["paper"] == "16/21"
     if not HAS_MUJOCO:
-        assert c["status"] == NOT_RUN and "import mujoco" in perch["skipped"]
+        assert c["status"] == NOT_RUN and "import mujoco" in m["skipped"]
         return
-    assert c["status"] == "not comparable" and c["ours"].startswith("perch phase only")
-    assert perch["seeds"] == [0] and perch["controller"] == "baseline"
-    assert perch["outcomes"] == ["perched"]  # the baseline perches on the paper preset
-    assert 1.0 < perch["disarm_time_s"][0] < 3.0
-    assert (out / "fig9_twin_flip_hang.png").stat().st_size > 10_000
+    assert m["seeds"] == [0] and m["controller"] == "baseline" and m["swing"] == "figure8"
+    # the outcome is the twin's to give (tests/test_twin_mission.py checks that it perches);
+    # the report states what the run found
+    from tetherperch.twin.mission import MISSION_OUTCOMES
+
+    (outcome,) = m["outcomes"]
+    assert outcome in MISSION_OUTCOMES
+    k = int(outcome == "perched")
+    assert c["status"] == NOT_COMPARABLE and c["values"]["perched"] == m["perched"] == k
+    assert c["ours"].startswith(f"{k}/1 whole missions perched in the twin (figure-of-eight")
+    assert f"{outcome} 1" in c["ours"] and "too few" in c["why"]
+    assert (m["disarm_time_s"][0] is not None) == (outcome == "perched")  # nan: None in JSON
+    # the wrap-time row keeps the design's number and gives the twin's beside it
+    w = claims["wrap_time"]
+    assert w["values"]["twin_mean_wrap_time_s"] == m["wrap_time_s"][0] == m["mean_wrap_time_s"]
+    if m["wrap_time_s"][0] is not None:
+        mean = f"{m['wrap_time_s'][0]:.2f} s"
+        assert f"twin, 1 figure-of-eight mission: mean {mean}" in w["ours"]
+    md = (out / "report.md").read_text()
+    row = next(r for r in md.splitlines() if r.startswith(f"| 0 | {outcome} |"))
+    assert f"| {m['wraps'][0]:.2f} | {m['wound_turns'][0]:.2f} |" in row
+    figs = {f["figure"]: f for f in report["figures"]}
+    assert figs["Fig. 8"]["file"] == "fig8_mission_path.png"
+    assert (
+        "real flight" in figs["Fig. 8"]["note"] and f"seed 0, {outcome}" in figs["Fig. 8"]["note"]
+    )
+    assert figs["Fig. 9"]["file"] == "fig9_mission_attitude.png"
+    assert not (out / "fig9_twin_flip_hang.png").exists()
+    assert "Not reproduced" not in md  # Fig. 6, 8, 9 and the 16/21 are all there
+    # the demo's summary lines of the same report: outcome and wraps
+    from tetherperch.commands.demo import _mission_rows
+
+    lines = dict(_mission_rows(m))
+    assert lines["twin mission (figure8, baseline flip)"] == f"{outcome} (seed 0)"
+    assert lines["twin mission: turns of the weight"].startswith(f"{m['wraps'][0]:.2f} (")
+
+
+def _rows(outcomes: list[str]) -> list[dict]:
+    return [
+        {
+            "seed": i,
+            "outcome": o,
+            "wraps": 2.5,
+            "wound_turns": 2.2,
+            "wrap_time_s": 1.5 if o == "perched" else float("nan"),
+            "disarm_time_s": 20.0,
+            "flip_energy_j": 300.0,
+        }
+        for i, o in enumerate(outcomes)
+    ]
+
+
+def test_perched_row_compares_a_rate_only_from_21_runs() -> None:
+    cmd = "tetherperch simulate --runs 21 --swing figure8 --controller baseline --json"
+    skipped = perched_claim(skipped_missions("baseline", "figure8", "--missions 0"), cmd)
+    assert skipped.status == NOT_RUN and "not run: --missions 0" in skipped.ours
+    few = twin_missions("baseline", "figure8", _rows(["perched"] * 20))
+    assert perched_claim(few, cmd).status == NOT_COMPARABLE
+    assert few.mean_wrap_time_s == 1.5
+    close = twin_missions("baseline", "figure8", _rows(["perched"] * 14 + ["slip"] * 7))
+    assert perched_claim(close, cmd).status == AGREES  # 67 % vs 76 %
+    low = ["perched"] * 8 + ["self_strike"] * 10 + ["no_wrap"] * 3
+    row = perched_claim(twin_missions("baseline", "figure8", _rows(low)), cmd)
+    assert row.status == DIFFERS and "self_strike (10 of 13)" in row.why
+    assert "self_strike 10" in row.ours and row.ours.startswith("8/21 whole missions")
+    high = perched_claim(twin_missions("baseline", "figure8", _rows(["perched"] * 21)), cmd)
+    assert high.status == DIFFERS and "more often" in high.why  # 100 % vs 76 %
 
 
 def test_out_is_a_file(tmp_path) -> None:
     target = tmp_path / "taken"
     target.write_text("keep\n")
-    run = run_cli("reproduce", "--out", str(target), "--episodes", "2", "--perch-seeds", "0")
+    run = run_cli("reproduce", "--out", str(target), "--episodes", "2", "--missions", "0")
     assert run.code == 2 and "Traceback" not in run.stderr
     assert run.stderr.count("\n") == 1 and "--out" in run.stderr
     assert "expected a folder" in run.stderr
@@ -130,7 +200,8 @@ def test_out_is_a_file(tmp_path) -> None:
 
 
 @pytest.mark.parametrize(
-    ("option", "value"), [("--perch-seeds", "-1"), ("--episodes", "0"), ("--seed", "-3")]
+    ("option", "value"),
+    [("--missions", "-1"), ("--missions", "101"), ("--episodes", "0"), ("--seed", "-3")],
 )
 def test_bad_numbers_write_nothing(tmp_path, option, value) -> None:
     out = tmp_path / "x"
@@ -143,13 +214,10 @@ def test_bad_numbers_write_nothing(tmp_path, option, value) -> None:
 def test_twin_skipped_when_mujoco_does_not_import(paper, monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "mujoco", None)  # `import mujoco` raises ImportError
     assert "import mujoco" in check(paper, 1, 0, 2)
-    assert check(paper, 1, 0, 0) == "--perch-seeds 0"
+    assert check(paper, 1, 0, 0) == "--missions 0"
 
 
-def test_skipped_perch_phase_and_contact_angle_rows(paper) -> None:
-    skipped = PerchPhase("baseline", (), (), (), (), skipped="--perch-seeds 0")
-    row = perch_claim(skipped, "tetherperch reproduce --perch-seeds 1")
-    assert row.status == NOT_RUN and "not run: --perch-seeds 0" in row.ours
+def test_contact_angle_row(paper) -> None:
     d = design_summary(paper)
     angle = contact_angle_claim(d, paper.branch.radius_m, "tetherperch design --json")
     assert angle.values["contact_angle_rad"] == d.contact_angle_rad
@@ -157,19 +225,20 @@ def test_skipped_perch_phase_and_contact_angle_rows(paper) -> None:
 
 
 def test_training_history_beside_the_policy_draws_fig4_and_fig6(paper, tmp_path) -> None:
-    """Without a training.json Fig. 6 is not made; with one both are drawn from it."""
+    """Without the shipped run's training history Fig. 6 is not made; with it both are drawn
+    from it."""
     policies, out = tmp_path / "policies", tmp_path / "out"
     policies.mkdir()
     out.mkdir()
     (policies / "flip_sac.json").write_text(json.dumps({"timesteps": 1000}))
     fig4, note = training_figures(paper, out, policies)
-    assert "no training.json" in note and "1000 steps" in fig4.shows
+    assert f"no {TRAINING_JSON}" in note and "1000 steps" in fig4.shows
     assert not (out / "fig6_reward_vs_baseline.png").exists()
     history = [
         {"timesteps": t, "return_r1": 10.0, "return_r2": 20.0, "return_std": 1.0, "mean_return": m}
         for t, m in ((500, 18.0), (1000, 19.0))
     ]
-    (policies / "training.json").write_text(
+    (policies / TRAINING_JSON).write_text(
         json.dumps(
             {
                 "timesteps": 1000,

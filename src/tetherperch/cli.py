@@ -28,6 +28,7 @@ COMMANDS: dict[str, str] = {
     "export-policy": "export the trained flip policy as ONNX for the flight computer",
     "compare-log": "a flown PX4 ULog: position with gaps, angles, thrust, battery (Fig. 8-10)",
     "plan": "one flight plan: approach, flip, disarm; CSV/JSON in ENU and PX4 NED/FRD",
+    "simulate": "the whole mission in the MuJoCo twin: swing, wrap, flip, disarm, hang",
     "reproduce": "every paper figure the project can draw and report.md: claims, ours, why",
     "demo": "the whole story on the paper preset; tables and figures to tetherperch-out/",
     "sweep": "design points x seeds through design, energy, train, flip, twin; local or Ray",

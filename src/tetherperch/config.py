@@ -232,6 +232,10 @@ class LearnConfig:
     tau: float = _p(0.01, le=1.0)
     gradient_steps: int = _i(2)  # per vector step of n_envs transitions: 1 update per 8
     reward_scale: float = _p(0.01)  # rewards of ~10-30 per step to ~0.1-0.3 for the critic
+    # SAC's automatic entropy tuning: the coefficient's start value and the target entropy
+    # (SB3's "auto": 1.0 and -dim(action) = -1; the same numbers as passing "auto").
+    ent_coef_init: float = _p(1.0)
+    target_entropy: float = _p(-1.0, gt=None)
     # Fold the disarmed tail into the disarm step (learn/buffer.py); off: on the paper's
     # rewards it made SAC prefer hovering beside the final point to disarming (benchmarks).
     fold_disarmed_tail: int = _i(0, ge=0, le=1)
@@ -260,10 +264,36 @@ class ApproachConfig:
     max_speed_mps: float = _p(6.0, unit="m/s")
     # Total acceleration; the tilt limit (0.6 rad: 6.7 m/s^2 horizontal) binds first.
     max_accel_mps2: float = _p(8.0, unit="m/s^2")
-    # §V-E figure-of-eight: the drone's sideways (x) excursion, + on the run-up, - braking,
-    # so the weight's out-and-back paths do not lie in one plane with the tether.
-    figure8_amplitude_m: float = _p(0.3, unit="m")
+    # The wind-up and throw (approach/windup.py): the drone's acceleration along the swing
+    # line (4 m/s^2: 0.39 rad of tilt, leaving the 0.6 rad limit room for the feedback and
+    # the tether's pull), the least tether tension before contact (0.3 m g: a weight thrown
+    # above the drone falls slack and loses its speed when the tether snaps taut), the
+    # drone's largest speed at contact (2 m/s: it brakes at A in 0.5 m; a 7 m/s fly-over
+    # yanked the wrapped chain unstable, docs/twin.md) and how far the wind-up's start may
+    # sit from start_distance_m (the drone first moves there slowly, over two swing periods,
+    # so that the weight hangs still when the wind-up begins).
+    swing_accel_mps2: float = _p(4.0, unit="m/s^2")
+    # The tether point's height above the branch axis through the wind-up, as a share of the
+    # tether: the tether first touches the branch this far along it (the drone side), the
+    # weight keeps 1 - f. 0.6 puts the drone 0.96 m above the branch on the paper design and
+    # at least 0.32 m beyond the weight's first turn over the top (the drone's half diagonal
+    # and rotor reach 0.35 m); with the design's 0.5 that clearance is 0.09 m, and in the twin
+    # the weight struck the rotors or wound round the drone's side in most runs, at 0.56 in
+    # 3 of 10 (docs/twin.md). The drone's side then winds on as the whip pulls it down.
+    swing_height_fraction: float = _p(0.6, lt=1.0)
+    swing_min_tension_g: float = _p(0.3, ge=0.0, gt=None, unit="of m g")
+    swing_max_contact_speed_mps: float = _p(2.0, ge=0.0, gt=None, unit="m/s")
+    swing_start_tolerance_m: float = _p(1.5, unit="m")
+    # §V-E figure-of-eight: during the wind-up the drone also moves sideways (x) one period
+    # of a sine of this amplitude, so that its path is a figure of eight seen from above and
+    # the weight reaches the branch moving sideways: it passes beside the tether's drone side
+    # instead of through it (the paper's in-plane self-strike, §V-C).
+    figure8_amplitude_m: float = _p(0.1, unit="m")
     hold_s: float = _p(1.0, ge=0.0, gt=None, unit="s")  # hover before and at the flip start
+    # Hover above the branch while the weight wraps: this multiple of the Fig. 5 wrap time
+    # (design_summary), then round the branch to the flip start in to_flip_s.
+    wrap_wait_factor: float = _p(1.25, ge=1.0, gt=None)
+    to_flip_s: float = _p(2.5, unit="s")
 
 
 @dataclass(frozen=True)
@@ -295,9 +325,11 @@ class TwinConfig:
     noslip_iterations: int = _i(10, ge=0)
     impratio: float = _p(1.0, ge=1.0, gt=None)  # 1: noslip already makes friction hard
     # Rotor inertia added to each ball joint: the 0.24 g capsules between a 150 g weight and a
-    # 1.2 kg drone make the chain stiff; 1e-6 kg m^2 damps its fastest modes and is < 1e-3 of
-    # the weight's inertia about any joint at >= 3 cm (docs/twin.md).
-    rope_armature_kg_m2: float = _p(1e-6, ge=0.0, gt=None, unit="kg*m^2")
+    # 1.2 kg drone make the chain stiff; 1e-5 kg m^2 slows its fastest modes (the flown wrap
+    # whips the weight round at 50 rad/s: with 1e-6 it went unstable at 0.5 ms) and is
+    # < 1e-2 of the weight's inertia about any joint at >= 3 cm; it also brought the wrap
+    # times within 1-3 % of the ODE (docs/twin.md).
+    rope_armature_kg_m2: float = _p(1e-5, ge=0.0, gt=None, unit="kg*m^2")
     # Hard contacts: a 0.24 g capsule bent round the branch under T feels T / m ~ 1e5 m/s^2,
     # and MuJoCo's soft contact sinks by (1 - d) a / (d k): the defaults (0.02 s, d = 0.95)
     # let the rope sink 2 cm or pass through; 2 ms (>= 2 steps) and d = 0.9999 keep it < 1 mm.
@@ -319,6 +351,17 @@ class TwinConfig:
     # second half (the first half lets the swing after the disarm settle).
     hang_s: float = _p(3.0, unit="s")
     slip_tolerance_m: float = _p(0.03, unit="m")
+    # The mission's Monte Carlo (twin/mission.py), per run, uniform within: the start
+    # position off the §V-C point (horizontal), the wind-up's timing and acceleration (so its
+    # contact speed) as fractions, a horizontal wind gust on the drone (force, duration: a
+    # 1 N gust is 7 % of the drone's weight), and the motion-capture noise (std) on the
+    # position the approach loop feeds back (a Vicon arena: millimetres).
+    perturb_start_m: float = _p(0.1, ge=0.0, gt=None, unit="m")
+    perturb_timing_spread: float = _p(0.03, ge=0.0, gt=None, lt=0.5)
+    perturb_speed_spread: float = _p(0.05, ge=0.0, gt=None, lt=0.5)
+    perturb_gust_n: float = _p(1.0, ge=0.0, gt=None, unit="N")
+    perturb_gust_s: float = _p(0.5, unit="s")
+    perturb_position_noise_m: float = _p(0.005, ge=0.0, gt=None, unit="m")
 
 
 @dataclass(frozen=True)

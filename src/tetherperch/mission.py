@@ -87,7 +87,7 @@ class PlanSummary:
     contact_time_s: float  # the drone at the design's first-contact point
     disarm_time_s: float  # plan time of the disarm; nan when the flip fails
     binding_limit: str  # the approach limit that fixes the run-up ("speed", "acceleration", "tilt")
-    brake_clears_branch: bool  # False: a free-flight brake would pass the branch (see docs)
+    brake_clears_branch: bool  # the rotors keep clear of the branch along the approach
     approach_peak_tilt_rad: float  # from vertical, of the flatness attitude
     max_tilt_rad: float  # drone.max_tilt_rad
     peak_speed_mps: float  # over the whole plan (flip rows are the model's prediction)
@@ -222,9 +222,14 @@ def _flip_rollout(nominal: Scenario, ctrl) -> tuple[FlipTrajectory, float]:
 
 
 def _phases(ap: ApproachPlan) -> np.ndarray:
-    """Segment name of each approach row; a repeated name gets -2, -3 (the two holds)."""
-    names, seen = [], {}
-    for seg in ap.segments:
+    """Segment name of each approach row; a name that comes back gets -2, -3 (the two
+    holds); consecutive pieces of one move (the arc round the branch) share theirs."""
+    names: list[str] = []
+    seen: dict[str, int] = {}
+    for k, seg in enumerate(ap.segments):
+        if k and seg.name == ap.segments[k - 1].name:  # pieces of one move (the arc)
+            names.append(names[-1])
+            continue
         seen[seg.name] = seen.get(seg.name, 0) + 1
         names.append(seg.name if seen[seg.name] == 1 else f"{seg.name}-{seen[seg.name]}")
     starts = np.array([s.t0_s for s in ap.segments])

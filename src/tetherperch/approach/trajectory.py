@@ -1,31 +1,39 @@
-"""Approach set-points from quintic (minimum-jerk) segments (paper §III-A, §V-C, §V-E).
+"""Approach set-points from quintic segments (paper §III-A, §V-C, §V-E).
 
-The drone starts ``approach.start_distance_m`` from the branch on the -y side (§V-C), moves
-(descending) to the start of a straight run-up, runs up to the first-contact point of the
-design (``design_summary``: ``drone_y_m``, ``drone_z_m``) with the horizontal contact speed
-``contact_speed_used_mps`` (§III-A: "at the final point, the horizontal velocity of the
-drone must be sufficient to ensure a wrapping"), brakes, moves to the flip start
-(-L_free, 0) (§III-B) and holds. The figure-of-eight variant (§V-E) adds a sideways x
-excursion, + on the run-up and - while braking.
+The drone starts ``approach.start_distance_m`` from the branch on the -y side (§V-C) at the
+tether's height, moves slowly (over two swing periods, so that the weight still hangs
+straight when it arrives) to the start of the wind-up, at the height of the tether's drone
+side above the branch; swings the weight onto the branch with the wind-up and throw of
+:mod:`tetherperch.approach.windup` (back, forward, brake: three constant-acceleration
+segments); holds above the branch's near side while the weight wraps (the Fig. 5 wrap time
+and a margin); moves round the branch on the tether's drone side to the flip start
+(-L_free, 0) (§III-B) and holds. The figure-of-eight variant (§V-E) adds a sideways (x)
+excursion to the wind-up, one lobe each way and at rest at both ends, so the drone's path
+seen from above is a figure of eight and the weight reaches the branch moving sideways,
+off the plane of its own tether's drone side.
 
 Every segment is a quintic in each axis with position, velocity and acceleration given at
-both ends, so set-points are C2 across joints. Each duration is the shortest that keeps
-speed, acceleration and tilt atan(a_h / (g + a_z)) within their limits; the limit that
-fixes the longest segment's duration is reported as binding.
+both ends. The wind-up's segments are quadratics in y (constant acceleration: the
+acceleration, and so the tilt, steps at their joints; the attitude loop follows a step in
+about 0.15 s); every other joint is C2. Durations of the moves outside the wind-up are the
+shortest within speed, acceleration and tilt, or longer where the swing asks for it.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from tetherperch.approach.swing import pendulum_frequency_rad_s
+from tetherperch.approach.windup import WindupPlan, plan_windup
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.physics.design import design_summary
 
-__all__ = ["ApproachPlan", "Quintic", "plan_approach"]
+__all__ = ["ApproachPlan", "Quintic", "plan_approach", "round_the_branch"]
 
 _LIMITS = ("speed", "acceleration", "tilt")
 
@@ -110,59 +118,126 @@ class ApproachPlan:
     peak_speed_mps: float
     peak_accel_mps2: float
     peak_tilt_rad: float
-    brake_clears_branch: bool  # False: braking in the air would pass the branch's y
+    brake_clears_branch: bool  # the rotors keep clear of the branch along the whole path
+    windup: WindupPlan  # the wind-up's phases and its predicted contact
 
 
 def _state(p, v=(0.0, 0.0, 0.0)) -> np.ndarray:
     return np.array([p, v, (0.0, 0.0, 0.0)], dtype=float)
 
 
-def plan_approach(sc: Scenario, swing: str = "inplane") -> ApproachPlan:
+def round_the_branch(
+    t0: float, duration: float, p0: np.ndarray, p1: np.ndarray, pieces: int = 8
+) -> list[Quintic]:
+    """Round the branch axis (y, z) = (0, 0) from ``p0`` to ``p1`` (CoM positions, (3,)) at
+    rest at both ends, starting at ``t0``: polar angle and radius move on a smoothstep;
+    ``pieces`` quintics matched to it (C2), each named "to-flip"."""
+    a0, a1 = math.atan2(p0[2], p0[1]), math.atan2(p1[2], p1[1])
+    a1 += 2.0 * math.pi * round((a0 - a1) / (2.0 * math.pi))  # the short way round
+    r0, r1 = math.hypot(p0[1], p0[2]), math.hypot(p1[1], p1[2])
+
+    def state(tau: float) -> np.ndarray:
+        u = tau / duration  # smoothstep 10u^3 - 15u^4 + 6u^5 and its derivatives
+        s = u**3 * (10 - 15 * u + 6 * u**2)
+        ds = 30 * u**2 * (1 - u) ** 2 / duration
+        dds = 60 * u * (1 - u) * (1 - 2 * u) / duration**2
+        a, r = a0 + (a1 - a0) * s, r0 + (r1 - r0) * s
+        da, dr, dda, ddr = (a1 - a0) * ds, (r1 - r0) * ds, (a1 - a0) * dds, (r1 - r0) * dds
+        e, n = np.array([math.cos(a), math.sin(a)]), np.array([-math.sin(a), math.cos(a)])
+        pos = r * e
+        vel = dr * e + r * da * n
+        acc = (ddr - r * da**2) * e + (2 * dr * da + r * dda) * n
+        x = p0[0] + (p1[0] - p0[0]) * s
+        return np.array(
+            [
+                [x, *pos],
+                [(p1[0] - p0[0]) * ds, *vel],
+                [(p1[0] - p0[0]) * dds, *acc],
+            ]
+        )
+
+    edges = np.linspace(0.0, duration, pieces + 1)
+    return [
+        _quintic(t0 + lo, hi - lo, state(lo), state(hi), "to-flip")
+        for lo, hi in itertools.pairwise(edges)
+    ]
+
+
+def plan_approach(
+    sc: Scenario,
+    swing: str = "inplane",
+    *,
+    windup: WindupPlan | None = None,
+    start_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> ApproachPlan:
     """Plan the approach for ``sc`` (§III-A, §V-C; figure-of-eight: §V-E).
 
     Args:
-        sc: the Scenario; reads approach (start distance, limits, figure-of-eight amplitude,
-            hold), the design (contact point and speed), drone (tilt limit, tether point),
-            tether, flip (start distance fraction), control (set-point rate), world.
+        sc: the Scenario; reads approach (start distance, wind-up, limits, figure-of-eight
+            amplitude, holds), tether, branch, drone (tilt limit, tether point), flip (start
+            distance fraction), control (set-point rate), world.
         swing: ``"inplane"`` (the paper's) or ``"figure8"``.
+        windup: fly this wind-up instead of :func:`plan_windup`'s (a perturbed one,
+            :func:`tetherperch.approach.windup.scaled_windup`).
+        start_offset_m: where the drone starts, off the §V-C start point (a perturbation).
 
     Returns:
         The :class:`ApproachPlan`, sampled at ``control.rate_hz``.
 
     Raises:
-        ConfigError: unknown swing, or a design without a contact point.
+        ConfigError: unknown swing, or a design the wind-up cannot swing onto the branch.
     """
     if swing not in ("inplane", "figure8"):
         raise ConfigError(f"--swing {swing!r}: expected inplane or figure8")
-    des, ap = design_summary(sc), sc.approach
-    if not (math.isfinite(des.drone_y_m) and math.isfinite(des.contact_speed_used_mps)):
-        raise ConfigError("approach: the design has no contact point (tether.length_m too short)")
-    off, v = sc.drone.attach_offset_m, des.contact_speed_used_mps
-    contact = np.array([0.0, des.drone_y_m, des.drone_z_m + off])  # CoM above the tether point
+    ap = sc.approach
+    wu = plan_windup(sc) if windup is None else windup
+    off = sc.drone.attach_offset_m
+    period = 2.0 * math.pi / pendulum_frequency_rad_s(sc)
     start = np.array([0.0, -ap.start_distance_m, sc.tether.length_m + off])
+    start = start + np.asarray(start_offset_m, dtype=float)
+    w0 = np.array([0.0, wu.start_y_m, wu.height_m + off])
+    above = np.array([0.0, wu.end_y_m, wu.height_m + off])
+    # the flip MDP's start (-L_free, 0): the CoM at branch height, L/2 beside it (§III-B)
     flip = np.array([0.0, -sc.flip.start_distance_fraction * sc.tether.length_m, 0.0])
     amp = ap.figure8_amplitude_m if swing == "figure8" else 0.0
 
-    def run(T: float, sign: float, t0: float = 0.0) -> Quintic:
-        # Straight run: rest -> contact speed over v T / 2 (smoothstep speed, peak a = 1.5 v/T);
-        # the figure-of-eight starts the run-up at +x and ends the brake at -x.
-        far = contact + np.array([-sign * amp, sign * 0.5 * v * T, 0.0])
-        moving = _state(contact, (0.0, v, 0.0))
-        a, b = (_state(far), moving) if sign < 0 else (moving, _state(far))
-        return _quintic(t0, T, a, b, "run-up" if sign < 0 else "brake")
+    def side(tau: float) -> np.ndarray:
+        # figure-of-eight: x = amp c (sin 2 pi u - sin 4 pi u / 2), u = tau / T: one lobe
+        # each way, at rest (position, velocity and acceleration 0) at both ends; c scales
+        # its peak (at u = 1/3 and 2/3) to amp.
+        u, w = tau / wu.duration_s, 2.0 * math.pi / wu.duration_s
+        c = amp / (math.sin(2.0 * math.pi / 3.0) - 0.5 * math.sin(4.0 * math.pi / 3.0))
+        a1, a2 = 2.0 * math.pi * u, 4.0 * math.pi * u
+        return c * np.array(
+            [
+                math.sin(a1) - 0.5 * math.sin(a2),
+                w * (math.cos(a1) - math.cos(a2)),
+                w**2 * (-math.sin(a1) + 2.0 * math.sin(a2)),
+            ]
+        )
 
-    runup, binding = _shortest(lambda T: run(T, -1.0), sc)
-    brake, _ = _shortest(lambda T: run(T, +1.0), sc)
-    r0 = runup.eval(np.array([0.0]))[0]
-    b1 = brake.eval(np.array([brake.duration_s]))[0]
-    descend, _ = _shortest(lambda T: _quintic(0.0, T, _state(start), _state(r0), "descend"), sc)
-    to_flip, _ = _shortest(lambda T: _quintic(0.0, T, _state(b1), _state(flip), "to-flip"), sc)
+    descend, _ = _shortest(lambda T: _quintic(0.0, T, _state(start), _state(w0), "descend"), sc)
+    # two swing periods at least: a slow move leaves the weight hanging still (docs)
+    descend = _quintic(
+        0.0, max(descend.duration_s, 2.0 * period), _state(start), _state(w0), "descend"
+    )
+    wind, y0, v0, tau = [], wu.start_y_m, 0.0, 0.0
+    names = ("wind-up back", "wind-up forward", "brake")
+    for dur, a, name in zip(wu.durations_s, wu.accels_mps2, names, strict=True):
+        y1, v1 = y0 + v0 * dur + 0.5 * a * dur**2, v0 + a * dur
+        s0, s1 = side(tau), side(tau + dur)
+        st0 = np.array([[s0[0], y0, w0[2]], [s0[1], v0, 0.0], [s0[2], a, 0.0]])
+        st1 = np.array([[s1[0], y1, w0[2]], [s1[1], v1, 0.0], [s1[2], a, 0.0]])
+        wind.append(_quintic(0.0, dur, st0, st1, name))
+        y0, v0, tau = y1, v1, tau + dur
+    des = design_summary(sc)
+    wait = ap.wrap_wait_factor * des.wrap_time_s if math.isfinite(des.wrap_time_s) else 2.0
     chain = [
         _quintic(0.0, max(ap.hold_s, 1e-3), _state(start), _state(start), "hold"),
         descend,
-        runup,
-        brake,
-        to_flip,
+        *wind,
+        _quintic(0.0, max(wait, 1e-3), _state(above), _state(above), "wrap"),
+        *round_the_branch(0.0, ap.to_flip_s, above, flip),
         _quintic(0.0, max(ap.hold_s, 1e-3), _state(flip), _state(flip), "hold"),
     ]
     segs, t0 = [], 0.0
@@ -178,8 +253,10 @@ def plan_approach(sc: Scenario, swing: str = "inplane") -> ApproachPlan:
             out[order][sel] = seg.eval(t[sel], order)
     g = sc.world.gravity_mps2
     tilt = np.arctan2(np.linalg.norm(out[2][:, :2], axis=1), g + out[2][:, 2])
-    # The drone's hub and rotors must stay on the -y side: its half diagonal plus the branch.
+    # The rotors must keep clear of the branch: half diagonal plus rotor radius from its axis,
+    # the CoM's distance from the axis (y, z) everywhere on the path.
     reach = 0.5 * sc.drone.diagonal_m + sc.drone.rotor_radius_m + sc.branch.radius_m
+    clear = float(np.linalg.norm(out[0][:, 1:], axis=1).min())
     return ApproachPlan(
         t_s=t,
         pos_m=out[0],
@@ -188,11 +265,23 @@ def plan_approach(sc: Scenario, swing: str = "inplane") -> ApproachPlan:
         yaw_rad=np.zeros(t.size),
         segments=tuple(segs),
         swing=swing,
-        contact_time_s=segs[2].t0_s + segs[2].duration_s,
-        contact_speed_mps=v,
-        binding_limit=binding,
+        contact_time_s=segs[2].t0_s + wu.contact_time_s,
+        contact_speed_mps=wu.weight_speed_mps,
+        binding_limit=_windup_binding(sc, wu),
         peak_speed_mps=float(np.linalg.norm(out[1], axis=1).max()),
         peak_accel_mps2=float(np.linalg.norm(out[2], axis=1).max()),
         peak_tilt_rad=float(tilt.max()),
-        brake_clears_branch=bool(b1[1] < -reach),
+        brake_clears_branch=bool(clear > reach),
+        windup=wu,
     )
+
+
+def _windup_binding(sc: Scenario, wu) -> str:
+    """The wind-up's limit nearest its bound: tension, contact speed or start distance."""
+    ap = sc.approach
+    use = {
+        "tension": ap.swing_min_tension_g / max(wu.min_tension_g, 1e-9),
+        "contact speed": wu.drone_speed_mps / ap.swing_max_contact_speed_mps,
+        "start distance": abs(wu.start_y_m + ap.start_distance_m) / ap.swing_start_tolerance_m,
+    }
+    return max(use, key=use.__getitem__)

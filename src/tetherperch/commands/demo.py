@@ -1,15 +1,17 @@
 """``tetherperch demo``: the whole story on the chosen preset (default: the paper's).
 
-Runs each stage that exists (design, energy, the flip baseline vs the shipped policy, the
-flight plan, and last the reproduce report with the twin's perch phase), writes its JSON and
-figures to ``--out`` (default ``tetherperch-out/``), shows progress as it goes and ends with
-a one-screen summary and the path of ``report.md``.
+Runs each stage (design, energy, the flip baseline vs the shipped policy, the flight plan,
+and last the reproduce report with one whole twin mission, flown in a background process from
+the start), writes its JSON and figures to ``--out`` (default ``tetherperch-out/``), shows
+progress as it goes and ends with a one-screen summary (with the twin mission's outcome and
+wraps), the path of its Fig. 8 and the path of ``report.md``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -18,6 +20,8 @@ from typing import Any
 
 from tetherperch.commands._output import _clean, out_dir
 from tetherperch.config import Scenario
+
+DEMO_MISSIONS = 1
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -30,7 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     from tetherperch.commands.reproduce import add_report_arguments
 
-    add_report_arguments(p)  # episodes, seed, perch seeds: the demo hands them to the report
+    # episodes, seed, missions: the demo hands them to the report; one twin mission keeps the
+    # demo under 3 minutes on a 2-core machine
+    add_report_arguments(p, missions=DEMO_MISSIONS)
 
 
 @dataclass
@@ -41,6 +47,7 @@ class _Context:
     label: Callable[[str], None]
     twin_skip: str  # why the report's twin stage is skipped ("" when it runs)
     started: float  # time.perf_counter() when the demo started
+    missions: Any = None  # reproduce.Missions, running since the start
     objects: dict[str, Any] = field(default_factory=dict)
 
 
@@ -83,12 +90,13 @@ def _report(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) ->
         out,
         episodes=args.episodes,
         seed=args.seed,
-        perch_seeds=args.perch_seeds,
+        missions=args.missions,
         options=options,
         skip_twin=ctx.twin_skip,
+        running=ctx.missions,
         step=lambda label: ctx.label(f"reproduce report: {label}"),
         made_by=f"tetherperch demo --episodes {args.episodes} --seed {args.seed} "
-        f"--perch-seeds {args.perch_seeds}{options}",
+        f"--missions {args.missions}{options}",
         started=ctx.started,
         design=ctx.objects["design"],
         energy=ctx.objects["energy"],
@@ -103,7 +111,7 @@ STAGES: list[tuple[str, str, Stage]] = [
     ("energy", "energy budget (§III-C)", _energy),
     ("flip", "flip-over, baseline vs the shipped SAC policy (§III-B, Fig. 7)", _flip),
     ("plan", "flight plan: approach + learned flip + disarm (ENU and PX4 NED)", _plan),
-    ("report", "reproduce report: the paper's claims and figures, twin perch phase", _report),
+    ("report", "reproduce report: the paper's claims and figures, twin mission", _report),
 ]
 
 
@@ -140,23 +148,55 @@ def _summary_rows(results: dict[str, dict[str, Any]]) -> list[tuple[str, str]]:
     rows += [
         ("plan duration / disarm at", f"{pl['duration_s']:.1f} s / {pl['disarm_time_s']:.1f} s"),
         (
-            "plan: brake clears branch",
-            "yes" if pl["brake_clears_branch"] else "NO: free-flight brake passes the branch",
+            "plan: rotors clear the branch",
+            "yes" if pl["brake_clears_branch"] else "NO: the approach passes the branch",
         ),
     ]
     rep = results["report"]
-    perch = rep["perch"]
     agree = sum(c["status"] == "agrees" for c in rep["claims"])
     rows += [
-        (
-            "twin perch phase (flip + hang)",
-            f"{perch['perched']}/{len(perch['seeds'])} perched ({perch['controller']})"
-            if not perch["skipped"]
-            else f"not run: {perch['skipped']}",
-        ),
+        *_mission_rows(rep["missions"]),
         ("paper claims that agree", f"{agree} of {len(rep['claims'])} (report.md)"),
     ]
     return rows
+
+
+def _mission_rows(m: dict[str, Any]) -> list[tuple[str, str]]:
+    """The twin missions' lines: the outcome (or k/K and the outcomes) and the wraps."""
+    label = f"twin mission ({m['swing']}, {m['controller']} flip)"
+    if m["skipped"]:
+        return [(label, f"not run: {m['skipped']}")]
+    n = len(m["seeds"])
+    if n == 1:
+        wrap = m["wrap_time_s"][0]  # None in JSON where not one turn
+        wt = f", wrap time {wrap:.2f} s" if wrap is not None and math.isfinite(wrap) else ""
+        return [
+            (label, f"{m['outcomes'][0]} (seed {m['seeds'][0]})"),
+            (
+                "twin mission: turns of the weight",
+                f"{m['wraps'][0]:.2f} ({m['wound_turns'][0]:.2f} wound on the branch{wt})",
+            ),
+        ]
+    counts: dict[str, int] = {}
+    for o in m["outcomes"]:
+        counts[o] = counts.get(o, 0) + 1
+    mean = sum(m["wraps"]) / n
+    return [
+        (
+            f"twin missions ({m['swing']}, {m['controller']} flip)",
+            f"{m['perched']}/{n} perched ({', '.join(f'{o} {c}' for o, c in counts.items())}; "
+            "paper: 16/21)",
+        ),
+        ("twin missions: mean turns of the weight", f"{mean:.2f}"),
+    ]
+
+
+def _fig8_path(out: Path, report: dict[str, Any]) -> Path | None:
+    """The twin mission's Fig. 8, where the report drew it."""
+    for f in report["figures"]:
+        if f["figure"] == "Fig. 8" and f["file"]:
+            return (out / f["file"]).resolve()
+    return None
 
 
 def run(args: argparse.Namespace, sc: Scenario) -> int:
@@ -165,9 +205,9 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from tetherperch.commands._output import print_table
-    from tetherperch.commands.reproduce import REPORT_MD, check
+    from tetherperch.commands.reproduce import MISSION_STEP, REPORT_MD, check, start_missions
 
-    twin_skip = check(sc, args.episodes, args.seed, args.perch_seeds)  # before any write
+    twin_skip = check(sc, args.episodes, args.seed, args.missions)  # before any write
     out = out_dir(args.out)
     assert out is not None
     console = Console(stderr=True)
@@ -180,18 +220,38 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         TimeElapsedColumn(),
         console=console,
     ) as progress:
-        task = progress.add_task("demo", total=len(STAGES))
-        ctx = _Context(lambda text: progress.update(task, description=text), twin_skip, t0)
-        for key, label, stage in STAGES:
-            progress.update(task, description=label)
-            results[key] = stage(sc, out, args, ctx)
-            (out / f"{key}.json").write_text(json.dumps(_clean(results[key]), indent=2) + "\n")
-            progress.advance(task)
+        # the report's twin missions count as steps: it advances one as each finishes
+        n_missions = 0 if twin_skip else args.missions
+        task = progress.add_task("demo", total=len(STAGES) + n_missions)
+
+        waiting = [False]  # the last label was the report waiting for a mission
+
+        def show(text: str) -> None:
+            if waiting[0]:
+                progress.advance(task)  # the mission it waited for has finished
+            waiting[0] = text.startswith(f"reproduce report: {MISSION_STEP}")
+            progress.update(task, description=text)
+
+        ctx = _Context(show, twin_skip, t0)
+        # the twin missions fly in background processes from the start (the longest part);
+        # the report stage collects them
+        ctx.missions = start_missions(sc, args.missions, twin_skip)
+        try:
+            for key, label, stage in STAGES:
+                progress.update(task, description=label)
+                results[key] = stage(sc, out, args, ctx)
+                (out / f"{key}.json").write_text(json.dumps(_clean(results[key]), indent=2) + "\n")
+                progress.advance(task)
+        finally:
+            ctx.missions.close()
     (out / "summary.json").write_text(json.dumps(_clean(results), indent=2) + "\n")
     print_table(
         f"tetherperch demo: {sc.name} preset ({time.perf_counter() - t0:.1f} s)",
         _summary_rows(results),
     )
     print(f"tables and figures: {out.resolve()}")
+    fig8 = _fig8_path(out, results["report"])
+    if fig8 is not None:
+        print(f"Fig. 8, the twin mission's path: {fig8}")
     print(f"report: {(out / REPORT_MD).resolve()}")
     return 0

@@ -128,8 +128,8 @@ def _rows(s: dict[str, Any]) -> list[tuple[str, str]]:
             "disarmed" if s["flip_success"] else f"FAILED: {s['flip_failure']}",
         ),
         (
-            "brake clears branch",
-            "yes" if s["brake_clears_branch"] else "NO: a free-flight brake passes the branch",
+            "rotors clear the branch",
+            "yes" if s["brake_clears_branch"] else "NO: the approach brings a rotor to the branch",
         ),
         ("approach -> flip jump", f"{s['joint_jump_m']:.3g} m"),
     ]

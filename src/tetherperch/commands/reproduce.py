@@ -1,11 +1,13 @@
 """``tetherperch reproduce``: every paper figure the project can draw and ``report.md``.
 
 Runs design (Eq. 1-2, Fig. 3, 5), energy (§III-C, Fig. 10), the flip with the baseline and
-the shipped policy (§V-B, Fig. 7), draws the reward weights of the shipped run (Fig. 4) and
-the twin's flip and hang (Fig. 9-like, needs mujoco), and writes ``report.md`` (and
-``report.json``): each claim of the paper, its number, ours, the command that gives ours and,
-where they differ, why. The twin's perch runs go in background processes while the rest runs.
-``demo`` calls :func:`produce` as its last stage with the results it already has.
+the shipped policy (§V-B, Fig. 7), draws the reward weights and history of the shipped run
+(Fig. 4, 6), flies whole missions in the twin (needs mujoco: approach, figure-of-eight
+wind-up and wrap, the baseline flip, disarm, hang; Fig. 8, 9 of the first, the 16/21 of all),
+and writes ``report.md`` (and ``report.json``): each claim of the paper, its number, ours, the
+command that gives ours and, where they differ, why. The twin's missions go in background
+processes while the rest runs. ``demo`` calls :func:`produce` as its last stage with the
+results it already has.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import json
 import shlex
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -24,11 +27,12 @@ from tetherperch.errors import UserError
 from tetherperch.report.reproduce import (
     Commands,
     FigureEntry,
-    PerchPhase,
     Report,
     ScheduleOnly,
+    TwinMissions,
     build_claims,
-    perch_phase,
+    skipped_missions,
+    twin_missions,
 )
 
 DEFAULT_OUT = "tetherperch-out/reproduce"
@@ -37,25 +41,31 @@ REPORT_JSON = "report.json"
 FIG3 = "fig3_geometry.png"
 FIG4 = "fig4_reward_weights.png"
 FIG6 = "fig6_reward_vs_baseline.png"
-FIG9 = "fig9_twin_flip_hang.png"
-MAX_PERCH_SEEDS = 16
-PERCH_CONTROLLER = "baseline"  # the controller that perches on the paper preset (docs/twin.md)
+FIG8 = "fig8_mission_path.png"
+FIG9 = "fig9_mission_attitude.png"
+MAX_MISSIONS = 100
+DEFAULT_MISSIONS = 2
+MISSION_CONTROLLER = "baseline"  # the controller that perches on the paper preset (docs/twin.md)
+MISSION_STEP = "twin mission ("  # the label of a step that waits for a mission (demo counts)
+MISSION_SWING = "figure8"  # §V-E's swing (`simulate`'s default)
 
 Step = Callable[[str], None]
 
 
-def add_report_arguments(p: argparse.ArgumentParser) -> None:
-    """The options the report reads (``reproduce`` and ``demo`` share them)."""
+def add_report_arguments(p: argparse.ArgumentParser, missions: int = DEFAULT_MISSIONS) -> None:
+    """The options the report reads (``reproduce`` and ``demo`` share them; ``missions``: the
+    default of ``--missions``)."""
     p.add_argument(
         "--episodes", type=int, default=200, help="flip episodes per controller (default: 200)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the first flip episode (0)")
     p.add_argument(
-        "--perch-seeds",
+        "--missions",
         type=int,
-        default=2,
+        default=missions,
         metavar="K",
-        help="twin perch-phase runs, seeds 0..K-1, ~30 s each, one per core; 0: none (default: 2)",
+        help="whole twin missions (figure-of-eight, baseline flip), seeds 0..K-1, 40-140 s "
+        f"each, one per core; 0: none (default: {missions})",
     )
 
 
@@ -78,7 +88,7 @@ def scenario_options(args: argparse.Namespace) -> str:
     return "".join(f" {shlex.quote(x)}" for x in parts)
 
 
-def check(sc: Scenario, episodes: int, seed: int, perch_seeds: int) -> str:
+def check(sc: Scenario, episodes: int, seed: int, missions: int) -> str:
     """Raise UserError/ConfigError before anything is written; return why the twin is skipped
     ("" when it runs)."""
     from tetherperch.commands.flip import _check as check_flip
@@ -91,48 +101,72 @@ def check(sc: Scenario, episodes: int, seed: int, perch_seeds: int) -> str:
             "--controller both (the shipped policy): needs stable-baselines3; expected the "
             "learn extra (pip install 'tetherperch[learn]')"
         )
-    if not 0 <= perch_seeds <= MAX_PERCH_SEEDS:
-        raise UserError(
-            f"--perch-seeds = {perch_seeds}: expected an integer in [0, {MAX_PERCH_SEEDS}]"
-        )
-    if perch_seeds == 0:
-        return "--perch-seeds 0"
+    if not 0 <= missions <= MAX_MISSIONS:
+        raise UserError(f"--missions = {missions}: expected an integer in [0, {MAX_MISSIONS}]")
+    if missions == 0:
+        return "--missions 0"
     try:
         import mujoco  # noqa: F401
     except ImportError as exc:
         return f"`import mujoco` failed ({exc}); pip install 'tetherperch[twin]'"
+    from tetherperch.approach import plan_approach
+    from tetherperch.config import ConfigError
     from tetherperch.twin.model import build_model
-    from tetherperch.twin.perch import wrapped_rope_nodes
 
     build_model(sc)  # the twin's own Scenario rules (ConfigError)
     try:
-        wrapped_rope_nodes(sc)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
+        plan_approach(sc, MISSION_SWING)  # a design the swing cannot wrap
+    except ConfigError as exc:
+        raise UserError(f"twin mission: {exc}") from None
     return ""
 
 
-def _perch_one(sc: Scenario, seed: int):
-    """One perch-phase run of the twin (a worker process)."""
-    from tetherperch.flip.evaluate import make_controller
-    from tetherperch.twin.perch import perch_run
+def _mission_one(sc: Scenario, seed: int, keep: bool):
+    """One whole twin mission (a worker process): (its row, the run when ``keep``)."""
+    from tetherperch.twin.mission import mission_batch
 
-    return perch_run(sc, make_controller(PERCH_CONTROLLER, sc), seed=seed)
+    rows, first = mission_batch(
+        sc, [seed], controller=MISSION_CONTROLLER, swing=MISSION_SWING, keep_first=keep
+    )
+    return rows[0], first
 
 
-def _start_perch(sc: Scenario, seeds: Sequence[int]):
-    """Start the perch runs in background processes: (pool, futures)."""
+@dataclass
+class Missions:
+    """Twin missions running in background processes (:func:`start_missions`)."""
+
+    seeds: list[int]
+    pool: Any  # a ProcessPoolExecutor, None when no missions run
+    futures: list  # one per seed: (its row, the run for the first)
+
+    def close(self) -> None:
+        """Stop the pool (cancels what has not started)."""
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+
+
+def start_missions(sc: Scenario, missions: int, skip_twin: str) -> Missions:
+    """Start missions 0..K-1 in background processes, unless the twin is skipped
+    (``skip_twin``, from :func:`check`); ``demo`` starts them before its first stage."""
+    seeds = list(range(missions)) if not skip_twin else []
+    if not seeds:
+        return Missions([], None, [])
+    return Missions(seeds, *_start_missions(sc, seeds))
+
+
+def _start_missions(sc: Scenario, seeds: Sequence[int]):
+    """Start the missions in background processes: (pool, futures); the first keeps its run."""
     import multiprocessing as mp
     import os
     from concurrent.futures import ProcessPoolExecutor
 
     jobs = max(1, min(len(seeds), os.cpu_count() or 1))
-    # forkserver: MuJoCo and torch do not survive a plain fork well (twin.perch.perch_batch)
+    # forkserver: MuJoCo and torch do not survive a plain fork well (twin.mission_batch)
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("forkserver"))
-    return pool, [pool.submit(_perch_one, sc, int(s)) for s in seeds]
+    return pool, [pool.submit(_mission_one, sc, int(s), i == 0) for i, s in enumerate(seeds)]
 
 
-TRAINING_JSON = "training.json"  # what `tetherperch train` writes beside its policy
+TRAINING_JSON = "flip_sac_training.json"  # `tetherperch train`'s training.json, as shipped
 _HISTORY_KEYS = {"history", "weights_log", "reference", "timesteps", "total_timesteps"}
 
 
@@ -153,9 +187,10 @@ def _read_json(path: Path) -> dict[str, Any]:
 def training_figures(sc: Scenario, out: Path, policies: Path) -> tuple[FigureEntry, str]:
     """Fig. 4 and Fig. 6 from what ships beside the policy (§III-B).
 
-    With a ``training.json`` (a TrainResult: history, applied weights, baseline reference)
-    both are drawn as ``train`` draws them; without one, Fig. 4 is the Scenario's schedule
-    over the shipped run's length (from its card) and Fig. 6 is not made.
+    With the shipped run's training history (:data:`TRAINING_JSON`, the ``training.json``
+    that ``train`` wrote: history, applied weights, baseline reference) both are drawn as
+    ``train`` draws them; without it, Fig. 4 is the Scenario's schedule over the shipped
+    run's length (from its card) and Fig. 6 is not made.
 
     Returns:
         (the Fig. 4 entry, a note on Fig. 6: "" when it was drawn).
@@ -208,9 +243,10 @@ def produce(
     *,
     episodes: int = 200,
     seed: int = 0,
-    perch_seeds: int = 2,
+    missions: int = DEFAULT_MISSIONS,
     options: str = "",
     skip_twin: str | None = None,
+    running: Missions | None = None,
     step: Step | None = None,
     made_by: str | None = None,
     started: float | None = None,
@@ -224,9 +260,11 @@ def produce(
         sc: the Scenario.
         out: an existing folder.
         episodes, seed: the flip batch per controller.
-        perch_seeds: twin perch runs, seeds 0..K-1.
+        missions: whole twin missions, seeds 0..K-1 (figure-of-eight, baseline flip).
         options: the Scenario options of the run, for the commands in the table.
         skip_twin: the result of :func:`check` (None: check here).
+        running: the missions, already started by :func:`start_missions` (None: start them
+            here); closed on return.
         step: called with a label as each step starts (progress).
         made_by, started: the command that makes the report and its ``time.perf_counter()``
             at the start (default: this ``reproduce`` call, now).
@@ -239,9 +277,9 @@ def produce(
     t0 = time.perf_counter() if started is None else started
     step = step or (lambda label: None)
     if skip_twin is None:
-        skip_twin = check(sc, episodes, seed, perch_seeds)
-    seeds = list(range(perch_seeds)) if not skip_twin else []
-    pool, futures = _start_perch(sc, seeds) if seeds else (None, [])
+        skip_twin = check(sc, episodes, seed, missions)
+    running = running or start_missions(sc, missions, skip_twin)
+    seeds, futures = running.seeds, running.futures
     try:
         step("design: Eq. 1-2, Fig. 3 geometry, Fig. 5 wrap time")
         if design is None:
@@ -270,31 +308,33 @@ def produce(
             flip = produce_flip(sc, out, "both", episodes, seed)
         step("Fig. 4 and 6: the shipped run's reward weights and history")
         fig4, fig6_note = training_figures(sc, out, _policies_dir())
-        runs = []
+        rows, first = [], None
         for i, fut in enumerate(futures):
-            step(f"twin perch phase ({PERCH_CONTROLLER}): run {i + 1} of {len(futures)}")
-            runs.append(fut.result())
+            step(f"{MISSION_STEP}{MISSION_SWING}, {MISSION_CONTROLLER}): {i + 1} of {len(futures)}")
+            row, run = fut.result()
+            rows.append(row)
+            first = run if run is not None else first
     finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
-    step("Fig. 9-like twin series, report.md")
+        running.close()
+    step("Fig. 8 and 9 of the first twin mission, report.md")
     if seeds:
-        perch = perch_phase(PERCH_CONTROLLER, seeds, runs)
+        twin = twin_missions(MISSION_CONTROLLER, MISSION_SWING, rows)
     else:
-        perch = PerchPhase(PERCH_CONTROLLER, (), (), (), (), skipped=skip_twin)
-    figures = _figures(sc, out, design, fig4, fig6_note, runs, perch)
+        twin = skipped_missions(MISSION_CONTROLLER, MISSION_SWING, skip_twin)
+    figures = _figures(sc, out, design, fig4, fig6_note, first, twin)
     flip_cmd = f"tetherperch flip --controller both --episodes {episodes} --seed {seed}{options}"
     commands = Commands(
         design=f"tetherperch design --json{options}",
         energy=f"tetherperch energy --json{options}",
         flip=f"{flip_cmd} --json",
-        perch=f"tetherperch reproduce --perch-seeds {max(perch_seeds, 1)}{options}",
+        missions=f"tetherperch simulate --runs {max(missions, 1)} --swing {MISSION_SWING} "
+        f"--controller {MISSION_CONTROLLER} --json{options}",
     )
     claims = build_claims(
         design,
         energy,
         flip,
-        perch,
+        twin,
         radius_m=sc.branch.radius_m,
         speed_factor=sc.approach.contact_speed_factor,
         commands=commands,
@@ -302,20 +342,24 @@ def produce(
     )
     notes = (
         *([fig6_note] if fig6_note else []),
-        "Fig. 8 and the full Fig. 9: not made. The twin's flown mission (approach and wrap, "
-        "then the flip) is not built yet; the Fig. 9-like figure is the perch phase only.",
-        "16/21 perched: not reproduced; the twin's Monte Carlo of whole missions needs the "
-        "flown approach and wrap.",
+        *(
+            [
+                "Fig. 8 and Fig. 9: not made, and 16/21 not compared: no twin missions "
+                f"({skip_twin})."
+            ]
+            if skip_twin
+            else []
+        ),
     )
     report = Report(
         scenario=sc.name,
         command=made_by
         or f"tetherperch reproduce --episodes {episodes} --seed {seed} "
-        f"--perch-seeds {perch_seeds}{options}",
+        f"--missions {missions}{options}",
         wall_s=time.perf_counter() - t0,
         claims=claims,
         figures=figures,
-        perch=perch,
+        missions=twin,
         notes=notes,
     )
     (out / REPORT_JSON).write_text(json.dumps(_clean(report.to_dict()), indent=2) + "\n")
@@ -324,38 +368,13 @@ def produce(
 
 
 def _figures(
-    sc: Scenario, out: Path, design, fig4: FigureEntry, fig6_note: str, runs, perch: PerchPhase
+    sc: Scenario, out: Path, design, fig4: FigureEntry, fig6_note: str, first, twin: TwinMissions
 ) -> tuple[FigureEntry, ...]:
     from tetherperch.commands.design import FIG_REGION, FIG_WRAP_TIME
     from tetherperch.commands.energy import FIGURE as FIG10
     from tetherperch.commands.flip import COMPARISON as FIG7
 
-    if runs:
-        from tetherperch.report.reproduce import plot_twin_flip_hang
-
-        first = runs[0]
-        plot_twin_flip_hang(
-            first,
-            out / FIG9,
-            f"Twin, flip and hang only (cf. Fig. 9): {PERCH_CONTROLLER}, seed "
-            f"{perch.seeds[0]}, {first.outcome}",
-        )
-        fig9 = FigureEntry(
-            "Fig. 9 (like)",
-            "twin, flip and hang only: roll and set-point, thrust, position",
-            FIG9,
-            "twin.perch.perch_run + report.reproduce.plot_twin_flip_hang",
-            "the perch phase from a wound start, not the flown manoeuvre; thrust in N, "
-            "not the paper's motor-load share",
-        )
-    else:
-        fig9 = FigureEntry(
-            "Fig. 9 (like)",
-            "twin, flip and hang only",
-            None,
-            "twin.perch.perch_run",
-            f"not run: {perch.skipped}",
-        )
+    fig8, fig9 = _mission_figures(sc, out, first, twin)
     theta = design.contact_angle_rad
     return (
         FigureEntry(
@@ -387,7 +406,9 @@ def _figures(
             "reward relative to the baseline during training",
             None if fig6_note else FIG6,
             "report.learn_figures.plot_relative_reward",
-            "the shipped policy ships no training history (below)" if fig6_note else "",
+            "the shipped policy ships no training history (below)"
+            if fig6_note
+            else f"the shipped run's evaluations, from policies/{TRAINING_JSON}",
         ),
         FigureEntry(
             "Fig. 7",
@@ -396,13 +417,7 @@ def _figures(
             "tetherperch flip --controller both --out",
             "planar flip model, nominal Scenario, first episode",
         ),
-        FigureEntry(
-            "Fig. 8",
-            "position over the whole flown manoeuvre",
-            None,
-            "-",
-            "the twin's flown mission is not built yet",
-        ),
+        fig8,
         fig9,
         FigureEntry(
             "Fig. 10",
@@ -415,8 +430,49 @@ def _figures(
     )
 
 
-def _progress_steps(perch_seeds: int, skip: str) -> int:
-    return 5 + (0 if skip else perch_seeds)
+def _mission_figures(
+    sc: Scenario, out: Path, first, twin: TwinMissions
+) -> tuple[FigureEntry, FigureEntry]:
+    """Fig. 8 and Fig. 9 of the first twin mission (or why not)."""
+    src8 = "twin.mission.mission_run + report.mission_figures.plot_mission_path"
+    src9 = "twin.mission.mission_run + report.mission_figures.plot_mission_attitude"
+    shows8 = "the drone's path from the start to the perch, side and top view, by phase"
+    shows9 = "roll, pitch and collective thrust over the whole mission, phases shaded"
+    why = twin.skipped or ("the first mission recorded nothing" if first is None else "")
+    if not why and first.t_s.size == 0:
+        why = f"the first mission recorded nothing ({first.outcome})"
+    if why:
+        return (
+            FigureEntry("Fig. 8", shows8, None, src8, f"not run: {why}"),
+            FigureEntry("Fig. 9", shows9, None, src9, f"not run: {why}"),
+        )
+    from tetherperch.report.mission_figures import plot_mission_attitude, plot_mission_path
+
+    plot_mission_path(first, out / FIG8, sc.branch.radius_m)
+    plot_mission_attitude(first, out / FIG9, sc.drone.max_thrust_n)
+    run = f"twin mission, seed {first.seed}, {first.outcome}"
+    return (
+        FigureEntry(
+            "Fig. 8",
+            shows8,
+            FIG8,
+            src8,
+            f"{run}: the paper's is a real flight's motion capture, with gaps; ours is the "
+            "simulated path, without gaps, its set-points dashed and the weight's path faint",
+        ),
+        FigureEntry(
+            "Fig. 9",
+            shows9,
+            FIG9,
+            src9,
+            f"{run}: the paper's is a real flight's log; ours is the twin's, thrust as a share "
+            "of full thrust",
+        ),
+    )
+
+
+def _progress_steps(missions: int, skip: str) -> int:
+    return 5 + (0 if skip else missions)
 
 
 def run(args: argparse.Namespace, sc: Scenario) -> int:
@@ -424,7 +480,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    skip = check(sc, args.episodes, args.seed, args.perch_seeds)
+    skip = check(sc, args.episodes, args.seed, args.missions)
     out = out_dir(args.out)
     assert out is not None
     console = Console(stderr=True)
@@ -435,7 +491,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         TimeElapsedColumn(),
         console=console,
     ) as progress:
-        task = progress.add_task("reproduce", total=_progress_steps(args.perch_seeds, skip))
+        task = progress.add_task("reproduce", total=_progress_steps(args.missions, skip))
         started = [False]
 
         def step(label: str) -> None:
@@ -449,7 +505,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             out,
             episodes=args.episodes,
             seed=args.seed,
-            perch_seeds=args.perch_seeds,
+            missions=args.missions,
             options=scenario_options(args),
             skip_twin=skip,
             step=step,

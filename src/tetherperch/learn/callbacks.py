@@ -20,7 +20,14 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tetherperch.config import Scenario
 from tetherperch.learn.schedule import RewardSchedule
 
-__all__ = ["CheckpointCallback", "CurriculumCallback", "EvalCallback", "EvalRecord", "score"]
+__all__ = [
+    "CheckpointCallback",
+    "CurriculumCallback",
+    "EvalCallback",
+    "EvalRecord",
+    "score",
+    "shortfalls",
+]
 
 EVAL_SEED = 100_000  # evaluation seeds during training; the final 500 use 0..499
 
@@ -91,16 +98,42 @@ class EvalRecord:
     score: float
 
 
+def shortfalls(ev: dict[str, Any], ref: dict[str, Any]) -> dict[str, float]:
+    """How far an evaluation is from each of issue 4's five targets: 0 where it is met, else
+    the relative gap, capped at 1 (so that 0 % success counts as far off as it can be)."""
+    base_success = max(ref["success_rate"], 1e-9)
+    energy_goal = 0.9 * ref["energy_j"]
+    return_goal = 1.18 * ref["return"]
+    strikes = ev["propeller_strikes"] + ev["rand_propeller_strikes"]
+
+    def gap(x: float) -> float:
+        return float(min(1.0, max(0.0, x))) if np.isfinite(x) else 1.0
+
+    return {
+        "success": gap((ref["success_rate"] - ev["success_rate"]) / base_success),
+        "rand_success": gap((0.99 - ev["rand_success_rate"]) / 0.99),
+        "energy": gap(ev["energy_j"] / energy_goal - 1.0),
+        "propeller": gap(strikes / 10.0),
+        "return": gap((return_goal - ev["return"]) / abs(return_goal)),
+    }
+
+
 def score(ev: dict[str, Any], ref: dict[str, Any]) -> float:
-    """Return ratio to the baseline, minus 10 for each target the evaluation misses."""
-    missed = (
-        (ev["success_rate"] < ref["success_rate"])
-        + (ev["rand_success_rate"] < 0.99)
-        + (ev["energy_j"] > 0.9 * ref["energy_j"])
-        + (ev["propeller_strikes"] + ev["rand_propeller_strikes"] > 0)
-        + (ev["return"] < 1.18 * ref["return"])
-    )
-    return ev["return"] / ref["return"] - 10.0 * missed
+    """Return ratio to the baseline (clipped to +-5), minus 100 for each target the
+    evaluation misses, minus twice the summed relative gaps to the missed targets
+    (:func:`shortfalls`, at most 5 in all).
+
+    A model that meets more targets always wins (100 outweighs the rest); among those that
+    miss the same number, the one closer to its missed targets wins, so a hovering policy
+    (0 % success: gaps of 1 on both success targets and on the energy) never beats one that
+    disarms but misses, say, the randomised success by a few episodes. The return alone is
+    no success measure. Among models that meet all five (score >= 1.18), the return decides.
+    """
+    gaps = shortfalls(ev, ref)
+    missed = sum(g > 0 for g in gaps.values())
+    ratio = ev["return"] / ref["return"]
+    ratio = float(np.clip(ratio, -5.0, 5.0)) if np.isfinite(ratio) else -5.0
+    return ratio - 100.0 * missed - 2.0 * sum(gaps.values())
 
 
 def summarise(evn, evr) -> dict[str, Any]:

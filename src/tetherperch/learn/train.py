@@ -129,6 +129,8 @@ def _new_model(sc: Scenario, env, seed: int, tb: Path | None):
         gamma=lc.gamma,
         train_freq=1,
         gradient_steps=lc.gradient_steps,
+        ent_coef=f"auto_{lc.ent_coef_init!r}",
+        target_entropy=float(lc.target_entropy),
         replay_buffer_class=RelabelReplayBuffer,
         replay_buffer_kwargs={
             "reward_scale": lc.reward_scale,

@@ -2,10 +2,10 @@
 
 Pure functions from one run's results to the rows of ``report.md``: the design summary
 (§III-A Eq. 1 contact angle, §V-A wrap time, Fig. 3, 5), the flip evaluation (§V-B reward
-over the baseline, Fig. 7), the twin's perch phase (§V-C, flip and hang only), the energy
-budget (§III-C flight time, §VI break-even, Fig. 10). Nothing here computes physics: every
-number of "ours" is read from a result passed in, so a report states what that run found.
-:func:`plot_twin_flip_hang` draws the Fig. 9-like series of one twin run.
+over the baseline, Fig. 7), the twin's whole missions (§V-C: approach, wrap, flip, disarm,
+hang; the 16/21), the energy budget (§III-C flight time, §VI break-even, Fig. 10). Nothing
+here computes physics: every number of "ours" is read from a result passed in, so a report
+states what that run found.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from tetherperch.physics.design import PAPER_CONTACT_ANGLE_RAD, PAPER_WRAP_TIME_S
@@ -22,18 +21,16 @@ if TYPE_CHECKING:
     from tetherperch.flip.evaluate import FlipEvaluation
     from tetherperch.physics.design import DesignSummary
     from tetherperch.physics.energy import EnergyBudget
-    from tetherperch.twin.perch import PerchRun
 
 __all__ = [
     "ABOUT",
     "Claim",
     "FigureEntry",
-    "PerchPhase",
     "Report",
     "ScheduleOnly",
+    "TwinMissions",
     "build_claims",
-    "perch_phase",
-    "plot_twin_flip_hang",
+    "twin_missions",
 ]
 
 #: "about", "roughly", "at least": ours agrees when within this share of the paper's number.
@@ -44,6 +41,8 @@ ANGLE_TOL_RAD = 1e-3
 PAPER_REWARD_RATIO = 1.18
 #: §V-C: "Sixteen out of these twenty-one attempts resulted in successful perching".
 PAPER_PERCHED = (16, 21)
+#: The twin's perched share agrees with the paper's 16/21 within this many percentage points.
+PERCHED_TOL = 0.15
 #: §III-C: "we assume that the tether increases the weight of the drone by 8 %".
 PAPER_ADDED_MASS_FRACTION = 0.08
 #: §III-C: "an increase in weight of approximately 8 % reduces flight time by roughly 12 %".
@@ -85,34 +84,71 @@ class FigureEntry:
 
 
 @dataclass(frozen=True)
-class PerchPhase:
-    """The twin's perch phase (wrapped start, flip, disarm, hang) over a few seeds (§V-C).
+class TwinMissions:
+    """Whole missions in the MuJoCo twin (approach, wrap, flip, disarm, hang; §V-C), one per
+    seed: the rows of :func:`tetherperch.twin.mission.mission_batch`, as columns."""
 
-    Not the paper's 16/21: that counts whole flown manoeuvres, whose failures were in the wrap.
-    """
-
-    controller: str
+    controller: str  # the flip controller
+    swing: str  # "inplane" or "figure8"
     seeds: tuple[int, ...]
-    outcomes: tuple[str, ...]  # twin.perch.PERCH_OUTCOMES, one per seed
-    disarm_time_s: tuple[float, ...]  # nan: never disarmed
-    energy_j: tuple[float, ...]
-    skipped: str = ""  # why it was not run ("" when it was)
+    outcomes: tuple[str, ...]  # twin.mission.MISSION_OUTCOMES, one per seed
+    wraps: tuple[float, ...]  # turns of the weight round the branch
+    wound_turns: tuple[float, ...]  # rope lying on the branch at the end of the wrap hover
+    wrap_time_s: tuple[float, ...]  # contact to the weight's last full turn; nan: none
+    disarm_time_s: tuple[float, ...]  # mission time of the disarm; nan: never
+    flip_energy_j: tuple[float, ...]
+    skipped: str = ""  # why they were not run ("" when they were)
 
     @property
     def perched(self) -> int:
         """Runs whose outcome is ``perched``."""
         return sum(o == "perched" for o in self.outcomes)
 
+    @property
+    def mean_wrap_time_s(self) -> float:
+        """Mean wrap time over the runs with a full turn (nan: none), as
+        ``summarize_missions``."""
+        t = [x for x in self.wrap_time_s if math.isfinite(x)]
+        return sum(t) / len(t) if t else math.nan
 
-def perch_phase(controller: str, seeds: Sequence[int], runs: Sequence[PerchRun]) -> PerchPhase:
-    """Summarise :func:`~tetherperch.twin.perch.perch_run` results, one per seed."""
-    return PerchPhase(
+    @property
+    def mean_wraps(self) -> float:
+        return sum(self.wraps) / len(self.wraps) if self.wraps else math.nan
+
+    def counts(self) -> dict[str, int]:
+        """Outcome -> runs: ``perched`` first, then the failures in the order first seen."""
+        out: dict[str, int] = {"perched": self.perched} if self.perched else {}
+        for o in self.outcomes:
+            if o != "perched":
+                out[o] = out.get(o, 0) + 1
+        return out
+
+
+def twin_missions(controller: str, swing: str, rows: Sequence[dict]) -> TwinMissions:
+    """Columns of ``mission_batch`` rows (one dict per seed, in seed order)."""
+
+    def col(key: str) -> tuple[float, ...]:
+        return tuple(float(r[key]) for r in rows)
+
+    return TwinMissions(
         controller=controller,
-        seeds=tuple(int(s) for s in seeds),
-        outcomes=tuple(r.outcome for r in runs),
-        disarm_time_s=tuple(float(r.disarm_time_s) for r in runs),
-        energy_j=tuple(float(r.energy_j) for r in runs),
+        swing=swing,
+        seeds=tuple(int(r["seed"]) for r in rows),
+        outcomes=tuple(str(r["outcome"]) for r in rows),
+        wraps=col("wraps"),
+        wound_turns=col("wound_turns"),
+        wrap_time_s=col("wrap_time_s"),
+        disarm_time_s=col("disarm_time_s"),
+        flip_energy_j=col("flip_energy_j"),
     )
+
+
+def skipped_missions(controller: str, swing: str, why: str) -> TwinMissions:
+    """No missions run, and why."""
+    return TwinMissions(controller, swing, (), (), (), (), (), (), (), skipped=why)
+
+
+_SWING_NAMES = {"figure8": "figure-of-eight", "inplane": "in-plane"}
 
 
 @dataclass(frozen=True)
@@ -167,8 +203,17 @@ def contact_angle_claim(d: DesignSummary, radius_m: float, command: str) -> Clai
     )
 
 
-def wrap_time_claim(d: DesignSummary, radius_m: float, speed_factor: float, command: str) -> Claim:
-    """§V-A: "approximately 1.6 s on average ... to make three wraps" (r = 0.036 m)."""
+def wrap_time_claim(
+    d: DesignSummary,
+    radius_m: float,
+    speed_factor: float,
+    command: str,
+    twin: TwinMissions | None = None,
+) -> Claim:
+    """§V-A: "approximately 1.6 s on average ... to make three wraps" (r = 0.036 m).
+
+    Ours is the design calculator's time; with ``twin`` (missions run) the twin's measured
+    mean wrap time is given beside it in the row's text and values."""
     status = _close(d.wrap_time_s, PAPER_WRAP_TIME_S)
     free = d.paper_wrap_time_gravity_free_s
     if status == AGREES:
@@ -182,22 +227,36 @@ def wrap_time_claim(d: DesignSummary, radius_m: float, speed_factor: float, comm
     same_branch = abs(radius_m - PAPER_BRANCH_RADIUS_M) < 1e-9 and d.wraps == PAPER_WRAPS
     if not same_branch:
         why += f"; this Scenario: r = {radius_m:.3f} m, {d.wraps} wraps"
+    ours = (
+        f"{_s(d.wrap_time_s, '.2f', ' s')} ({d.wraps} wraps, r = {radius_m:.3f} m, at "
+        f"{d.contact_speed_used_mps:.2f} m/s); gravity-free at π/2: {_s(free, '.2f', ' s')}"
+    )
+    values = {
+        "wrap_time_s": d.wrap_time_s,
+        "paper_wrap_time_gravity_free_s": free,
+        "contact_speed_used_mps": d.contact_speed_used_mps,
+        "wraps": d.wraps,
+    }
+    if twin is not None and twin.seeds:
+        n = len(twin.seeds)
+        ours += (
+            f"; twin, {n} {_SWING_NAMES.get(twin.swing, twin.swing)} mission{'s' * (n > 1)}: "
+            f"mean {_s(twin.mean_wrap_time_s, '.2f', ' s')} from contact to the weight's last "
+            f"full turn ({twin.mean_wraps:.2f} turns, `tetherperch simulate` → "
+            "`mean_wrap_time_s`)"
+        )
+        values["twin_mean_wrap_time_s"] = twin.mean_wrap_time_s
+        values["twin_mean_wraps"] = twin.mean_wraps
     return Claim(
         key="wrap_time",
         claim=f"time for {PAPER_WRAPS} wraps on an r = {PAPER_BRANCH_RADIUS_M} m branch (§V-A)",
         paper=f"about {PAPER_WRAP_TIME_S:g} s",
-        ours=f"{_s(d.wrap_time_s, '.2f', ' s')} ({d.wraps} wraps, r = {radius_m:.3f} m, at "
-        f"{d.contact_speed_used_mps:.2f} m/s); gravity-free at π/2: {_s(free, '.2f', ' s')}",
+        ours=ours,
         command=command,
         keys=("wrap_time_s", "paper_wrap_time_gravity_free_s"),
         status=status,
         why=why,
-        values={
-            "wrap_time_s": d.wrap_time_s,
-            "paper_wrap_time_gravity_free_s": free,
-            "contact_speed_used_mps": d.contact_speed_used_mps,
-            "wraps": d.wraps,
-        },
+        values=values,
     )
 
 
@@ -246,32 +305,66 @@ def reward_claim(
     )
 
 
-def perch_claim(perch: PerchPhase, command: str) -> Claim:
-    """§V-C: 16 of 21 flown manoeuvres perched; ours: the twin's perch phase only."""
-    n, k = len(perch.seeds), perch.perched
-    if perch.skipped:
-        ours = f"perch phase not run: {perch.skipped}"
-        status = NOT_RUN
+def perched_claim(twin: TwinMissions, command: str) -> Claim:
+    """§V-C: 16 of 21 flown manoeuvres perched; ours: k of K whole missions in the twin.
+
+    Not comparable with fewer than 21 runs (too few to compare a rate); from 21 on, agrees
+    when the twin's share is within :data:`PERCHED_TOL` of 16/21."""
+    n, k = len(twin.seeds), twin.perched
+    paper_k, paper_n = PAPER_PERCHED
+    paper_rate = paper_k / paper_n
+    swing = _SWING_NAMES.get(twin.swing, twin.swing)
+    rate = k / n if n else math.nan
+    if twin.skipped:
+        ours, status = f"twin missions not run: {twin.skipped}", NOT_RUN
+        why = "the twin's whole missions were not flown in this run"
     else:
-        seeds = ", ".join(str(s) for s in perch.seeds)
-        disarm = ", ".join(_s(t, ".2f") for t in perch.disarm_time_s)
+        counts = ", ".join(f"{o} {c}" for o, c in twin.counts().items())
         ours = (
-            f"perch phase only (twin: wound start, flip, disarm, hang; {perch.controller}): "
-            f"{k}/{n} perched (seeds {seeds}; disarm at {disarm} s)"
+            f"{k}/{n} whole missions perched in the twin ({swing} swing, {twin.controller} "
+            f"flip; {rate:.0%}; {counts})"
         )
-        status = NOT_COMPARABLE
+        failures = {o: c for o, c in twin.counts().items() if o != "perched"}
+        if n < paper_n:
+            status = NOT_COMPARABLE
+            why = (
+                f"{n} run{'s' * (n != 1)} are too few to compare a rate with the paper's "
+                f"{paper_n} real flights; `--missions {paper_n}` or more compares it"
+            )
+        elif abs(rate - paper_rate) <= PERCHED_TOL:
+            status = AGREES
+            why = f"within {PERCHED_TOL:.0%} points of the paper's {paper_rate:.0%}"
+        else:
+            status = DIFFERS
+            if rate > paper_rate:
+                why = (
+                    f"the twin perches more often ({rate:.0%} vs {paper_rate:.0%}): its "
+                    "perturbations (start, wind-up timing and push, a gust, motion-capture "
+                    "noise; ranges in `[twin]`) are not the flight arena's"
+                )
+            else:
+                worst = max(failures, key=lambda o: failures[o])
+                why = (
+                    f"the twin perches less often ({rate:.0%} vs {paper_rate:.0%}); most "
+                    f"failures: {worst} ({failures[worst]} of {n - k})"
+                )
     return Claim(
         key="perched",
         claim="flown manoeuvres that perched, flight arena (§V-C)",
-        paper=f"{PAPER_PERCHED[0]}/{PAPER_PERCHED[1]}",
+        paper=f"{paper_k}/{paper_n}",
         ours=ours,
         command=command,
-        keys=("perch.outcomes",),
+        keys=("success_rate", "outcomes"),
         status=status,
-        why=f"the twin's flown approach and wrap are not built yet, and the paper's "
-        f"{PAPER_PERCHED[1] - PAPER_PERCHED[0]} failures were in the wrap; this counts only "
-        "the phases after it, not the paper's measure",
-        values={"perched": k, "runs": n, "outcomes": list(perch.outcomes)},
+        why=why,
+        values={
+            "perched": k,
+            "runs": n,
+            "success_rate": rate,
+            "outcomes": list(twin.outcomes),
+            "swing": twin.swing,
+            "controller": twin.controller,
+        },
     )
 
 
@@ -337,14 +430,14 @@ class Commands:
     design: str
     energy: str
     flip: str
-    perch: str
+    missions: str
 
 
 def build_claims(
     design: DesignSummary,
     energy: EnergyBudget,
     flip: dict[str, FlipEvaluation],
-    perch: PerchPhase,
+    missions: TwinMissions,
     *,
     radius_m: float,
     speed_factor: float,
@@ -357,11 +450,11 @@ def build_claims(
     """
     return (
         contact_angle_claim(design, radius_m, commands.design),
-        wrap_time_claim(design, radius_m, speed_factor, commands.design),
+        wrap_time_claim(design, radius_m, speed_factor, commands.design, missions),
         reward_claim(
             flip["baseline"], flip["policy"], commands.flip, shipped_scenario=shipped_scenario
         ),
-        perch_claim(perch, commands.perch),
+        perched_claim(missions, commands.missions),
         flight_time_claim(energy, commands.energy),
         break_even_claim(energy, commands.energy),
     )
@@ -380,17 +473,19 @@ class Report:
     wall_s: float
     claims: tuple[Claim, ...]
     figures: tuple[FigureEntry, ...]
-    perch: PerchPhase
+    missions: TwinMissions
     notes: tuple[str, ...] = field(default=())
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready (non-finite floats are cleaned by the writer)."""
         d = asdict(self)
-        d["perch"]["perched"] = self.perch.perched
+        d["missions"]["perched"] = self.missions.perched
+        d["missions"]["mean_wrap_time_s"] = self.missions.mean_wrap_time_s
         return d
 
     def markdown(self) -> str:
-        """``report.md``: the claims table, the figures, the perch phase, what is missing."""
+        """``report.md``: the claims table, the figures, the twin's missions, what is
+        missing."""
         agree = sum(c.status == AGREES for c in self.claims)
         lines = [
             "# tetherperch reproduce: the paper's claims against this project",
@@ -416,52 +511,40 @@ class Report:
             file = f"[{f.file}]({f.file})" if f.file else "not made"
             cells = (f.figure, file, f.shows, f"`{f.source}`", f.note)
             lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
-        lines += ["", "## The twin's perch phase (flip and hang only, §V-C)", ""]
-        p = self.perch
-        if p.skipped:
-            lines.append(f"Not run: {p.skipped}.")
+        m = self.missions
+        swing = _SWING_NAMES.get(m.swing, m.swing)
+        lines += ["", "## The twin's missions (§IV-V, the 16/21 of §V-C)", ""]
+        if m.skipped:
+            lines.append(f"Not run: {m.skipped}.")
         else:
             lines += [
-                f"Controller `{p.controller}`, wound start; {p.perched}/{len(p.seeds)} perched. "
-                "This is not the paper's 16/21, which counts whole flown manoeuvres.",
+                f"Whole missions in the MuJoCo twin (approach, {swing} wind-up and throw, wrap, "
+                f"the way round, the `{m.controller}` flip, disarm, hang), perturbed by their "
+                f"seed; {m.perched}/{len(m.seeds)} perched. The paper's 16/21 are real flights.",
                 "",
-                "| seed | outcome | disarm [s] | flip energy [J] |",
-                "| ---: | --- | ---: | ---: |",
+                "| seed | outcome | turns of the weight | rope wound [turns] | wrap time [s] "
+                "| disarm [s] | flip energy [J] |",
+                "| ---: | --- | ---: | ---: | ---: | ---: | ---: |",
             ]
-            for s, o, t, e in zip(p.seeds, p.outcomes, p.disarm_time_s, p.energy_j, strict=True):
-                lines.append(f"| {s} | {o} | {_s(t, '.2f')} | {_s(e, '.1f')} |")
+            for s, o, w, wt, tw, td, e in zip(
+                m.seeds,
+                m.outcomes,
+                m.wraps,
+                m.wound_turns,
+                m.wrap_time_s,
+                m.disarm_time_s,
+                m.flip_energy_j,
+                strict=True,
+            ):
+                lines.append(
+                    f"| {s} | {o} | {w:.2f} | {wt:.2f} | {_s(tw, '.2f')} | {_s(td, '.2f')} "
+                    f"| {_s(e, '.1f')} |"
+                )
+            lines += [
+                "",
+                "Wrap time: first contact to the weight's last full turn; disarm: mission time.",
+            ]
         if self.notes:
             lines += ["", "## Not reproduced", ""]
             lines += [f"- {n}" for n in self.notes]
         return "\n".join(lines) + "\n"
-
-
-def plot_twin_flip_hang(run: PerchRun, path: Path, title: str) -> Path:
-    """Fig. 9-like: roll and its set-point, thrust, position of one twin flip-and-hang.
-
-    The paper's Fig. 9 is the whole flown manoeuvre with a dimensionless thrust; this is the
-    twin's perch phase only (from the wound start), thrust in newtons; the disarm is marked.
-    """
-    import numpy as np
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(7.0, 7.2), layout="constrained")
-    ax_roll, ax_thrust, ax_pos = fig.subplots(3, 1, sharex=True)
-    ax_roll.plot(run.t_s, run.roll_rad, color="C0", label="roll")
-    ax_roll.plot(run.t_s, run.roll_setpoint_rad, color="C1", ls="--", label="roll set-point")
-    ax_roll.axhline(np.pi, color="0.6", lw=0.8)
-    ax_roll.set_ylabel("roll [rad]")
-    ax_thrust.step(run.t_s, run.thrust_n, where="post", color="C2", label="collective thrust")
-    ax_thrust.set_ylabel("thrust [N]")
-    ax_pos.plot(run.t_s, run.pos_m[:, 1], color="C3", label="y (branch at 0)")
-    ax_pos.plot(run.t_s, run.pos_m[:, 2], color="C4", label="z (branch at 0)")
-    ax_pos.set_ylabel("drone position [m]")
-    ax_pos.set_xlabel("time since the flip started [s]")
-    for ax in (ax_roll, ax_thrust, ax_pos):
-        if math.isfinite(run.disarm_time_s):
-            ax.axvline(run.disarm_time_s, color="k", lw=0.8, ls=":", label="disarm")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
-    ax_roll.set_title(title, fontsize=10)
-    fig.savefig(path, dpi=120)
-    return path

@@ -100,7 +100,7 @@ def check_run(
     """The command-line checks, before anything is written.
 
     Raises:
-        UserError: a bad backend, address, jobs or output folder; a missing twin.
+        UserError: a bad backend, address, jobs or output folder; the twin stage without mujoco.
     """
     if backend not in BACKENDS:
         raise UserError(f"--backend {backend!r}: expected one of {', '.join(BACKENDS)}")
@@ -119,10 +119,10 @@ def check_run(
             f"--out {str(out)!r}: holds a sweep's {TABLE} already; expected --resume to "
             f"finish it, or another folder"
         )
-    if spec.stages.twin and importlib.util.find_spec("tetherperch.twin.mission") is None:
+    if spec.stages.twin and importlib.util.find_spec("mujoco") is None:
         raise UserError(
-            f"{spec.path}: [stages.twin]: tetherperch.twin.mission is not in this install; "
-            f"expected a tetherperch with the twin mission, or no [stages.twin]"
+            f"{spec.path}: [stages.twin]: needs mujoco; expected the twin extra "
+            f"(pip install 'tetherperch[twin]'), or no [stages.twin]"
         )
 
 

@@ -83,6 +83,7 @@ class TwinStage:
 
     runs: int = 8
     jobs: int = 1
+    swing: str = "figure8"  # the approach's swing: "inplane" (the paper's) or "figure8"
 
 
 @dataclass(frozen=True)
@@ -302,10 +303,12 @@ def _stages(data: dict[str, Any], r: _Reader, controller: str) -> Stages:
             r.boolean("stages.flip.randomize", t.get("randomize", False)),
         )
     if "twin" in st:
-        t = r.table(st, "stages.twin", ("runs", "jobs"))
+        t = r.table(st, "stages.twin", ("runs", "jobs", "swing"))
+        swing = r.choice("stages.twin.swing", t.get("swing", "figure8"), ("inplane", "figure8"))
         out["twin"] = TwinStage(
             r.integer("stages.twin.runs", t.get("runs", 8), 1, 1_000_000),
             r.integer("stages.twin.jobs", t.get("jobs", 1), 1, 1024),
+            swing,
         )
     return Stages(**out)
 

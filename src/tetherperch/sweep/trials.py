@@ -30,6 +30,7 @@ import numpy as np
 
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.sweep.spec import ALIASES, Stages
+from tetherperch.twin.mission import MISSION_OUTCOMES
 
 __all__ = [
     "HEADLINE",
@@ -51,15 +52,9 @@ HEADLINE: tuple[str, ...] = (
     "energy_per_perch_j",
 )
 TAIL_COLUMNS: tuple[str, ...] = ("wall_s", "host", "extra")
-#: Outcome names of ``twin.mission.monte_carlo`` (``outcome_<name>`` counts).
-TWIN_OUTCOMES: tuple[str, ...] = (
-    "perched",
-    "no_wrap",
-    "self_strike",
-    "slip",
-    "branch_strike",
-    "propeller_strike",
-)
+#: Outcome names of ``twin.mission.monte_carlo`` (``outcome_<name>`` counts); the module
+#: imports no MuJoCo until a mission runs.
+TWIN_OUTCOMES: tuple[str, ...] = MISSION_OUTCOMES
 _FLIP_METRICS = (
     "success_rate",
     "mean_return",
@@ -120,6 +115,8 @@ def metric_columns(stages: Stages) -> list[str]:
     if stages.twin:
         cols += ["twin_success_rate", "twin_runs"]
         cols += [f"twin_outcome_{n}" for n in TWIN_OUTCOMES]
+        cols += ["twin_mean_wraps", "twin_mean_wound_turns", "twin_mean_wrap_time_s"]
+        cols += ["twin_real_time_factor"]
     return cols
 
 
@@ -241,11 +238,23 @@ def _flip(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
 
 
 def _twin(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
+    from tetherperch.approach import plan_approach
     from tetherperch.twin.mission import monte_carlo  # lazy: mujoco
 
     ts = trial.stages.twin
+    try:
+        plan_approach(sc, ts.swing)
+    except ConfigError:
+        # the wind-up cannot swing this kit onto the branch: no mission can perch
+        out = {"twin_success_rate": 0.0, "twin_runs": 0}
+        return out | {f"twin_outcome_{n}": 0 for n in TWIN_OUTCOMES}
     res = monte_carlo(
-        sc, ts.runs, seed=trial.seed, controller=_controller(trial.controller, got), jobs=ts.jobs
+        sc,
+        ts.runs,
+        seed=trial.seed,
+        controller=_controller(trial.controller, got),
+        jobs=ts.jobs,
+        swing=ts.swing,
     )
     return {f"twin_{k}": v for k, v in res.items()}
 

@@ -14,8 +14,8 @@ hanging rest point, roll near pi, slow), thrust goes to zero and it hangs for
 
 Outcomes: ``perched``; ``propeller_strike`` (a rotor disc touches the tether or weight while
 armed); ``branch_strike`` (hub or rotor disc touches the branch while armed); ``slip`` (the
-rope moves round the branch: the weight rises during the flip, or the weight rises or the
-drone drops while it hangs);
+wound rope slides round the branch by more than ``twin.slip_tolerance_m``, measured at the
+capsule in the middle of the wound run, during the flip or over the hang's second half);
 ``no_disarm`` (the disarm test is not met before ``flip.t_max_s``); ``unstable`` (MuJoCo's
 integrator reported a bad acceleration: a numerical failure, never counted as a perch).
 """
@@ -43,9 +43,12 @@ __all__ = [
     "PERCH_OUTCOMES",
     "PerchRun",
     "drone_state",
+    "flip_and_hang",
     "perch_batch",
     "perch_run",
+    "pitch_rad",
     "roll_rad",
+    "spare_wrap_m",
     "summarize",
     "wrapped_rope_nodes",
 ]
@@ -158,6 +161,11 @@ def roll_rad(rot: np.ndarray) -> float:
     return math.atan2(-rot[1, 2], rot[2, 2])
 
 
+def pitch_rad(rot: np.ndarray) -> float:
+    """Pitch of the body (ZYX Euler): -asin of the body x axis' world z component."""
+    return -math.asin(float(np.clip(rot[2, 0], -1.0, 1.0)))
+
+
 def drone_state(tm: TwinModel, data) -> DroneState:
     """The drone's state from MuJoCo (free joint: world position, body angular velocity)."""
     q, v = tm.free_qpos, tm.free_dof
@@ -221,10 +229,9 @@ def perch_run(
     import mujoco
 
     from tetherperch.flip.env import FlipCore
-    from tetherperch.physics.energy import electrical_power_w
 
     rng = np.random.default_rng(seed)
-    f, tw = sc.flip, sc.twin
+    f = sc.flip
     tm = tm or build_model(sc)
     m = tm.model
     data = mujoco.MjData(m)
@@ -238,21 +245,9 @@ def perch_run(
 
     core = FlipCore(sc, 1)
     core.reset(seeds=[seed])
-    target = core.target[0]
     params = control_params(sc, carried_mass_kg=0.0)
-    max_thrust = params.max_thrust_n
-    thrust = f.thrust_fraction * max_thrust
     dt = m.opt.timestep
     inner = max(1, round(1.0 / (sc.control.rate_hz * dt)))
-    outer = max(1, round(1.0 / (f.control_rate_hz * dt)))
-    rope = set(tm.segment_geoms.tolist()) | {tm.weight_geom}
-    rotors = set(tm.rotor_geoms.tolist())
-    drone_geoms = rotors | {tm.hub_geom}
-    branch = {tm.branch_geom}
-    bad = mujoco.mjtWarning.mjWARN_BADQACC
-
-    def unstable() -> bool:
-        return bool(data.warning[bad].number)
 
     # hold the flip start (the drone carries nothing: the weight hangs from the branch)
     # the flip MDP's start scatter: where the drone holds its start point
@@ -265,22 +260,164 @@ def perch_run(
         mujoco.mj_step(m, data)
     worst = penetration_m(tm, data, sc)
 
+    rows: list[tuple] = []
+    outcome, disarm_t, energy, worst = flip_and_hang(
+        sc,
+        tm,
+        data,
+        controller,
+        rng,
+        target=core.target[0],
+        rows=rows,
+        worst=worst,
+        slide_limit_m=spare_wrap_m(sc, phi / (2.0 * math.pi)),
+    )
+    cols = list(zip(*rows, strict=True)) if rows else [[] for _ in range(7)]
+    return PerchRun(
+        outcome=outcome,
+        wrap_angle_rad=phi,
+        disarm_time_s=disarm_t,
+        energy_j=energy,
+        max_penetration_m=worst,
+        t_s=np.asarray(cols[0], dtype=float),
+        pos_m=np.asarray(cols[1], dtype=float).reshape(-1, 3),
+        roll_rad=np.asarray(cols[2], dtype=float),
+        roll_setpoint_rad=np.asarray(cols[3], dtype=float),
+        thrust_n=np.asarray(cols[4], dtype=float),
+        weight_pos_m=np.asarray(cols[5], dtype=float).reshape(-1, 3),
+    )
+
+
+def spare_wrap_m(sc: Scenario, wound_turns: float) -> float:
+    """Rope that may slide off the branch before fewer turns stay wound than the capstan
+    needs to hold the drone (``design_summary().wraps_to_hold``, Euler-Eytelwein) [m]; <= 0
+    when the wrap is already too short."""
+    from tetherperch.physics.design import design_summary
+
+    need = design_summary(sc).wraps_to_hold
+    rc = sc.branch.radius_m + sc.tether.radius_m
+    return (wound_turns - need) * 2.0 * math.pi * rc if math.isfinite(need) else 0.0
+
+
+def flip_and_hang(
+    sc: Scenario,
+    tm: TwinModel,
+    data,
+    controller,
+    rng: np.random.Generator,
+    *,
+    target: np.ndarray | None,
+    rows: list[tuple],
+    worst: float = -math.inf,
+    t0_s: float = 0.0,
+    frames: list[tuple] | None = None,
+    frame_rate_hz: float = 25.0,
+    rope_points=None,
+    slide_limit_m: float | None = None,
+) -> tuple[str, float, float, float]:
+    """From the drone held at the flip start: flip, disarm by the MDP's test, hang (§III-B).
+
+    The controller under test sends roll set-point steps at ``flip.control_rate_hz`` with
+    the observation the flip MDP gives; the attitude loop tracks them at the flip's
+    collective. The disarm test is the MDP's (near ``target``, roll near pi, slow); then
+    thrust is cut for ``twin.hang_s``.
+
+    Args:
+        sc, tm, data: the Scenario, the compiled twin and its state (advanced in place).
+        controller: a flip controller, ``obs (1, 5) -> action (1, 1)``.
+        rng: draws the position noise of the observation.
+        target: (2,) the hanging rest point (y, z) the disarm test measures against; None:
+            the rope on the drone's side is not known (a flown wrap), and the test asks for
+            the drone under the branch's -y side instead: within the MDP's position
+            tolerance of y = -r and more than L_free / 2 below the axis.
+        rows: receives (t, pos (3,), roll, roll set-point, thrust, weight pos (3,), pitch)
+            at the flip rate, t since ``t0_s`` offset (appended in place).
+        worst: deepest capsule centre inside the branch so far.
+        t0_s: time stamp of the flip's start in ``rows``.
+        frames: receives (t, qpos, rope_points(tm, data)) at ``frame_rate_hz`` (an
+            animation's frames; t since ``t0_s`` offset), when given with ``rope_points``.
+        slide_limit_m: how far the wound rope may slide round the branch during the flip
+            before it is a slip (default ``twin.slip_tolerance_m``): the first pull of the
+            swing under settles the turns by a few centimetres, and a wrap holds while what
+            stays wound is at least what the capstan needs (the callers pass that).
+
+    Returns:
+        (outcome, one of ``PERCH_OUTCOMES``; disarm time since the flip's start, nan when
+        never; electrical energy of the flip until the disarm or t_max [J]; deepest capsule
+        centre inside the branch [m]).
+    """
+    import mujoco
+
+    from tetherperch.flip.env import FlipCore
+    from tetherperch.physics.energy import electrical_power_w
+
+    f, tw = sc.flip, sc.twin
+    m = tm.model
+    core = FlipCore(sc, 1)
+    params = control_params(sc, carried_mass_kg=0.0)
+    thrust = f.thrust_fraction * params.max_thrust_n
+    dt = m.opt.timestep
+    inner = max(1, round(1.0 / (sc.control.rate_hz * dt)))
+    outer = max(1, round(1.0 / (f.control_rate_hz * dt)))
+    rope = set(tm.segment_geoms.tolist()) | {tm.weight_geom}
+    rotors = set(tm.rotor_geoms.tolist())
+    drone_geoms = rotors | {tm.hub_geom}
+    branch = {tm.branch_geom}
+    bad = mujoco.mjtWarning.mjWARN_BADQACC
+
+    def unstable() -> bool:
+        return bool(data.warning[bad].number)
+
     if hasattr(controller, "reset"):
         controller.reset(1)
     setpoint, roll_prev, roll_unwrapped = 0.0, 0.0, 0.0
-    rows: list[tuple] = []
     outcome, disarm_t, energy = "", math.nan, 0.0
     n_flip = round(f.t_max_s / dt)
     step = 0
-    w_start = float(data.xpos[tm.weight_body, 2])
+
+    # Slip: the wound rope sliding round the branch. The capsule in the middle of the run
+    # lying on the branch keeps its polar angle while the rope holds; rope slid over the
+    # surface turns it by slid / r. (The weight's height or reach would also move with the
+    # short free end's swing, and the leaving point moves as the drone swings.)
+    rc = sc.branch.radius_m + sc.tether.radius_m
+    mids = 0.5 * (data.xpos[tm.segment_bodies][:-1, 1:] + data.xpos[tm.segment_bodies][1:, 1:])
+    on = np.flatnonzero(np.linalg.norm(mids, axis=1) <= rc + 0.004)
+    probe = int(tm.segment_bodies[on[on.size // 2]]) if on.size else int(tm.weight_body)
+
+    def probe_angle() -> float:
+        p = data.xpos[probe]
+        return math.atan2(p[2], p[1])
+
+    slid = [0.0, probe_angle()]  # unwrapped turn of the probe [rad], its last angle
+    limit = max(tw.slip_tolerance_m, slide_limit_m or 0.0)
+
+    def slid_m() -> float:
+        a = probe_angle()
+        slid[0] += (a - slid[1] + math.pi) % (2.0 * math.pi) - math.pi
+        slid[1] = a
+        return abs(slid[0]) * rc
+
+    def keep_frame(t_abs: float) -> None:
+        if frames is not None and rope_points is not None and t_abs >= len(frames) / frame_rate_hz:
+            frames.append((t_abs, data.qpos.copy(), rope_points(tm, data)))
+
     while step < n_flip and not outcome:
+        keep_frame(t0_s + step * dt)
         st = drone_state(tm, data)
         r = roll_rad(st.rot)
         roll_unwrapped += (r - roll_prev + math.pi) % (2.0 * math.pi) - math.pi
         roll_prev = r
         t = step * dt
         rows.append(
-            (t, st.pos_m, roll_unwrapped, setpoint, thrust, data.xpos[tm.weight_body].copy())
+            (
+                t0_s + t,
+                st.pos_m,
+                roll_unwrapped,
+                setpoint,
+                thrust,
+                data.xpos[tm.weight_body].copy(),
+                pitch_rad(st.rot),
+            )
         )
         rel = st.pos_m[1:] + f.position_noise_std_m * rng.standard_normal(2)
         obs = np.array([[rel[0], rel[1], roll_unwrapped, st.vel_mps[1], st.vel_mps[2]]])
@@ -304,14 +441,19 @@ def perch_run(
             if _touches(data, drone_geoms, branch):
                 outcome = "branch_strike"
                 break
-            if data.xpos[tm.weight_body, 2] - w_start > tw.slip_tolerance_m:
+            if slid_m() > limit:
                 outcome = "slip"  # the drone side pulls the rope round the branch
                 break
         step += outer
         worst = max(worst, penetration_m(tm, data, sc))
         st = drone_state(tm, data)
+        if target is not None:
+            near = np.linalg.norm(st.pos_m[1:] - target) < f.success_position_tolerance_m
+        else:
+            under = abs(st.pos_m[1] + sc.branch.radius_m) < f.success_position_tolerance_m
+            near = under and st.pos_m[2] < -0.5 * f.start_distance_fraction * sc.tether.length_m
         arrive = (
-            np.linalg.norm(st.pos_m[1:] - target) < f.success_position_tolerance_m
+            near
             and abs(roll_unwrapped - math.pi) < f.success_roll_tolerance_rad
             and np.linalg.norm(st.vel_mps) < f.disarm_speed_mps
         )
@@ -323,50 +465,37 @@ def perch_run(
     if not outcome:
         data.ctrl[:] = 0.0
         settle = round(0.5 * tw.hang_s / dt)
-        ref_w = ref_d = None
+        ref_slid = None
         for i in range(round(tw.hang_s / dt)):
             mujoco.mj_step(m, data)
             if unstable():
                 outcome = "unstable"
                 break
             if i == settle:
-                ref_w = data.xpos[tm.weight_body].copy()
-                ref_d = data.xpos[tm.drone_body].copy()
+                ref_slid = slid_m()
             if i % outer == 0:
+                slid_m()  # keeps the probe's angle unwrapped
+                keep_frame(t0_s + disarm_t + i * dt)
                 st = drone_state(tm, data)
                 r = roll_rad(st.rot)  # the hanging body still turns: record its real roll
                 roll_unwrapped += (r - roll_prev + math.pi) % (2.0 * math.pi) - math.pi
                 roll_prev = r
                 rows.append(
                     (
-                        disarm_t + i * dt,
+                        t0_s + disarm_t + i * dt,
                         st.pos_m,
                         roll_unwrapped,
                         setpoint,
                         0.0,
                         data.xpos[tm.weight_body].copy(),
+                        pitch_rad(st.rot),
                     )
                 )
         if not outcome:
-            w_rise = float(data.xpos[tm.weight_body, 2] - ref_w[2])
-            d_drop = float(ref_d[2] - data.xpos[tm.drone_body, 2])
-            slipped = max(w_rise, d_drop) > tw.slip_tolerance_m
+            slipped = abs(slid_m() - ref_slid) > tw.slip_tolerance_m
             outcome = "slip" if slipped else "perched"
         worst = max(worst, penetration_m(tm, data, sc))
-    cols = list(zip(*rows, strict=True)) if rows else [[] for _ in range(6)]
-    return PerchRun(
-        outcome=outcome,
-        wrap_angle_rad=phi,
-        disarm_time_s=disarm_t,
-        energy_j=energy,
-        max_penetration_m=worst,
-        t_s=np.asarray(cols[0], dtype=float),
-        pos_m=np.asarray(cols[1], dtype=float).reshape(-1, 3),
-        roll_rad=np.asarray(cols[2], dtype=float),
-        roll_setpoint_rad=np.asarray(cols[3], dtype=float),
-        thrust_n=np.asarray(cols[4], dtype=float),
-        weight_pos_m=np.asarray(cols[5], dtype=float).reshape(-1, 3),
-    )
+    return outcome, disarm_t, energy, worst
 
 
 def _one(args: tuple[Scenario, str, int]) -> dict:

@@ -1,0 +1,308 @@
+"""The wind-up and throw that swing the weight onto the branch (paper §III-A, §V-C).
+
+The drone holds its tether point ``approach.swing_height_fraction`` of the tether above the
+branch axis (the tether then touches the branch that far along it, leaving the weight the
+rest for its wraps, Eq. 2, and the drone clear of the weight's first turn) and swings the
+weight like a sling in three constant-acceleration phases along the swing line:
+
+1. **back** (acceleration -A for T1): the drone backs away, the weight lags ahead of it;
+2. **forward** (+A for T2): the drone drives at the branch, the weight swings back and
+   then, as the drone slows, forward through the lowest point;
+3. **brake** (-A for T3 = T2 - T1): the drone comes to rest above the branch's near side.
+
+The weight's tether meets the branch's near side while the weight passes under it (the
+paper's contact angle theta = pi/2, tether "mostly straight underneath the drone"), moving
+faster than the drone: a pendulum pumped by the drone's motion gives the weight more speed
+than a drone could carry it at, and the drone is slow when the wrapped tether takes its
+pull (the yank of a fast fly-over made the twin's rigid chain unstable, docs/twin.md).
+
+T1 and T2 are chosen by a grid search on the swing's compound pendulum (the same model as
+:mod:`tetherperch.approach.swing`, integrated for the whole grid at once): the largest
+margin (weight speed over the least speed that keeps the tether taut over ``tether.wraps``,
+Eq. 1 made sufficient, docs/geometry.md) such that
+
+- the tether stays taut before contact (tension >= ``approach.swing_min_tension_g`` m g): a
+  weight thrown above the drone falls slack, and its tether snaps taut and loses energy;
+- the drone is no faster than ``approach.swing_max_contact_speed_mps`` at contact;
+- the wind-up starts within ``approach.swing_start_tolerance_m`` of
+  ``approach.start_distance_m`` before the branch (§V-C: 2.5 m).
+
+Pure numpy; no MuJoCo.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from tetherperch.approach.swing import pendulum_frequency_rad_s
+from tetherperch.config import ConfigError, Scenario
+from tetherperch.physics.wrapping import taut_wrap_speed
+
+__all__ = ["WindupPlan", "plan_windup", "scaled_windup", "windup_line"]
+
+_DT_S = 4e-3  # RK4 step of the grid search: 1/160 of the swing's 2.5 s period
+
+
+@dataclass(frozen=True)
+class WindupPlan:
+    """The three phases of the wind-up along the swing line (y towards the branch)."""
+
+    accel_mps2: float  # A
+    durations_s: tuple[float, float, float]  # T1 (back), T2 (forward), T3 (brake)
+    start_y_m: float  # tether point's y at the start (branch axis at y = 0)
+    end_y_m: float  # at rest at the end: above the branch's near side
+    height_m: float  # tether point above the branch axis, constant through the wind-up
+    contact_time_s: float  # predicted first contact, since the wind-up's start
+    weight_speed_mps: float  # the weight's speed across the tether at contact
+    taut_speed_mps: float  # least speed that keeps the tether taut over ``turns``
+    turns: int  # turns the margin is for: tether.wraps, or as many as the weight side holds
+    contact_angle_rad: float  # theta of Eq. 1 at contact
+    weight_side_m: float  # L1 of Eq. 1: tether from the contact to the weight
+    drone_speed_mps: float  # the drone's speed at contact
+    min_tension_g: float  # least tether tension before contact, over the weight's m g
+
+    @property
+    def margin(self) -> float:
+        """Weight speed over the least taut-wrap speed at contact (> 1: wraps in the ODE)."""
+        return self.weight_speed_mps / self.taut_speed_mps
+
+    @property
+    def duration_s(self) -> float:
+        return float(sum(self.durations_s))
+
+    @property
+    def accels_mps2(self) -> tuple[float, float, float]:
+        a = self.accel_mps2
+        return (-a, a, -a)
+
+
+def windup_line(plan: WindupPlan, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity, acceleration of the tether point along the swing line at ``t_s``.
+
+    Before the start it holds ``start_y_m``, after the end ``end_y_m``. Returns three (T,)
+    arrays.
+    """
+    t = np.clip(np.asarray(t_s, dtype=float), 0.0, plan.duration_s)
+    y, v = np.full(t.shape, plan.start_y_m), np.zeros(t.shape)
+    acc = np.zeros(t.shape)
+    t0, y0, v0 = 0.0, plan.start_y_m, 0.0
+    for dur, a in zip(plan.durations_s, plan.accels_mps2, strict=True):
+        inside = (t >= t0) & (t <= t0 + dur)
+        tau = t[inside] - t0
+        y[inside] = y0 + v0 * tau + 0.5 * a * tau**2
+        v[inside] = v0 + a * tau
+        acc[inside] = a
+        y0, v0, t0 = y0 + v0 * dur + 0.5 * a * dur**2, v0 + a * dur, t0 + dur
+    held = np.asarray(t_s, dtype=float) > plan.duration_s
+    acc[held] = 0.0
+    return y, v, acc
+
+
+def _search(
+    sc: Scenario, t1: np.ndarray, t2: np.ndarray, accel: float, height: float
+) -> dict[str, np.ndarray]:
+    """Swing the pendulum under every (T1, T2) at once (RK4); first contact of each."""
+    g, teth = sc.world.gravity_mps2, sc.tether
+    length = teth.length_m
+    rc = sc.branch.radius_m + teth.radius_m
+    w2g = pendulum_frequency_rad_s(sc) ** 2 / g  # phi'' = -w2g ((g + a_z) sin + a_y cos)
+    t3 = t2 - t1
+    ends = np.stack([t1, t1 + t2, t1 + t2 + t3])
+
+    # where each plan starts so that it ends at rest above the near side (y = -rc)
+    d1 = -0.5 * accel * t1**2
+    v1 = -accel * t1
+    d2 = v1 * t2 + 0.5 * accel * t2**2
+    v2 = v1 + accel * t2
+    d3 = v2 * t3 - 0.5 * accel * t3**2
+    start = -rc - (d1 + d2 + d3)
+    n = t1.size
+    found = np.zeros(n, dtype=bool)
+    out = {k: np.full(n, np.nan) for k in ("t", "vw", "taut", "theta", "l1", "vd", "turns")}
+    tmin = np.full(n, np.inf)
+    # the plans still swinging: dropped at their contact or one second after their end
+    live = np.arange(n)
+    y, v = start.copy(), np.zeros(n)
+    phi, om = np.zeros(n), np.zeros(n)
+    e0, e1, e2 = ends[0].copy(), ends[1].copy(), ends[2].copy()
+    stop = e2 + 1.0
+
+    def acc(t: float) -> np.ndarray:
+        late = np.where(t < e2, -accel, 0.0)
+        return np.where(t < e0, -accel, np.where(t < e1, accel, late))
+
+    def f(p: np.ndarray, w: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return w, -w2g * (g * np.sin(p) + a * np.cos(p))
+
+    t, h = 0.0, _DT_S
+    while live.size:
+        a0, ah, a1 = acc(t), acc(t + 0.5 * h), acc(t + h)
+        k1 = f(phi, om, a0)
+        k2 = f(phi + 0.5 * h * k1[0], om + 0.5 * h * k1[1], ah)
+        k3 = f(phi + 0.5 * h * k2[0], om + 0.5 * h * k2[1], ah)
+        k4 = f(phi + h * k3[0], om + h * k3[1], a1)
+        phi = phi + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        om = om + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        # constant acceleration over the step (the phase ends fall on the grid's times)
+        y = y + v * h + 0.5 * a0 * h * h
+        v = v + a0 * h
+        t += h
+        # tension over m (point-mass reading): g cos phi - a_y sin phi + l phi'^2
+        tens = g * np.cos(phi) - a1 * np.sin(phi) + om**2 / w2g
+        tmin[live] = np.minimum(tmin[live], tens)
+        ux, uz = np.sin(phi), -np.cos(phi)
+        s = -(y * ux + height * uz)  # foot of the branch axis along the tether
+        dist = np.abs(y * uz - height * ux)
+        hit = (dist <= rc) & (s > 0.0) & (s < length)
+        if hit.any():
+            i, j = live[hit], hit
+            out["t"][i] = t
+            out["l1"][i] = length - s[j]
+            out["theta"][i] = np.clip(0.5 * math.pi - np.abs(phi[j]), 0.0, 0.5 * math.pi)
+            out["vw"][i] = v[j] * np.cos(phi[j]) + length * om[j]
+            out["vd"][i] = np.abs(v[j])
+            found[i] = True
+        keep = ~hit & (t < stop)
+        if not keep.all():
+            live, y, v, phi, om = live[keep], y[keep], v[keep], phi[keep], om[keep]
+            e0, e1, e2, stop = e0[keep], e1[keep], e2[keep], stop[keep]
+    # the least taut-wrap speed for each contact (one scalar ODE bound per contact), over
+    # tether.wraps turns or as many whole turns as the weight's side holds, if fewer
+    # (one ODE each: only for plans near the limits, the rest can neither win nor seed)
+    ap = sc.approach
+    near = (
+        found
+        & (out["l1"] > 0)
+        & (tmin / g >= ap.swing_min_tension_g - 0.1)
+        & (out["vd"] <= 1.25 * ap.swing_max_contact_speed_mps)
+        & (np.abs(start + ap.start_distance_m) <= ap.swing_start_tolerance_m + 0.25)
+    )
+    for i in np.flatnonzero(near):
+        turns = min(teth.wraps, math.floor(out["l1"][i] / (2.0 * math.pi * rc)))
+        out["turns"][i] = turns
+        if turns >= 1:
+            out["taut"][i] = float(taut_wrap_speed(rc, out["l1"][i], turns, out["theta"][i], g))
+    out["start"] = start
+    out["tmin"] = tmin / g
+    out["hit"] = found.astype(float)  # touched the branch at all
+    out["found"] = found & np.isfinite(out["taut"])
+    return out
+
+
+def _feasible(sc: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
+    ap = sc.approach
+    return (
+        r["found"]
+        & (r["tmin"] >= ap.swing_min_tension_g)
+        & (r["vd"] <= ap.swing_max_contact_speed_mps)
+        & (np.abs(r["start"] + ap.start_distance_m) <= ap.swing_start_tolerance_m)
+    )
+
+
+def _soft_score(sc: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
+    """Margin less 10x each limit's overshoot (-inf without contact): ranks near misses."""
+    ap = sc.approach
+    over = (
+        np.maximum(ap.swing_min_tension_g - r["tmin"], 0.0)
+        + np.maximum(r["vd"] - ap.swing_max_contact_speed_mps, 0.0) / ap.swing_max_contact_speed_mps
+        + np.maximum(np.abs(r["start"] + ap.start_distance_m) - ap.swing_start_tolerance_m, 0.0)
+    )
+    score = r["vw"] / r["taut"] + r["turns"] - 10.0 * over  # a turn outweighs any margin
+    return np.where(r["found"], score, -np.inf)
+
+
+@functools.lru_cache(maxsize=32)  # a search of ~2000 swings: once per Scenario
+def plan_windup(sc: Scenario) -> WindupPlan:
+    """The wind-up with the largest wrap margin within the limits (module docstring).
+
+    A coarse grid over T1 (0.1-1.6 s) and T2 (T1 + 0.1 to 3 s), 50 ms apart, then finer
+    grids round its six best plans by a soft score.
+
+    Raises:
+        ConfigError: the acceleration exceeds the tilt limit, or no wind-up in the grid meets
+            the limits (the message names the limit that rules most plans out).
+    """
+    ap, g = sc.approach, sc.world.gravity_mps2
+    accel = ap.swing_accel_mps2
+    tilt = math.atan2(accel, g)
+    if tilt > sc.drone.max_tilt_rad:
+        raise ConfigError(
+            f"approach.swing_accel_mps2 = {accel}: tilts the drone {tilt:.2f} rad; expected "
+            f"at most drone.max_tilt_rad = {sc.drone.max_tilt_rad} (a = g tan(tilt))"
+        )
+    height = ap.swing_height_fraction * sc.tether.length_m  # the drone side, tether vertical
+
+    def grid(a1: np.ndarray, a2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x1, x2 = np.meshgrid(a1, a2, indexing="ij")
+        keep = x2 - x1 >= 0.1
+        return x1[keep], x2[keep]
+
+    t1, t2 = grid(np.linspace(0.1, 1.6, 31), np.linspace(0.2, 3.0, 57))
+    coarse = _search(sc, t1, t2, accel, height)
+    # The feasible set hugs the tension limit in a thin band that a 50 ms grid can miss:
+    # refine round the best few coarse plans by a soft score (margin less the overshoot of
+    # each limit), 12.5 ms apart, then take the best plan that meets every limit.
+    seeds = np.argsort(-_soft_score(sc, coarse))[:6]
+    parts = [(t1, t2, coarse)]
+    for k in seeds:
+        f1, f2 = grid(t1[k] + np.linspace(-0.05, 0.05, 9), t2[k] + np.linspace(-0.05, 0.05, 9))
+        parts.append((f1, f2, _search(sc, f1, f2, accel, height)))
+    t1 = np.concatenate([p[0] for p in parts])
+    t2 = np.concatenate([p[1] for p in parts])
+    r = {key: np.concatenate([p[2][key] for p in parts]) for key in coarse}
+    ok = _feasible(sc, r)
+    if not ok.any():
+        reasons = {
+            "no contact": r["hit"] == 0.0,
+            f"tension below approach.swing_min_tension_g = {ap.swing_min_tension_g}": r["tmin"]
+            < ap.swing_min_tension_g,
+            f"drone faster than approach.swing_max_contact_speed_mps = "
+            f"{ap.swing_max_contact_speed_mps} m/s at contact": r["vd"]
+            > ap.swing_max_contact_speed_mps,
+            f"start not within approach.swing_start_tolerance_m = "
+            f"{ap.swing_start_tolerance_m} m of approach.start_distance_m": np.abs(
+                r["start"] + ap.start_distance_m
+            )
+            > ap.swing_start_tolerance_m,
+        }
+        worst = max(reasons, key=lambda k: int(np.sum(reasons[k])))
+        raise ConfigError(
+            f"approach: no wind-up with approach.swing_accel_mps2 = {accel} m/s^2 meets the "
+            f"limits (most plans: {worst}); expected a design the swing can wrap"
+        )
+    # as many turns as the weight's side can make (tether.wraps where it can), then margin
+    most = np.nanmax(np.where(ok, r["turns"], np.nan))
+    k = int(np.argmax(np.where(ok & (r["turns"] == most), r["vw"] / r["taut"], -np.inf)))
+    d1, d2 = float(t1[k]), float(t2[k])
+    rc = sc.branch.radius_m + sc.tether.radius_m
+    return WindupPlan(
+        accel_mps2=float(accel),
+        durations_s=(d1, d2, d2 - d1),
+        start_y_m=float(r["start"][k]),
+        end_y_m=-rc,
+        height_m=float(height),
+        contact_time_s=float(r["t"][k]),
+        weight_speed_mps=float(r["vw"][k]),
+        taut_speed_mps=float(r["taut"][k]),
+        turns=int(r["turns"][k]),
+        contact_angle_rad=float(r["theta"][k]),
+        weight_side_m=float(r["l1"][k]),
+        drone_speed_mps=float(r["vd"][k]),
+        min_tension_g=float(r["tmin"][k]),
+    )
+
+
+def scaled_windup(plan: WindupPlan, time_scale: float, accel_scale: float) -> WindupPlan:
+    """The same wind-up flown faster or slower and harder or softer (a perturbed run of the
+    twin's Monte Carlo): durations times ``time_scale``, acceleration times
+    ``accel_scale``, still ending at rest above the near side (its start moves). The
+    predicted contact fields stay those of ``plan``."""
+    t1, t2, t3 = (d * time_scale for d in plan.durations_s)
+    a = plan.accel_mps2 * accel_scale
+    v1, v2 = -a * t1, -a * t1 + a * t2
+    travel = -0.5 * a * t1**2 + v1 * t2 + 0.5 * a * t2**2 + v2 * t3 - 0.5 * a * t3**2
+    return replace(plan, accel_mps2=a, durations_s=(t1, t2, t3), start_y_m=plan.end_y_m - travel)

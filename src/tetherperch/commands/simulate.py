@@ -1,0 +1,201 @@
+"""``tetherperch simulate``: the whole mission in the MuJoCo twin, N perturbed runs (§IV-V).
+
+Each run flies the approach (hold, descend, the wind-up and throw, hover while the weight
+wraps, round the branch to the flip start), then the flip with the chosen controller, the
+disarm and the hang (twin/mission.py, docs/twin.md). Run i uses seed ``--seed + i``, which
+draws its perturbation (start position, wind-up timing and acceleration, a wind gust,
+motion-capture noise; ranges in ``[twin]``). Prints the success rate and the outcomes;
+``--json`` gives ``success_rate``, ``outcomes``, ``mean_wraps``, ``mean_wrap_time_s``,
+``real_time_factor`` and the runs; ``--out DIR`` writes ``missions.csv`` (one row per run)
+and, of the first run, ``fig8_mission_path.png``, ``fig9_mission_attitude.png`` and
+``mission.gif``. About a minute of one core per run at N = 40.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib.util
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
+from tetherperch.config import ConfigError, Scenario
+from tetherperch.errors import UserError
+
+MAX_RUNS = 10_000
+MAX_JOBS = 64
+SWINGS = ("inplane", "figure8")
+FILES = {
+    "runs_csv": "missions.csv",
+    "fig8": "fig8_mission_path.png",
+    "fig9": "fig9_mission_attitude.png",
+    "animation": "mission.gif",
+}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``simulate``."""
+    add_common_output(p)
+    p.add_argument(
+        "--controller",
+        default="baseline",
+        help="flip controller: baseline, policy (shipped) or policy:PATH (default: baseline)",
+    )
+    p.add_argument(
+        "--swing",
+        default="figure8",
+        help="the approach's swing: inplane (the paper's) or figure8 (§V-E) (default: figure8)",
+    )
+    p.add_argument("--runs", type=int, default=1, help="perturbed missions (default: 1)")
+    p.add_argument("--jobs", type=int, default=1, help="processes (default: 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first run; run i uses seed + i")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def _check(args: argparse.Namespace, sc: Scenario):
+    """Every option before any work (UserError names the option)."""
+    if args.swing not in SWINGS:
+        raise UserError(f"--swing {args.swing!r}: expected one of {', '.join(SWINGS)}")
+    if not 1 <= args.runs <= MAX_RUNS:
+        raise UserError(f"--runs = {args.runs}: expected an integer in [1, {MAX_RUNS}]")
+    if not 1 <= args.jobs <= MAX_JOBS:
+        raise UserError(f"--jobs = {args.jobs}: expected an integer in [1, {MAX_JOBS}]")
+    if importlib.util.find_spec("mujoco") is None:
+        raise UserError(
+            "simulate: needs mujoco; expected the twin extra (pip install 'tetherperch[twin]')"
+        )
+    from tetherperch.approach import plan_approach
+    from tetherperch.flip.evaluate import make_controller
+
+    name = args.controller
+    if name != "baseline" and name != "policy" and not name.startswith("policy:"):
+        raise UserError(f"--controller {name!r}: expected baseline, policy or policy:PATH")
+    try:
+        controller = make_controller(name, sc)  # a bad policy file: UserError
+    except ImportError as exc:
+        raise UserError(
+            f"--controller {name}: cannot load the policy (missing {exc.name or exc}); "
+            "expected the learn extra (pip install 'tetherperch[learn]')"
+        ) from None
+    try:
+        plan_approach(sc, args.swing)
+    except ConfigError as exc:
+        raise UserError(f"simulate: {exc}") from None
+    return controller
+
+
+class _Bar:
+    """A rich progress bar over runs, on stderr."""
+
+    def __init__(self, total: int, label: str) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+        self.bar = Progress(
+            "[progress.description]{task.description}",
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=Console(file=sys.stderr),
+        )
+        self.task = self.bar.add_task(label, total=total)
+
+    def __enter__(self) -> _Bar:
+        self.bar.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.bar.stop()
+
+    def __call__(self, done: int, total: int) -> None:
+        self.bar.update(self.task, completed=done)
+
+
+def _write(out: Path, sc: Scenario, rows: list[dict], first) -> dict[str, str]:
+    """missions.csv and the first run's figures, to temporary names, then renamed."""
+    from tetherperch.report.mission_figures import (
+        animate_mission,
+        plot_mission_attitude,
+        plot_mission_path,
+    )
+
+    tmp = {k: out / f".{name}.tmp{Path(name).suffix}" for k, name in FILES.items()}
+    try:
+        with open(tmp["runs_csv"], "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        plot_mission_path(first, tmp["fig8"], sc.branch.radius_m)
+        plot_mission_attitude(first, tmp["fig9"], sc.drone.max_thrust_n)
+        _, used = animate_mission(sc, first, tmp["animation"])
+    except BaseException:
+        for p in tmp.values():
+            p.unlink(missing_ok=True)
+        raise
+    for k, name in FILES.items():
+        os.replace(tmp[k], out / name)
+    paths = {k: str(out / name) for k, name in FILES.items()}
+    paths["animation_renderer"] = used
+    return paths
+
+
+def run(args: argparse.Namespace, sc: Scenario) -> int:
+    """Fly the runs, print the summary (table or --json), write --out files."""
+    # MuJoCo picks its GL backend at import: EGL renders offscreen without a display here
+    # (docs/twin.md); where it fails the animation falls back to matplotlib.
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    _check(args, sc)
+    out = out_dir(args.out)
+    from tetherperch.twin.mission import mission_batch, summarize_missions
+
+    seeds = range(args.seed, args.seed + args.runs)
+    kw: dict[str, Any] = {
+        "controller": args.controller,
+        "swing": args.swing,
+        "jobs": args.jobs,
+        "keep_first": out is not None,
+    }
+    if args.no_progress or args.json:
+        rows, first = mission_batch(sc, seeds, **kw)
+    else:
+        with _Bar(args.runs, f"twin missions ({args.swing})") as bar:
+            rows, first = mission_batch(sc, seeds, progress=bar, **kw)
+    summary = summarize_missions(rows)
+    paths = _write(out, sc, rows, first) if out is not None else {}
+    if args.json:
+        print_json(
+            {
+                **summary,
+                "controller": args.controller,
+                "swing": args.swing,
+                "seed": args.seed,
+                "runs_detail": rows,
+                "paths": paths,
+            }
+        )
+        return 0
+    counts = ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items() if v) or "none"
+    table = [
+        ("runs", f"{summary['runs']}"),
+        ("perched", f"{summary['success_rate']:.0%} (paper, real flights: 16/21 = 76 %)"),
+        ("outcomes", counts),
+        ("mean turns of the weight", f"{summary['mean_wraps']:.2f}"),
+        ("mean rope wound on the branch", f"{summary['mean_wound_turns']:.2f} turns"),
+        ("mean wrap time", _fmt(summary["mean_wrap_time_s"], "s")),
+        ("real-time factor (one core per run)", f"{summary['real_time_factor']:.2f}"),
+    ]
+    print_table(f"Twin missions: {args.swing} swing, {args.controller} flip ({sc.name})", table)
+    print(f"files: {out}" if out is not None else "no files written (use --out DIR)")
+    return 0
+
+
+def _fmt(x: float, unit: str) -> str:
+    import math
+
+    return "n/a" if not math.isfinite(x) else f"{x:.2f} {unit}"
+
+
+__all__ = ["FILES", "add_arguments", "run"]

@@ -1,0 +1,182 @@
+"""Figures of one mission in the twin, after the paper's Fig. 8 and Fig. 9 (§V-D), and its
+animation.
+
+- Fig. 8: the drone's path from the start to the perch, side view (y-z, the branch a
+  circle) and top view (x-y: the figure-of-eight's sideways swing shows there), coloured by
+  phase, the approach's set-points dashed, the weight's path faint.
+- Fig. 9: roll, pitch and collective thrust over the mission, phases shaded.
+- The animation: MuJoCo's offscreen renderer where it works (``MUJOCO_GL=egl`` here), else
+  a matplotlib side view of the recorded rope; written as an animated GIF.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+from tetherperch.twin.mission import PHASES, MissionRun
+
+__all__ = ["animate_mission", "plot_mission_attitude", "plot_mission_path"]
+
+_COLOURS = {
+    "approach": "tab:blue",
+    "wrap": "tab:orange",
+    "to-flip": "tab:purple",
+    "flip": "tab:red",
+    "hang": "tab:green",
+}
+
+
+def _title(run: MissionRun) -> str:
+    return (
+        f"Twin mission, {run.swing} swing, seed {run.seed}: {run.outcome} "
+        f"({run.wraps:.2f} turns of the weight, {run.wound_turns:.2f} wound)"
+    )
+
+
+def plot_mission_path(run: MissionRun, path: Path, branch_radius_m: float) -> Path:
+    """Fig. 8-like: the drone's path from the start to the perch (side and top views)."""
+    fig = Figure(figsize=(12.0, 5.2), layout="constrained")
+    side, top = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1.0]})
+    for k, name in enumerate(PHASES):
+        sel = run.phase == k
+        if not sel.any():
+            continue
+        c = _COLOURS[name]
+        side.plot(run.pos_m[sel, 1], run.pos_m[sel, 2], ".", ms=2.0, color=c, label=name)
+        top.plot(run.pos_m[sel, 1], run.pos_m[sel, 0], ".", ms=2.0, color=c, label=name)
+    plan = np.isfinite(run.setpoint_m[:, 0])
+    side.plot(run.setpoint_m[plan, 1], run.setpoint_m[plan, 2], "k--", lw=0.8, label="set-point")
+    top.plot(run.setpoint_m[plan, 1], run.setpoint_m[plan, 0], "k--", lw=0.8, label="set-point")
+    side.plot(run.weight_pos_m[:, 1], run.weight_pos_m[:, 2], color="0.75", lw=0.6, label="weight")
+    side.add_patch(Circle((0.0, 0.0), branch_radius_m, color="tab:brown", label="branch"))
+    top.plot([-branch_radius_m, branch_radius_m], [0.0, 0.0], color="tab:brown", lw=4)
+    for ax in (side, top):
+        ax.grid(alpha=0.3)
+        ax.set_aspect("equal", adjustable="datalim")
+    if math.isfinite(run.contact_time_s):
+        k = int(np.argmin(np.abs(run.t_s - run.contact_time_s)))
+        side.plot(*run.pos_m[k, 1:], "k^", ms=7, label="first contact")
+    side.plot(*run.pos_m[0, 1:], "ko", ms=6, label="start")
+    side.set(xlabel="y [m] (towards the branch)", ylabel="z [m] (above the branch axis)")
+    top.set(xlabel="y [m]", ylabel="x [m] (along the branch)", title="top view")
+    side.set_title(_title(run), fontsize=10)
+    side.legend(fontsize=7, loc="lower left", ncol=2)
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def plot_mission_attitude(run: MissionRun, path: Path, max_thrust_n: float) -> Path:
+    """Fig. 9-like: roll, pitch and collective thrust (of full thrust) over the mission."""
+    fig = Figure(figsize=(10.0, 6.0), layout="constrained")
+    ax_r, ax_t = fig.subplots(2, 1, sharex=True)
+    ax_r.plot(run.t_s, np.degrees(run.roll_rad), label="roll")
+    ax_r.plot(run.t_s, np.degrees(run.pitch_rad), label="pitch")
+    ax_t.plot(run.t_s, run.thrust_n / max_thrust_n, color="k", lw=1.0, label="thrust")
+    for ax in (ax_r, ax_t):
+        for k, name in enumerate(PHASES):
+            sel = np.flatnonzero(run.phase == k)
+            if sel.size:
+                ax.axvspan(run.t_s[sel[0]], run.t_s[sel[-1]], color=_COLOURS[name], alpha=0.12)
+        ax.grid(alpha=0.3)
+    for k, name in enumerate(PHASES):
+        sel = np.flatnonzero(run.phase == k)
+        if sel.size:
+            ax_t.text(run.t_s[sel[0]], 1.02, name, fontsize=8, va="bottom")
+    ax_r.set(ylabel="angle [deg]", title=_title(run))
+    ax_r.legend(fontsize=8)
+    ax_t.set(xlabel="mission time [s]", ylabel="collective thrust [of full]", ylim=(0, 1.1))
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarray] | None:
+    """RGB frames from MuJoCo's offscreen renderer, or None where it does not work."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        import mujoco
+
+        from tetherperch.twin.model import build_model
+
+        tm = build_model(sc, drone_pos_m=tuple(run.pos_m[0]))
+        data = mujoco.MjData(tm.model)
+        renderer = mujoco.Renderer(tm.model, height=size[1], width=size[0])
+        cam = mujoco.MjvCamera()
+        cam.lookat[:] = [0.0, -0.8, 0.2]
+        cam.distance, cam.azimuth, cam.elevation = 4.2, 0.0, -10.0
+        frames = []
+        for q in run.frame_qpos:
+            data.qpos[:] = q
+            mujoco.mj_forward(tm.model, data)
+            renderer.update_scene(data, camera=cam)
+            frames.append(renderer.render().copy())
+        renderer.close()
+        return frames
+    except Exception:  # no GL context on this machine: the matplotlib fallback draws it
+        return None
+
+
+def animate_mission(sc, run: MissionRun, path: Path, renderer: str = "auto") -> tuple[Path, str]:
+    """An animated GIF of the mission at the recorded frame rate.
+
+    Args:
+        sc: the Scenario the run flew (MuJoCo rebuilds its model from it).
+        run: the mission, with its recorded frames.
+        path: the GIF to write.
+        renderer: ``"mujoco"``, ``"matplotlib"`` or ``"auto"`` (MuJoCo if it works).
+
+    Returns:
+        (``path``, the renderer used).
+    """
+    from PIL import Image
+
+    fps = 1.0 / np.median(np.diff(run.frame_t_s)) if run.frame_t_s.size > 1 else 25.0
+    frames = _mujoco_frames(sc, run, (480, 360)) if renderer in ("auto", "mujoco") else None
+    used = "mujoco"
+    if frames is None:
+        used = "matplotlib"
+        frames = _matplotlib_frames(sc, run)
+    images = [Image.fromarray(f) for f in frames]
+    images[0].save(
+        path,
+        save_all=True,
+        append_images=images[1:],
+        duration=round(1000.0 / fps),
+        loop=0,
+        optimize=False,
+    )
+    return path, used
+
+
+def _matplotlib_frames(sc, run: MissionRun) -> list[np.ndarray]:
+    """Side view (y-z) of the recorded rope, drone and branch, one RGB array per frame."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = Figure(figsize=(4.8, 3.6), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    half = 0.5 * sc.drone.diagonal_m
+    out = []
+    ys, zs = run.rope_yz_m[..., 1], run.rope_yz_m[..., 2]
+    lim_y = (min(ys.min(), -0.5) - 0.3, max(ys.max(), 0.5) + 0.3)
+    lim_z = (min(zs.min(), -0.5) - 0.3, max(zs.max(), 0.5) + 0.5)
+    for i, t in enumerate(run.frame_t_s):
+        ax.clear()
+        ax.add_patch(Circle((0.0, 0.0), sc.branch.radius_m, color="tab:brown"))
+        pts = run.rope_yz_m[i]
+        ax.plot(pts[:, 1], pts[:, 2], "-", color="0.3", lw=1.0)
+        ax.plot(pts[-1, 1], pts[-1, 2], "o", color="goldenrod", ms=5)
+        k = int(np.argmin(np.abs(run.t_s - t)))
+        p, roll = run.pos_m[k], run.roll_rad[k]
+        arm = half * np.array([math.cos(roll), math.sin(roll)])
+        ax.plot([p[1] - arm[0], p[1] + arm[0]], [p[2] - arm[1], p[2] + arm[1]], "k-", lw=3)
+        ax.set(xlim=lim_y, ylim=lim_z, aspect="equal", title=f"t = {t:5.2f} s")
+        ax.grid(alpha=0.3)
+        fig.canvas.draw()
+        out.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+    return out
