@@ -122,11 +122,19 @@ def test_simulate_refuses_a_design_the_swing_cannot_wrap(cli) -> None:
 def test_one_mission_end_to_end(cli, tmp_path) -> None:
     """Approach, wrap, the way round, the flip with the baseline, disarm, hang: perched.
 
-    Seed 1 of the paper preset with the figure-of-eight swing (the default; seed 0 slips),
-    the hang cut to 1.5 s to keep the test short (the phases before it are the same)."""
+    Seed 1 of the paper preset with the figure-of-eight swing (the default), the holds, the
+    wrap hover, the way round and the hang cut short to keep the test at about 45 s of one
+    core (docs/twin.md has the runs at the defaults)."""
+    short = (
+        "twin.hang_s=1.0",
+        "approach.hold_s=0.3",
+        "approach.wrap_wait_factor=1.0",
+        "approach.to_flip_s=1.5",
+    )
+    sets = [x for kv in short for x in ("--set", kv)]
     r = cli(
-        "simulate", "--runs", "1", "--seed", "1", "--json", "--out", str(tmp_path),
-        "--set", "twin.hang_s=1.5", timeout=900,
+        "simulate", "--runs", "1", "--seed", "1", "--json", "--out", str(tmp_path), *sets,
+        timeout=900,
     )  # fmt: skip
     assert r.code == 0, r.stderr
     d = r.json()
