@@ -45,6 +45,7 @@ from tetherperch.physics.design import design_summary
 from tetherperch.twin.control import Setpoint, control_params, position_control
 from tetherperch.twin.model import TwinModel, build_model
 from tetherperch.twin.perch import (
+    ON_BRANCH_M,
     drone_state,
     flip_and_hang,
     pitch_rad,
@@ -77,10 +78,13 @@ MISSION_OUTCOMES = (
 #: Phase index of each recorded row (``MissionRun.phase``).
 PHASES = ("approach", "wrap", "to-flip", "flip", "hang")
 
+#: Capsules this close to the branch surface count as its wrapped part when telling the
+#: tether's drone side from its weight side in the strike test (the wound run and the rope
+#: just lifting off it).
+_NEAR_BRANCH_M = 0.05
+
 #: Frames per second kept for the animation.
 FRAME_RATE_HZ = 12.5
-
-_TOUCH_M = 0.004  # a capsule's axis this close to the branch surface lies on it
 
 
 @dataclass(frozen=True)
@@ -205,12 +209,12 @@ def _rope_points(tm: TwinModel, data) -> np.ndarray:
 
 def wound_turns(sc: Scenario, tm: TwinModel, data) -> float:
     """Turns of rope lying on the branch: the longest run of capsules whose middles lie
-    within ``_TOUCH_M`` of the surface, its polar angle / 2 pi (chord ends included)."""
+    within ``ON_BRANCH_M`` of the surface, its polar angle / 2 pi (chord ends included)."""
     seg = data.xpos[tm.segment_bodies]  # body frames sit at each capsule's top end
     ends = np.vstack([seg, data.xpos[tm.weight_body][None]])[:, 1:]
     mids = 0.5 * (ends[:-1] + ends[1:])
     rc = sc.branch.radius_m + sc.tether.radius_m
-    on = np.linalg.norm(mids, axis=1) <= rc + _TOUCH_M
+    on = np.linalg.norm(mids, axis=1) <= rc + ON_BRANCH_M
     best, run = (0, 0), None
     for i, flag in enumerate([*on.tolist(), False]):
         if flag and run is None:
@@ -231,7 +235,7 @@ def drone_side_m(sc: Scenario, tm: TwinModel, data) -> float:
     ends = np.vstack([seg, data.xpos[tm.weight_body][None]])[:, 1:]
     mids = 0.5 * (ends[:-1] + ends[1:])
     rc = sc.branch.radius_m + sc.tether.radius_m
-    on = np.flatnonzero(np.linalg.norm(mids, axis=1) <= rc + _TOUCH_M)
+    on = np.flatnonzero(np.linalg.norm(mids, axis=1) <= rc + ON_BRANCH_M)
     n = len(tm.segment_bodies)
     return tm.segment_length_m * (int(on[0]) + 0.5 if on.size else n)
 
@@ -381,7 +385,7 @@ def mission_run(
         if not math.isnan(contact_t) and t <= t_wrap_end:
             polar.append((t, math.atan2(w[2], w[1])))
             mids = data.xpos[seg_ids][:, 1:]
-            on = np.flatnonzero(np.linalg.norm(mids, axis=1) <= rc + 0.05)
+            on = np.flatnonzero(np.linalg.norm(mids, axis=1) <= rc + _NEAR_BRANCH_M)
             if on.size:
                 first_on, last_on = int(on[0]), int(on[-1])
                 if _drone_side_touching(tm, data, first_on, last_on):

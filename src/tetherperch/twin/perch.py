@@ -62,6 +62,10 @@ PERCH_OUTCOMES = (
     "unstable",
 )
 
+#: A capsule whose middle lies this close to the branch surface is on the branch (the wound
+#: run the slip test watches; ``twin.mission.wound_turns``).
+ON_BRANCH_M = 0.004
+
 #: Rope centre line this far outside the branch's surface when the wrapped start is built.
 _CLEARANCE_M = 0.001
 
@@ -381,7 +385,7 @@ def flip_and_hang(
     # short free end's swing, and the leaving point moves as the drone swings.)
     rc = sc.branch.radius_m + sc.tether.radius_m
     mids = 0.5 * (data.xpos[tm.segment_bodies][:-1, 1:] + data.xpos[tm.segment_bodies][1:, 1:])
-    on = np.flatnonzero(np.linalg.norm(mids, axis=1) <= rc + 0.004)
+    on = np.flatnonzero(np.linalg.norm(mids, axis=1) <= rc + ON_BRANCH_M)
     probe = int(tm.segment_bodies[on[on.size // 2]]) if on.size else int(tm.weight_body)
 
     def probe_angle() -> float:
