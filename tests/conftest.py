@@ -17,6 +17,18 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 
 
+#: The holds, the wrap hover, the way round to the flip start and the hang of a twin mission
+#: cut short (``--set`` arguments): a whole mission in about 45 s of one core instead of
+#: 60-140 s (docs/twin.md has the runs at the defaults).
+SHORT_MISSION = (
+    "twin.hang_s=1.0",
+    "approach.hold_s=0.3",
+    "approach.wrap_wait_factor=1.0",
+    "approach.to_flip_s=1.5",
+)
+SHORT_MISSION_ARGS: tuple[str, ...] = tuple(x for kv in SHORT_MISSION for x in ("--set", kv))
+
+
 @pytest.fixture(scope="session")
 def paper() -> Scenario:
     """The paper preset."""

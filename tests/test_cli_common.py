@@ -65,10 +65,18 @@ def test_unknown_option_is_usage_error(cli) -> None:
     assert run.code == 2 and "Traceback" not in run.stderr
 
 
-def test_every_command_has_help(cli) -> None:
+def test_every_command_has_help(cli, capsys) -> None:
+    """In process (one interpreter start instead of one per command); the console entry
+    point itself runs as a subprocess once."""
+    from tetherperch.cli import main
+
     for name in COMMANDS:
-        run = cli(name, "--help")
-        assert run.code == 0 and "--preset" in run.stdout and "--set" in run.stdout
+        with pytest.raises(SystemExit) as stop:
+            main([name, "--help"])
+        out = capsys.readouterr().out
+        assert stop.value.code == 0 and "--preset" in out and "--set" in out, name
+    run = cli("plan", "--help")
+    assert run.code == 0 and "--twin" in run.stdout and "--swing" in run.stdout
 
 
 def test_energy_json_keys_and_values(cli, tmp_path) -> None:

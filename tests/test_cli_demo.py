@@ -7,9 +7,10 @@ import json
 
 def test_demo_writes_every_stage(cli, tmp_path) -> None:
     """The twin mission is left out here (--missions 0, 40-140 s); tests/test_reproduce.py
-    runs the report with one and checks the demo's summary lines of it."""
-    out = tmp_path / "demo-out"
-    run = cli("demo", "--out", str(out), "--episodes", "20", "--missions", "0")
+    runs the report with one and checks the demo's summary lines of it. No --out: the
+    default folder in the working directory, as `make demo` leaves it."""
+    out = tmp_path / "tetherperch-out"
+    run = cli("demo", "--episodes", "20", "--missions", "0", cwd=tmp_path)
     assert run.code == 0, run.stderr
     assert str(out.resolve()) in run.stdout  # the path of its outputs
     # ends with the report's path
@@ -54,13 +55,6 @@ def test_demo_writes_every_stage(cli, tmp_path) -> None:
         "fig6_reward_vs_baseline.png",
     ):
         assert (out / png).stat().st_size > 10_000, png
-
-
-def test_demo_default_folder_in_cwd(cli, tmp_path) -> None:
-    run = cli("demo", "--episodes", "4", "--missions", "0", cwd=tmp_path)
-    assert run.code == 0, run.stderr
-    assert (tmp_path / "tetherperch-out" / "summary.json").exists()
-    assert (tmp_path / "tetherperch-out" / "report.md").exists()
 
 
 def test_demo_bad_episodes(cli, tmp_path) -> None:

@@ -16,7 +16,7 @@ def plan(paper):
     return plan_flight(paper, "baseline")
 
 
-def test_ned_enu_round_trip(plan) -> None:
+def test_ned_enu_round_trip(plan, paper) -> None:
     ned = to_ned(plan)
     back = to_enu(ned)
     assert ned.frame == "NED/FRD" and back.frame == "ENU/FLU"
@@ -26,7 +26,11 @@ def test_ned_enu_round_trip(plan) -> None:
     # NED is a permutation of ENU with z flipped: north = y, east = x, down = -z.
     np.testing.assert_allclose(ned.pos_m, plan.pos_m[:, [1, 0, 2]] * [1, 1, -1])
     # Facing along the branch (east) is a PX4 yaw of +pi/2; the roll is the same number.
-    np.testing.assert_allclose(ned.euler_rad[:, 2], np.pi / 2, atol=1e-9)
+    # The figure-of-eight's sideways lobes tilt the thrust in x as well as y: the heading is
+    # projected on the tilted plane (flatness), so its z-y-x yaw moves by up to 0.02 rad.
+    np.testing.assert_allclose(ned.euler_rad[:, 2], np.pi / 2, atol=0.025)
+    inplane = to_ned(plan_flight(paper, "baseline", swing="inplane"))
+    np.testing.assert_allclose(inplane.euler_rad[:, 2], np.pi / 2, atol=1e-9)
     np.testing.assert_allclose(ned.euler_rad[:, 0], plan.euler_rad[:, 0], atol=1e-9)
     with pytest.raises(ValueError):
         to_enu(plan)
@@ -56,6 +60,21 @@ def test_thrust_and_phases(plan, paper) -> None:
     assert s.approach_peak_tilt_rad <= paper.drone.max_tilt_rad * 1.002
     assert s.flip_peak_tension_n < s.capstan_limit_n and s.tension_margin > 1.0
     assert s.brake_clears_branch  # the wind-up stops above the branch: the rotors stay clear
+
+
+def test_flip_rows_are_the_setpoints_flown_from_each_row(plan, paper) -> None:
+    """Row k of the flip is what the stack flies from t_k to t_k+1: the set-point of the
+    nominal rollout's step k + 1 (the rollout records a step's set-point where it ends)."""
+    from tetherperch.flip.evaluate import run_episodes
+    from tetherperch.mission import flip_controller, nominal_flip_scenario
+
+    nominal = nominal_flip_scenario(paper)
+    traj = run_episodes(nominal, flip_controller("baseline", nominal), np.array([0])).trajectory
+    flip = np.flatnonzero(plan.phase == "flip")
+    k = np.arange(flip.size)
+    np.testing.assert_allclose(plan.euler_rad[flip, 0], traj.roll_setpoint_rad[k + 1], atol=1e-9)
+    # the first row already turns: the baseline's first step is a roll step, not a hold at 0
+    assert plan.euler_rad[flip[0], 0] > 0.0
 
 
 def test_flatness_hover_and_tilt() -> None:

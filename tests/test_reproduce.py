@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
 import sys
@@ -32,16 +31,15 @@ CLAIMS = (
     "flight_time_loss",
     "break_even",
 )
-HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None
 
 
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory):
-    """One run on the paper preset (20 flip episodes, one whole twin mission), reused."""
+    """One run on the paper preset (20 flip episodes), reused. Without twin missions: a
+    mission is most of a minute, and the suite flies two already (tests/test_twin_mission.py,
+    tests/test_twin_replay.py); the report's mission rows are tested on stand-in rows below."""
     out = tmp_path_factory.mktemp("reproduce") / "out"
-    run = run_cli(
-        "reproduce", "--out", str(out), "--episodes", EPISODES, "--missions", "1", timeout=900
-    )
+    run = run_cli("reproduce", "--out", str(out), "--episodes", EPISODES, "--missions", "0")
     return run, out
 
 
@@ -75,7 +73,6 @@ def test_writes_the_report_with_every_claim_and_figure(reproduced, claims) -> No
         "fig6_reward_vs_baseline.png",  # from policies/flip_sac_training.json
         "flip_fig7_baseline_vs_policy.png",
         "energy_operating_time.png",
-        *(("fig8_mission_path.png", "fig9_mission_attitude.png") if HAS_MUJOCO else ()),
     ):
         assert png in linked
     for png in linked:
@@ -112,49 +109,14 @@ def test_reward_ratio_equals_flip_json(reproduced, claims) -> None:
     assert c["status"] == "differs"  # the shipped policy: 0.74x (docs/learning.md)
 
 
-def test_the_twin_mission_gives_the_16_21_row_and_fig8_fig9(reproduced, claims) -> None:
+def test_without_missions_the_twin_rows_say_not_run(reproduced, claims) -> None:
     _, out = reproduced
     report = json.loads((out / "report.json").read_text())
     c, m = claims["perched"], report["missions"]
-    assert c["paper"] == "16/21"
-    if not HAS_MUJOCO:
-        assert c["status"] == NOT_RUN and "import mujoco" in m["skipped"]
-        return
-    assert m["seeds"] == [0] and m["controller"] == "baseline" and m["swing"] == "figure8"
-    # the outcome is the twin's to give (tests/test_twin_mission.py checks that it perches);
-    # the report states what the run found
-    from tetherperch.twin.mission import MISSION_OUTCOMES
-
-    (outcome,) = m["outcomes"]
-    assert outcome in MISSION_OUTCOMES
-    k = int(outcome == "perched")
-    assert c["status"] == NOT_COMPARABLE and c["values"]["perched"] == m["perched"] == k
-    assert c["ours"].startswith(f"{k}/1 whole missions perched in the twin (figure-of-eight")
-    assert f"{outcome} 1" in c["ours"] and "too few" in c["why"]
-    assert (m["disarm_time_s"][0] is not None) == (outcome == "perched")  # nan: None in JSON
-    # the wrap-time row keeps the design's number and gives the twin's beside it
-    w = claims["wrap_time"]
-    assert w["values"]["twin_mean_wrap_time_s"] == m["wrap_time_s"][0] == m["mean_wrap_time_s"]
-    if m["wrap_time_s"][0] is not None:
-        mean = f"{m['wrap_time_s'][0]:.2f} s"
-        assert f"twin, 1 figure-of-eight mission: mean {mean}" in w["ours"]
-    md = (out / "report.md").read_text()
-    row = next(r for r in md.splitlines() if r.startswith(f"| 0 | {outcome} |"))
-    assert f"| {m['wraps'][0]:.2f} | {m['wound_turns'][0]:.2f} |" in row
+    assert c["paper"] == "16/21" and c["status"] == NOT_RUN
+    assert "--missions 0" in m["skipped"] and "not run: --missions 0" in c["ours"]
     figs = {f["figure"]: f for f in report["figures"]}
-    assert figs["Fig. 8"]["file"] == "fig8_mission_path.png"
-    assert (
-        "real flight" in figs["Fig. 8"]["note"] and f"seed 0, {outcome}" in figs["Fig. 8"]["note"]
-    )
-    assert figs["Fig. 9"]["file"] == "fig9_mission_attitude.png"
-    assert not (out / "fig9_twin_flip_hang.png").exists()
-    assert "Not reproduced" not in md  # Fig. 6, 8, 9 and the 16/21 are all there
-    # the demo's summary lines of the same report: outcome and wraps
-    from tetherperch.commands.demo import _mission_rows
-
-    lines = dict(_mission_rows(m))
-    assert lines["twin mission (figure8, baseline flip)"] == f"{outcome} (seed 0)"
-    assert lines["twin mission: turns of the weight"].startswith(f"{m['wraps'][0]:.2f} (")
+    assert "Fig. 8" in figs and not (out / "fig8_mission_path.png").exists()
 
 
 def _rows(outcomes: list[str]) -> list[dict]:

@@ -76,6 +76,19 @@ def test_example_is_the_papers_question() -> None:
     assert spec.stages.flip.controllers == ("baseline", "policy")
 
 
+def test_twin_example_runs_the_twin_stage() -> None:
+    """examples/twin_check.toml: two tether lengths, one figure-of-eight mission each
+    (docs/sweep.md has its measured table on local and Ray)."""
+    spec = load_spec(ROOT / "examples" / "twin_check.toml")
+    assert dict(spec.grid) == {"tether.length_m": (1.5, 1.6)} and spec.n_trials == 2
+    assert spec.stages.names() == ("design", "energy", "flip", "twin")
+    assert (spec.stages.twin.runs, spec.stages.twin.swing, spec.stages.twin.jobs) == (
+        1,
+        "figure8",
+        1,
+    )
+
+
 def test_grid_then_seeded_random_points(tmp_path) -> None:
     text = """
 [sweep]

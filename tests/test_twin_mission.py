@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import SHORT_MISSION_ARGS
 from tetherperch.sweep import trials as trials_mod
 from tetherperch.twin import mission
 from tetherperch.twin.model import build_model
@@ -125,16 +126,9 @@ def test_one_mission_end_to_end(cli, tmp_path) -> None:
     Seed 1 of the paper preset with the figure-of-eight swing (the default), the holds, the
     wrap hover, the way round and the hang cut short to keep the test at about 45 s of one
     core (docs/twin.md has the runs at the defaults)."""
-    short = (
-        "twin.hang_s=1.0",
-        "approach.hold_s=0.3",
-        "approach.wrap_wait_factor=1.0",
-        "approach.to_flip_s=1.5",
-    )
-    sets = [x for kv in short for x in ("--set", kv)]
     r = cli(
-        "simulate", "--runs", "1", "--seed", "1", "--json", "--out", str(tmp_path), *sets,
-        timeout=900,
+        "simulate", "--runs", "1", "--seed", "1", "--json", "--out", str(tmp_path),
+        *SHORT_MISSION_ARGS, timeout=900,
     )  # fmt: skip
     assert r.code == 0, r.stderr
     d = r.json()

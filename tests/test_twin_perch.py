@@ -52,8 +52,10 @@ def test_too_short_a_tether_for_the_wrapped_start_is_refused() -> None:
 
 def test_baseline_flip_perches_on_the_paper_preset() -> None:
     """The N = 40 chain winds 2.75 turns (exp(0.3 x 17.3) = 180x the weight side), the
-    baseline flips, disarms and the perch holds (docs/twin.md)."""
-    run = perch_run(SC, BaselineController.from_scenario(SC), seed=0)
+    baseline flips, disarms and the perch holds (docs/twin.md); a 1.5 s hang (its second
+    half is where slip counts)."""
+    sc = SC.with_values(twin={"hang_s": 1.5})
+    run = perch_run(sc, BaselineController.from_scenario(sc), seed=0)
     assert run.outcome == "perched"
     assert run.wrap_angle_rad == pytest.approx(5.5 * math.pi, abs=0.05)
     assert 1.0 < run.disarm_time_s < 3.0

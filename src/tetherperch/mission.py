@@ -82,6 +82,7 @@ class PlanSummary:
     """Limits and margins of a plan (SI units; margins > 1 mean within the limit)."""
 
     controller: str
+    swing: str  # the approach's swing: "inplane" or "figure8"
     duration_s: float  # first to last row
     approach_duration_s: float  # the flip starts here
     contact_time_s: float  # the drone at the design's first-contact point
@@ -237,7 +238,7 @@ def _phases(ap: ApproachPlan) -> np.ndarray:
     return np.array(names, dtype=object)[idx]
 
 
-def plan_flight(sc: Scenario, controller: str = "baseline", swing: str = "inplane") -> FlightPlan:
+def plan_flight(sc: Scenario, controller: str = "baseline", swing: str = "figure8") -> FlightPlan:
     """The whole manoeuvre for ``sc`` as one plan in ENU/FLU (§III-A approach, §III-B flip).
 
     Args:
@@ -270,10 +271,16 @@ def plan_flight(sc: Scenario, controller: str = "baseline", swing: str = "inplan
     acc_f = np.gradient(vel_f, traj.time_s, axis=0)
     disarmed = traj.time_s >= traj.disarm_time_s  # all False when it never disarms (nan)
     # Before the disarm the stack is sent the roll set-point; after it, nothing is sent and
-    # the rows show the model's hanging roll.
-    roll_f = np.where(disarmed, traj.roll_rad, traj.roll_setpoint_rad)
+    # the rows show the model's hanging roll. A stack holds row k's set-point from t_k to
+    # t_k+1: that is the model's set-point of the step that starts at row k, which the
+    # rollout records at the row that ends the step (k + 1).
+    sp_next = np.append(traj.roll_setpoint_rad[1:], traj.roll_setpoint_rad[-1])
+    thrust_next = np.append(traj.thrust_n[1:], traj.thrust_n[-1])
+    # (the row that ends the last armed step records the disarmed thrust, 0)
+    thrust_next = np.where(np.append(disarmed[1:], True), traj.thrust_n, thrust_next)
+    roll_f = np.where(disarmed, traj.roll_rad, sp_next)
     q_f = quaternion_from_roll(roll_f)
-    thrust_f_n = np.where(disarmed, 0.0, traj.thrust_n)
+    thrust_f_n = np.where(disarmed, 0.0, thrust_next)
 
     q = np.vstack([q_app, q_f])
     time_s = np.concatenate([ap.t_s, t_flip0 + traj.time_s])
@@ -293,6 +300,7 @@ def plan_flight(sc: Scenario, controller: str = "baseline", swing: str = "inplan
     success = traj.failure == "" and np.isfinite(traj.disarm_time_s)
     summary = PlanSummary(
         controller=controller,
+        swing=swing,
         duration_s=float(time_s[-1]),
         approach_duration_s=float(t_flip0),
         contact_time_s=float(ap.contact_time_s),

@@ -6,6 +6,6 @@ docs/control_approach.md.
 
 from __future__ import annotations
 
-from tetherperch.approach.trajectory import ApproachPlan, Quintic, plan_approach
+from tetherperch.approach.trajectory import SWINGS, ApproachPlan, Quintic, plan_approach
 
-__all__ = ["ApproachPlan", "Quintic", "plan_approach"]
+__all__ = ["SWINGS", "ApproachPlan", "Quintic", "plan_approach"]

@@ -33,7 +33,10 @@ from tetherperch.approach.windup import WindupPlan, plan_windup
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.physics.design import design_summary
 
-__all__ = ["ApproachPlan", "Quintic", "plan_approach", "round_the_branch"]
+__all__ = ["SWINGS", "ApproachPlan", "Quintic", "plan_approach", "round_the_branch"]
+
+#: The approach's swings: the paper's in-plane one and the figure-of-eight of §V-E.
+SWINGS: tuple[str, ...] = ("inplane", "figure8")
 
 _LIMITS = ("speed", "acceleration", "tilt")
 
@@ -187,8 +190,8 @@ def plan_approach(
     Raises:
         ConfigError: unknown swing, or a design the wind-up cannot swing onto the branch.
     """
-    if swing not in ("inplane", "figure8"):
-        raise ConfigError(f"--swing {swing!r}: expected inplane or figure8")
+    if swing not in SWINGS:
+        raise ConfigError(f"--swing {swing!r}: expected one of {', '.join(SWINGS)}")
     ap = sc.approach
     wu = plan_windup(sc) if windup is None else windup
     off = sc.drone.attach_offset_m

@@ -6,6 +6,12 @@ thrust set-points rolled out on the nominal flip model (§III-B), then disarm; s
 ``plan_enu.csv``, ``plan_ned.csv`` (PX4's NED/FRD), ``plan.json`` (both frames and the
 summary) and ``plan.png``. Files are written to temporary names and renamed once all are
 ready, so an error leaves no half-written plan behind.
+
+``--twin`` then flies the plan in the MuJoCo twin row by row as written (the approach rows
+as position set-points, the flip rows as roll and collective set-points, disarm at the first
+disarm row; ``twin.mission.replay_plan``) and reports how it ends: the check before the
+plan is flown (about a minute of one core). With ``--out`` it adds ``plan_twin.png``, the
+replay's path round the branch (Fig. 8's view).
 """
 
 from __future__ import annotations
@@ -15,10 +21,12 @@ import csv
 import json
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
 from tetherperch.commands._output import _clean, add_common_output, out_dir, print_json, print_table
+from tetherperch.commands.simulate import check_swing, require_twin
 from tetherperch.config import Scenario
 from tetherperch.mission import COLUMNS, PLAN_CONTROLLERS, FlightPlan, plan_flight, to_ned
 
@@ -37,6 +45,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--controller",
         default="baseline",
         help=f"flip controller: {' or '.join(PLAN_CONTROLLERS)} (default: baseline)",
+    )
+    p.add_argument(
+        "--swing",
+        default="figure8",
+        help="the approach's swing: inplane (the paper's) or figure8 (§V-E) (default: figure8)",
+    )
+    p.add_argument(
+        "--twin",
+        action="store_true",
+        help="fly the plan as written in the MuJoCo twin and report its outcome (about 1 min)",
     )
 
 
@@ -68,24 +86,48 @@ def write_json(enu: FlightPlan, ned: FlightPlan, path: Path) -> Path:
     return path
 
 
-def write_plan(enu: FlightPlan, out: Path) -> dict[str, str]:
-    """Write the four files to ``out``; returns their paths by key."""
+def write_plan(
+    enu: FlightPlan, out: Path, twin=None, branch_radius_m: float = 0.0
+) -> dict[str, str]:
+    """Write the four files to ``out`` (and ``plan_twin.png`` of a twin replay
+    ``twin``, a ``MissionRun``); returns their paths by key."""
     from tetherperch.report.plan_figures import plot_plan
 
+    names = dict(FILES) if twin is None else {**FILES, "twin_figure": TWIN_FIGURE}
     ned = to_ned(enu)
-    tmp = {k: out / f".{name}.tmp" for k, name in FILES.items()}
+    # the suffix kept last: matplotlib picks the format from it
+    tmp = {k: out / f".{name}.tmp{Path(name).suffix}" for k, name in names.items()}
     try:
         write_csv(enu, tmp["enu_csv"])
         write_csv(ned, tmp["ned_csv"])
         write_json(enu, ned, tmp["json"])
         plot_plan(enu, tmp["figure"], title=f"Flight plan, {enu.summary.controller} flip")
+        if twin is not None:
+            from tetherperch.report.mission_figures import plot_mission_path
+
+            title = (
+                f"The plan ({enu.summary.swing} swing, {enu.summary.controller} flip) flown "
+                f"in the twin: {twin.outcome} ({twin.wound_turns:.2f} turns wound)"
+            )
+            plot_mission_path(twin, tmp["twin_figure"], branch_radius_m, title=title)
     except BaseException:
         for p in tmp.values():
             p.unlink(missing_ok=True)
         raise
-    for k, name in FILES.items():
+    for k, name in names.items():
         os.replace(tmp[k], out / name)
-    return {k: str(out / name) for k, name in FILES.items()}
+    return {k: str(out / name) for k, name in names.items()}
+
+
+#: The twin replay's path, written by ``--twin --out``.
+TWIN_FIGURE = "plan_twin.png"
+
+
+def twin_summary(run) -> dict[str, Any]:
+    """What a twin replay (a ``MissionRun``) says about the plan, JSON-ready."""
+    from tetherperch.twin.mission import mission_row
+
+    return mission_row(run)
 
 
 def _rows(s: dict[str, Any]) -> list[tuple[str, str]]:
@@ -136,18 +178,48 @@ def _rows(s: dict[str, Any]) -> list[tuple[str, str]]:
 
 
 def run(args: argparse.Namespace, sc: Scenario) -> int:
-    """Plan, write the files when ``--out`` is given, print the summary (table or --json)."""
-    plan = plan_flight(sc, args.controller)
+    """Plan, fly it in the twin with ``--twin``, write the files when ``--out`` is given,
+    print the summary (table or --json)."""
+    check_swing(args.swing)
+    if args.twin:
+        require_twin("plan --twin")
+    plan = plan_flight(sc, args.controller, swing=args.swing)
     out = out_dir(args.out)
-    paths = write_plan(plan, out) if out is not None else {}
+    twin = None
+    if args.twin:
+        from tetherperch.twin.mission import replay_plan
+
+        if not args.json:
+            print("flying the plan in the twin (about a minute) ...", file=sys.stderr)
+        twin = replay_plan(sc, plan)
+    paths = write_plan(plan, out, twin, sc.branch.radius_m) if out is not None else {}
     summary = plan.summary.to_dict()
+    extra = {"twin": twin_summary(twin)} if twin is not None else {}
     if args.json:
-        print_json({**summary, "rows": int(plan.time_s.size), "paths": paths})
+        print_json({**summary, **extra, "rows": int(plan.time_s.size), "paths": paths})
         return 0
     rows = [("rows", f"{plan.time_s.size}"), *_rows(summary)]
-    print_table(f"Flight plan, {args.controller} flip ({sc.name} preset)", rows)
+    if twin is not None:
+        rows.append(("twin replay", _twin_line(twin)))
+    print_table(f"Flight plan, {args.controller} flip, {args.swing} swing ({sc.name})", rows)
     print(f"plan files: {out}" if out is not None else "no files written (use --out DIR)")
     return 0
 
 
-__all__ = ["FILES", "add_arguments", "run", "write_csv", "write_json", "write_plan"]
+def _twin_line(run) -> str:
+    turns = f"{run.wound_turns:.2f} turns wound"
+    if run.outcome == "perched":
+        return f"perched ({turns}, disarm at {run.disarm_time_s:.2f} s)"
+    return f"NOT PERCHED: {run.outcome} ({turns})"
+
+
+__all__ = [
+    "FILES",
+    "TWIN_FIGURE",
+    "add_arguments",
+    "run",
+    "twin_summary",
+    "write_csv",
+    "write_json",
+    "write_plan",
+]

@@ -21,13 +21,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from tetherperch.approach.trajectory import SWINGS
 from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.errors import UserError
 
 MAX_RUNS = 10_000
 MAX_JOBS = 64
-SWINGS = ("inplane", "figure8")
 FILES = {
     "runs_csv": "missions.csv",
     "fig8": "fig8_mission_path.png",
@@ -55,18 +55,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
+def check_swing(swing: str) -> None:
+    """UserError unless ``swing`` is one of :data:`~tetherperch.approach.trajectory.SWINGS`."""
+    if swing not in SWINGS:
+        raise UserError(f"--swing {swing!r}: expected one of {', '.join(SWINGS)}")
+
+
+def require_twin(command: str) -> None:
+    """UserError when the twin extra (mujoco) is not installed."""
+    if importlib.util.find_spec("mujoco") is None:
+        raise UserError(
+            f"{command}: needs mujoco; expected the twin extra (pip install 'tetherperch[twin]')"
+        )
+
+
 def _check(args: argparse.Namespace, sc: Scenario):
     """Every option before any work (UserError names the option)."""
-    if args.swing not in SWINGS:
-        raise UserError(f"--swing {args.swing!r}: expected one of {', '.join(SWINGS)}")
+    check_swing(args.swing)
     if not 1 <= args.runs <= MAX_RUNS:
         raise UserError(f"--runs = {args.runs}: expected an integer in [1, {MAX_RUNS}]")
     if not 1 <= args.jobs <= MAX_JOBS:
         raise UserError(f"--jobs = {args.jobs}: expected an integer in [1, {MAX_JOBS}]")
-    if importlib.util.find_spec("mujoco") is None:
-        raise UserError(
-            "simulate: needs mujoco; expected the twin extra (pip install 'tetherperch[twin]')"
-        )
+    require_twin("simulate")
     from tetherperch.approach import plan_approach
     from tetherperch.flip.evaluate import make_controller
 
@@ -198,4 +208,4 @@ def _fmt(x: float, unit: str) -> str:
     return "n/a" if not math.isfinite(x) else f"{x:.2f} {unit}"
 
 
-__all__ = ["FILES", "add_arguments", "run"]
+__all__ = ["FILES", "add_arguments", "check_swing", "require_twin", "run"]

@@ -39,8 +39,11 @@ def _title(run: MissionRun) -> str:
     )
 
 
-def plot_mission_path(run: MissionRun, path: Path, branch_radius_m: float) -> Path:
-    """Fig. 8-like: the drone's path from the start to the perch (side and top views)."""
+def plot_mission_path(
+    run: MissionRun, path: Path, branch_radius_m: float, title: str | None = None
+) -> Path:
+    """Fig. 8-like: the drone's path from the start to the perch (side and top views);
+    ``title`` replaces the side view's default (swing, seed, outcome, turns)."""
     fig = Figure(figsize=(12.0, 5.2), layout="constrained")
     side, top = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1.0]})
     for k, name in enumerate(PHASES):
@@ -65,7 +68,7 @@ def plot_mission_path(run: MissionRun, path: Path, branch_radius_m: float) -> Pa
     side.plot(*run.pos_m[0, 1:], "ko", ms=6, label="start")
     side.set(xlabel="y [m] (towards the branch)", ylabel="z [m] (above the branch axis)")
     top.set(xlabel="y [m]", ylabel="x [m] (along the branch)", title="top view")
-    side.set_title(_title(run), fontsize=10)
+    side.set_title(title or _title(run), fontsize=10)
     side.legend(fontsize=7, loc="lower left", ncol=2)
     fig.savefig(path, dpi=120)
     return path
@@ -110,10 +113,15 @@ def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarra
         cam.lookat[:] = [0.0, -0.8, 0.2]
         cam.distance, cam.azimuth, cam.elevation = 4.2, 0.0, -10.0
         frames = []
+        # shadows and reflections triple the cost of a frame in a software GL (mesa's
+        # llvmpipe here: 180 ms against 52 ms at 480 x 360) and tell nothing about the mission
+        off = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION)
         for q in run.frame_qpos:
             data.qpos[:] = q
             mujoco.mj_forward(tm.model, data)
             renderer.update_scene(data, camera=cam)
+            for flag in off:
+                renderer.scene.flags[flag] = False
             frames.append(renderer.render().copy())
         renderer.close()
         return frames

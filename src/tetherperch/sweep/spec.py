@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from tetherperch.approach.trajectory import SWINGS
 from tetherperch.config import ConfigError, Scenario, load_scenario
 from tetherperch.errors import UserError
 
@@ -304,7 +305,7 @@ def _stages(data: dict[str, Any], r: _Reader, controller: str) -> Stages:
         )
     if "twin" in st:
         t = r.table(st, "stages.twin", ("runs", "jobs", "swing"))
-        swing = r.choice("stages.twin.swing", t.get("swing", "figure8"), ("inplane", "figure8"))
+        swing = r.choice("stages.twin.swing", t.get("swing", "figure8"), SWINGS)
         out["twin"] = TwinStage(
             r.integer("stages.twin.runs", t.get("runs", 8), 1, 1_000_000),
             r.integer("stages.twin.jobs", t.get("jobs", 1), 1, 1024),

@@ -46,6 +46,7 @@ from tetherperch.twin.control import Setpoint, control_params, position_control
 from tetherperch.twin.model import TwinModel, build_model
 from tetherperch.twin.perch import (
     ON_BRANCH_M,
+    FlipSchedule,
     drone_state,
     flip_and_hang,
     pitch_rad,
@@ -59,8 +60,10 @@ __all__ = [
     "MissionRun",
     "drone_side_m",
     "mission_batch",
+    "mission_row",
     "mission_run",
     "monte_carlo",
+    "replay_plan",
     "summarize_missions",
 ]
 
@@ -132,9 +135,11 @@ class _Perturbation:
     noise_m: float  # std of the fed-back position
 
 
-def _perturbation(sc: Scenario, seed: int, perturb: bool, plan: ApproachPlan) -> _Perturbation:
+def _perturbation(
+    sc: Scenario, seed: int, perturb: bool, plan: ApproachPlan | None
+) -> _Perturbation:
     tw = sc.twin
-    if not perturb:
+    if not perturb or plan is None:
         return _Perturbation(np.zeros(3), 1.0, 1.0, np.zeros(3), math.inf, 0.0)
     rng = np.random.default_rng([seed, 0x6D15])  # its own stream: the flip draws its own
     u = rng.uniform(-1.0, 1.0, size=6)
@@ -184,6 +189,75 @@ def _flip_leg(sc: Scenario, at_m: np.ndarray, planned_m: np.ndarray, t0_s: float
     hold = np.zeros((6, 3))
     hold[0] = flip  # at rest there
     return [*arc, Quintic(end, sc.approach.hold_s, hold, "hold")]
+
+
+@dataclass(frozen=True)
+class _Track:
+    """What the approach loop is sent: set-points held from each row's time on (rows at
+    ``control.rate_hz``), the end of the wrap hover and the flip start [s]."""
+
+    pos_m: np.ndarray  # (T, 3)
+    vel_mps: np.ndarray
+    acc_mps2: np.ndarray
+    t_wrap_end_s: float
+    t_flip_s: float
+
+
+def _track_of_approach(plan: ApproachPlan) -> _Track:
+    names = [s.name for s in plan.segments]
+    wrap = plan.segments[names.index("wrap")]
+    last = plan.segments[-1]
+    return _Track(
+        plan.pos_m,
+        plan.vel_mps,
+        plan.acc_mps2,
+        wrap.t0_s + wrap.duration_s,
+        last.t0_s + last.duration_s,
+    )
+
+
+def plan_replay(sc: Scenario, fp) -> tuple[_Track, FlipSchedule]:
+    """A flight plan (``tetherperch.mission.FlightPlan``, either frame) as the twin's flight
+    stack replays it, row by row as written: the approach rows as position, velocity and
+    acceleration set-points, the flip rows as roll and collective set-points, disarm at its
+    first ``disarm`` row. Each row holds from its time stamp to the next (a stack's
+    zero-order hold).
+
+    Raises:
+        ValueError: the plan's rows are not at this Scenario's rates, or it has no wrap
+            hover or no flip (not a plan of ``plan_flight``).
+    """
+    from tetherperch.mission import to_enu
+
+    if fp.frame != "ENU/FLU":
+        fp = to_enu(fp)
+    phase = np.asarray(fp.phase).astype(str)
+    app = np.flatnonzero((phase != "flip") & (phase != "disarm"))
+    flip = np.flatnonzero(phase == "flip")
+    wrap = np.flatnonzero(phase == "wrap")
+    if not (app.size and flip.size and wrap.size) or app[-1] + 1 != flip[0]:
+        raise ValueError("plan: expected approach rows with a 'wrap' hover, then 'flip' rows")
+    t = fp.time_s
+    for rows, rate, what in (
+        (app, sc.control.rate_hz, "control.rate_hz"),
+        (flip, sc.flip.control_rate_hz, "flip.control_rate_hz"),
+    ):
+        if rows.size > 1 and not np.allclose(np.diff(t[rows]), 1.0 / rate, rtol=1e-6):
+            raise ValueError(f"plan: its rows are not at {what} = {rate:g} Hz of the Scenario")
+    dt_app = 1.0 / sc.control.rate_hz
+    track = _Track(
+        fp.pos_m[app],
+        fp.vel_mps[app],
+        fp.acc_mps2[app],
+        float(t[wrap[-1]] + dt_app),
+        float(t[flip[0]]),
+    )
+    schedule = FlipSchedule(
+        roll_setpoint_rad=fp.euler_rad[flip, 0].copy(),
+        thrust_n=fp.thrust[flip] * sc.drone.max_thrust_n,
+        disarms=bool(np.any(phase[flip[-1] + 1 :] == "disarm")),
+    )
+    return track, schedule
 
 
 def _eval_leg(leg: list, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -270,6 +344,7 @@ def mission_run(
     perturb: bool = True,
     tm: TwinModel | None = None,
     until_wrap: bool = False,
+    replay=None,
 ) -> MissionRun:
     """Fly one mission in the twin and classify its outcome (module docstring).
 
@@ -284,6 +359,9 @@ def mission_run(
         tm: a model built by ``build_model(sc, drone_pos_m=...)`` to reuse (any start).
         until_wrap: stop at the end of the wrap hover (outcome "" when it wrapped): the
             approach and wrap alone, for tuning the swing.
+        replay: a ``FlightPlan`` to fly row by row as written (:func:`plan_replay`) instead
+            of the approach plan: no re-planned way round, the flip rows open loop
+            (``controller`` unused), no perturbation.
 
     Returns:
         The :class:`MissionRun`.
@@ -291,15 +369,20 @@ def mission_run(
     import mujoco
 
     t_wall = time.perf_counter()
-    nominal = plan_approach(sc, swing)
-    pert = _perturbation(sc, seed, perturb, nominal)
-    plan = _perturbed_plan(sc, swing, pert)
+    schedule = None
+    if replay is not None:
+        track, schedule = plan_replay(sc, replay)
+        pert = _perturbation(sc, seed, False, None)
+    else:
+        nominal = plan_approach(sc, swing)
+        pert = _perturbation(sc, seed, perturb, nominal)
+        track = _track_of_approach(_perturbed_plan(sc, swing, pert))
     rng = np.random.default_rng(seed)
-    tm = tm or build_model(sc, drone_pos_m=tuple(plan.pos_m[0]))
+    tm = tm or build_model(sc, drone_pos_m=tuple(track.pos_m[0]))
     m = tm.model
     data = mujoco.MjData(m)
     q = tm.free_qpos
-    data.qpos[q : q + 3] = plan.pos_m[0]
+    data.qpos[q : q + 3] = track.pos_m[0]
     data.qpos[q + 3 : q + 7] = [1.0, 0.0, 0.0, 0.0]
     data.qpos[tm.rope_qpos[0] : tm.rope_qpos[0] + 4] = [1.0, 0.0, 0.0, 0.0]
     mujoco.mj_forward(m, data)
@@ -315,10 +398,7 @@ def mission_run(
     rope = set(tm.segment_geoms.tolist()) | {tm.weight_geom}
     branch_geom = tm.branch_geom
     bad = mujoco.mjtWarning.mjWARN_BADQACC
-    names = [s.name for s in plan.segments]
-    wrap_seg = plan.segments[names.index("wrap")]
-    t_wrap_end = wrap_seg.t0_s + wrap_seg.duration_s
-    t_end = plan.segments[-1].t0_s + plan.segments[-1].duration_s
+    t_wrap_end, t_end = track.t_wrap_end_s, track.t_flip_s
     t_stop = t_wrap_end + 2 * dt if until_wrap else t_end
     gust_end = pert.gust_start_s + sc.twin.perturb_gust_s
 
@@ -333,20 +413,20 @@ def mission_run(
     n_steps = round(t_stop / dt)
     u = np.zeros(m.nu)
     leg = None  # the way round to the flip start, planned when the wrap hover ends
-    setpoint_now = plan.pos_m[0]
+    setpoint_now = track.pos_m[0]
     for i in range(n_steps):
         t = i * dt
         if i % inner == 0:
             st = drone_state(tm, data)
             if pert.noise_m > 0.0:
                 st = replace(st, pos_m=st.pos_m + pert.noise_m * rng.standard_normal(3))
-            if t >= t_wrap_end and leg is None:
-                leg = _flip_leg(sc, st.pos_m, plan.pos_m[-1], t)
+            if t >= t_wrap_end and leg is None and replay is None:
+                leg = _flip_leg(sc, st.pos_m, track.pos_m[-1], t)
             if leg is not None:
                 p, v, a = _eval_leg(leg, t)
             else:
-                k = min(int(t * sc.control.rate_hz), plan.t_s.size - 1)
-                p, v, a = plan.pos_m[k], plan.vel_mps[k], plan.acc_mps2[k]
+                k = min(int(t * sc.control.rate_hz), len(track.pos_m) - 1)
+                p, v, a = track.pos_m[k], track.vel_mps[k], track.acc_mps2[k]
             setpoint_now = p
             # the kit hangs from the drone until the tether touches the branch; then the
             # branch carries the weight and the loop's feedback takes the tether's pull
@@ -443,6 +523,7 @@ def mission_run(
             frame_rate_hz=FRAME_RATE_HZ,
             rope_points=_rope_points,
             slide_limit_m=spare_wrap_m(sc, wound),
+            schedule=schedule,
         )
         disarm_abs = t_end + disarm_t
         for tt, pos, roll, _sp, thr, wpos, pitch in frows:
@@ -479,7 +560,19 @@ def mission_run(
     )
 
 
-def _row(r: MissionRun) -> dict:
+def replay_plan(sc: Scenario, fp, *, tm: TwinModel | None = None) -> MissionRun:
+    """Fly a flight plan (``tetherperch.mission.plan_flight``) in the twin row by row as
+    written (:func:`plan_replay`): what the drone does when its stack is sent the plan, on
+    the nominal scenario (no perturbation). The outcome is classified as a mission's.
+
+    Raises:
+        ValueError: not a plan for this Scenario's rates (:func:`plan_replay`).
+    """
+    return mission_run(sc, None, swing=fp.summary.swing, perturb=False, tm=tm, replay=fp)
+
+
+def mission_row(r: MissionRun) -> dict:
+    """The run's scalars, one row of ``missions.csv`` (and ``plan --twin``'s ``twin``)."""
     return {
         "seed": r.seed,
         "swing": r.swing,
@@ -503,7 +596,7 @@ def _one(args: tuple[Scenario, str, str, int, bool, bool]) -> tuple[dict, Missio
 
     sc, controller, swing, seed, perturb, keep = args
     r = mission_run(sc, make_controller(controller, sc), swing=swing, seed=seed, perturb=perturb)
-    return _row(r), (r if keep else None)
+    return mission_row(r), (r if keep else None)
 
 
 def mission_batch(

@@ -41,6 +41,7 @@ from tetherperch.twin.studies import penetration_m
 
 __all__ = [
     "PERCH_OUTCOMES",
+    "FlipSchedule",
     "PerchRun",
     "drone_state",
     "flip_and_hang",
@@ -292,6 +293,22 @@ def perch_run(
     )
 
 
+@dataclass(frozen=True)
+class FlipSchedule:
+    """The flip rows of a flight plan as a flight stack replays them (``mission.py``): from
+    row k's time on it flies row k's roll set-point at row k's collective, one row per
+    ``flip.control_rate_hz`` step, and disarms when the rows end (the plan's first
+    ``disarm`` row); a plan whose flip never disarms ends without a disarm."""
+
+    roll_setpoint_rad: np.ndarray  # (K,)
+    thrust_n: np.ndarray  # (K,) collective
+    disarms: bool  # the plan disarms after its last flip row
+
+    def __post_init__(self) -> None:
+        if self.roll_setpoint_rad.shape != self.thrust_n.shape or self.thrust_n.ndim != 1:
+            raise ValueError("FlipSchedule: roll set-points and thrusts must be (K,) alike")
+
+
 def spare_wrap_m(sc: Scenario, wound_turns: float) -> float:
     """Rope that may slide off the branch before fewer turns stay wound than the capstan
     needs to hold the drone (``design_summary().wraps_to_hold``, Euler-Eytelwein) [m]; <= 0
@@ -318,6 +335,7 @@ def flip_and_hang(
     frame_rate_hz: float = 25.0,
     rope_points=None,
     slide_limit_m: float | None = None,
+    schedule: FlipSchedule | None = None,
 ) -> tuple[str, float, float, float]:
     """From the drone held at the flip start: flip, disarm by the MDP's test, hang (§III-B).
 
@@ -344,6 +362,9 @@ def flip_and_hang(
             before it is a slip (default ``twin.slip_tolerance_m``): the first pull of the
             swing under settles the turns by a few centimetres, and a wrap holds while what
             stays wound is at least what the capstan needs (the callers pass that).
+        schedule: fly these roll set-points and collectives open loop instead of asking the
+            controller (pass None), and disarm when they end instead of by the MDP's test:
+            the replay of a flight plan's flip rows.
 
     Returns:
         (outcome, one of ``PERCH_OUTCOMES``; disarm time since the flip's start, nan when
@@ -372,7 +393,7 @@ def flip_and_hang(
     def unstable() -> bool:
         return bool(data.warning[bad].number)
 
-    if hasattr(controller, "reset"):
+    if schedule is None and hasattr(controller, "reset"):
         controller.reset(1)
     setpoint, roll_prev, roll_unwrapped = 0.0, 0.0, 0.0
     outcome, disarm_t, energy = "", math.nan, 0.0
@@ -423,13 +444,20 @@ def flip_and_hang(
                 pitch_rad(st.rot),
             )
         )
-        rel = st.pos_m[1:] + f.position_noise_std_m * rng.standard_normal(2)
-        obs = np.array([[rel[0], rel[1], roll_unwrapped, st.vel_mps[1], st.vel_mps[2]]])
-        obs = np.clip(obs, core.obs_low, core.obs_high).astype(np.float32)
-        action = float(np.clip(np.asarray(controller(obs)).reshape(-1)[0], -1.0, 1.0))
-        setpoint = float(
-            np.clip(setpoint + action * f.max_roll_step_rad, -0.5 * math.pi, 1.5 * math.pi)
-        )
+        if schedule is not None:
+            k_row = step // outer
+            if k_row >= schedule.thrust_n.size:
+                break  # the plan's flip rows ended without a disarm
+            setpoint = float(schedule.roll_setpoint_rad[k_row])
+            thrust = float(schedule.thrust_n[k_row])
+        else:
+            rel = st.pos_m[1:] + f.position_noise_std_m * rng.standard_normal(2)
+            obs = np.array([[rel[0], rel[1], roll_unwrapped, st.vel_mps[1], st.vel_mps[2]]])
+            obs = np.clip(obs, core.obs_low, core.obs_high).astype(np.float32)
+            action = float(np.clip(np.asarray(controller(obs)).reshape(-1)[0], -1.0, 1.0))
+            setpoint = float(
+                np.clip(setpoint + action * f.max_roll_step_rad, -0.5 * math.pi, 1.5 * math.pi)
+            )
         for k in range(outer):
             if k % inner == 0:
                 st = drone_state(tm, data)
@@ -451,6 +479,11 @@ def flip_and_hang(
         step += outer
         worst = max(worst, penetration_m(tm, data, sc))
         st = drone_state(tm, data)
+        if schedule is not None:
+            if schedule.disarms and step // outer >= schedule.thrust_n.size and not outcome:
+                disarm_t = step * dt  # the plan's disarm row: thrust off, whatever the state
+                break
+            continue
         if target is not None:
             near = np.linalg.norm(st.pos_m[1:] - target) < f.success_position_tolerance_m
         else:
