@@ -6,9 +6,10 @@ import json
 
 
 def test_demo_writes_every_stage(cli, tmp_path) -> None:
-    """The twin mission is left out here (--missions 0, 40-140 s); tests/test_reproduce.py
-    runs the report with one and checks the demo's summary lines of it. No --out: the
-    default folder in the working directory, as `make demo` leaves it."""
+    """The twin mission is left out here (--missions 0, 40-140 s; the suite flies whole
+    missions in tests/test_twin_mission.py and tests/test_twin_replay.py), and the summary's
+    mission lines are checked on stand-in rows below. No --out: the default folder in the
+    working directory, as `make demo` leaves it."""
     out = tmp_path / "tetherperch-out"
     run = cli("demo", "--episodes", "20", "--missions", "0", cwd=tmp_path)
     assert run.code == 0, run.stderr
@@ -79,3 +80,35 @@ def test_demo_flies_one_twin_mission_by_default_and_reproduce_two() -> None:
         p = argparse.ArgumentParser()
         module.add_arguments(p)
         assert p.parse_args([]).missions == k
+
+
+def test_demo_mission_lines_from_the_reports_missions() -> None:
+    """The summary's twin lines, from the report's ``missions`` object (stand-in rows)."""
+    from dataclasses import asdict
+
+    from tetherperch.commands.demo import _mission_rows
+    from tetherperch.report.reproduce import twin_missions
+
+    def row(seed: int, outcome: str) -> dict:
+        return {
+            "seed": seed,
+            "outcome": outcome,
+            "wraps": 2.8,
+            "wound_turns": 2.93,
+            "wrap_time_s": 1.9,
+            "disarm_time_s": 16.9,
+            "flip_energy_j": 87.0,
+        }
+
+    one = twin_missions("baseline", "figure8", [row(0, "perched")])
+    lines = dict(_mission_rows({**asdict(one), "perched": one.perched}))
+    assert lines["twin mission (figure8, baseline flip)"] == "perched (seed 0)"
+    assert lines["twin mission: turns of the weight"] == (
+        "2.80 (2.93 wound on the branch, wrap time 1.90 s)"
+    )
+    two = twin_missions("baseline", "figure8", [row(0, "perched"), row(1, "slip")])
+    lines = dict(_mission_rows({**asdict(two), "perched": two.perched}))
+    assert lines["twin missions (figure8, baseline flip)"] == (
+        "1/2 perched (perched 1, slip 1; paper: 16/21)"
+    )
+    assert lines["twin missions: mean turns of the weight"] == "2.80"
