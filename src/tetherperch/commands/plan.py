@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from tetherperch.commands._output import _clean, add_common_output, out_dir, print_json, print_table
-from tetherperch.commands.simulate import check_swing, require_twin
+from tetherperch.commands.simulate import add_swing_argument, check_swing, require_twin
 from tetherperch.config import Scenario
 from tetherperch.mission import COLUMNS, PLAN_CONTROLLERS, FlightPlan, plan_flight, to_ned
 
@@ -46,11 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="baseline",
         help=f"flip controller: {' or '.join(PLAN_CONTROLLERS)} (default: baseline)",
     )
-    p.add_argument(
-        "--swing",
-        default="figure8",
-        help="the approach's swing: inplane (the paper's) or figure8 (§V-E) (default: figure8)",
-    )
+    add_swing_argument(p)
     p.add_argument(
         "--twin",
         action="store_true",

@@ -44,15 +44,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default="baseline",
         help="flip controller: baseline, policy (shipped) or policy:PATH (default: baseline)",
     )
+    add_swing_argument(p)
+    p.add_argument("--runs", type=int, default=1, help="perturbed missions (default: 1)")
+    p.add_argument("--jobs", type=int, default=1, help="processes (default: 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first run; run i uses seed + i")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def add_swing_argument(p: argparse.ArgumentParser) -> None:
+    """``--swing``, the approach's swing (``simulate`` and ``plan``)."""
     p.add_argument(
         "--swing",
         default="figure8",
         help="the approach's swing: inplane (the paper's) or figure8 (§V-E) (default: figure8)",
     )
-    p.add_argument("--runs", type=int, default=1, help="perturbed missions (default: 1)")
-    p.add_argument("--jobs", type=int, default=1, help="processes (default: 1)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first run; run i uses seed + i")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
 def check_swing(swing: str) -> None:
@@ -208,4 +213,4 @@ def _fmt(x: float, unit: str) -> str:
     return "n/a" if not math.isfinite(x) else f"{x:.2f} {unit}"
 
 
-__all__ = ["FILES", "add_arguments", "check_swing", "require_twin", "run"]
+__all__ = ["FILES", "add_arguments", "add_swing_argument", "check_swing", "require_twin", "run"]
