@@ -1,4 +1,4 @@
-"""Shared fixtures: the paper Scenario and a runner for the CLI as a subprocess."""
+"""Shared fixtures: the paper Scenario and runners for the CLI (in process, or as a subprocess)."""
 
 from __future__ import annotations
 
@@ -49,7 +49,8 @@ class Run:
 
 def run_cli(*args: str, cwd: Path | None = None, timeout: float = 300) -> Run:
     """Run ``python -m tetherperch.cli ARGS`` in a subprocess (the installed console script's
-    entry point), with a non-interactive matplotlib backend."""
+    entry point), with a non-interactive matplotlib backend. For the few tests that need a
+    process of their own (the console entry, signals, imports); the rest use :func:`cli`."""
     env = {**os.environ, "MPLBACKEND": "Agg", "COLUMNS": "120"}
     proc = subprocess.run(
         [sys.executable, "-m", "tetherperch.cli", *args],
@@ -62,7 +63,44 @@ def run_cli(*args: str, cwd: Path | None = None, timeout: float = 300) -> Run:
     return Run(proc.returncode, proc.stdout, proc.stderr)
 
 
+def run_cli_in_process(*args: str, cwd: Path | None = None, timeout: float = 300) -> Run:
+    """Run ``tetherperch.cli.main(ARGS)`` in this interpreter with stdout and stderr captured,
+    as the console script would: the exit code of ``main`` or of its ``SystemExit``, and an
+    exception that escapes ``main`` as Python's own exit code 1 with its traceback on stderr
+    (so "no traceback" assertions still see one). It saves the interpreter start and the
+    imports of numpy, torch and MuJoCo per call (about 1.3 s of the suite's ~150 CLI runs).
+    ``timeout`` is accepted for the subprocess runner's signature and not enforced."""
+    import contextlib
+    import io
+    import traceback
+
+    from tetherperch.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    here = Path.cwd()
+    columns = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = "120"  # rich's table width, as the subprocess runner sets it
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main(list(args))
+            except SystemExit as stop:
+                code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+            except Exception:
+                traceback.print_exc()
+                code = 1
+    finally:
+        os.chdir(here)
+        if columns is None:
+            os.environ.pop("COLUMNS", None)
+        else:
+            os.environ["COLUMNS"] = columns
+    return Run(int(code), out.getvalue(), err.getvalue())
+
+
 @pytest.fixture()
 def cli():
-    """The CLI runner."""
-    return run_cli
+    """The CLI runner: ``main`` in this interpreter (:func:`run_cli_in_process`)."""
+    return run_cli_in_process

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from conftest import run_cli
 from tetherperch.cli import COMMANDS
 
 BAD_SCENARIO = [
@@ -65,7 +66,13 @@ def test_unknown_option_is_usage_error(cli) -> None:
     assert run.code == 2 and "Traceback" not in run.stderr
 
 
-def test_every_command_has_help(cli, capsys) -> None:
+def test_bad_input_in_a_real_process_is_one_line() -> None:
+    """The in-process runner sees what ``main`` writes; this checks a whole interpreter too:
+    a bad value exits 2 with one line on stderr, nothing on stdout and no traceback."""
+    _assert_one_line_error(run_cli("design", "--set", "drone.mass_kg=-1"), "drone.mass_kg = -1.0")
+
+
+def test_every_command_has_help(capsys) -> None:
     """In process (one interpreter start instead of one per command); the console entry
     point itself runs as a subprocess once."""
     from tetherperch.cli import main
@@ -75,7 +82,7 @@ def test_every_command_has_help(cli, capsys) -> None:
             main([name, "--help"])
         out = capsys.readouterr().out
         assert stop.value.code == 0 and "--preset" in out and "--set" in out, name
-    run = cli("plan", "--help")
+    run = run_cli("plan", "--help")  # a real process: the module entry point
     assert run.code == 0 and "--twin" in run.stdout and "--swing" in run.stdout
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import run_cli
 from test_sweep import SMALL, flaky_trial, spec_of
 from tetherperch.sweep import run_sweep
 from tetherperch.sweep.results import read_table
@@ -177,11 +178,12 @@ def test_one_node_cluster_joined_with_address(ray_head, local_table, tmp_path) -
     assert _comparable(out / "results.csv") == expected
 
 
-def test_address_where_no_ray_listens_writes_nothing(cli, tmp_path) -> None:
+def test_address_where_no_ray_listens_writes_nothing(tmp_path) -> None:
+    """In a process of its own: this interpreter's Ray (the fixtures') would be used as is."""
     out, address = tmp_path / "out", f"127.0.0.1:{_free_port()}"
     sweep = tmp_path / "s.toml"
     sweep.write_text(SMALL)
-    run = cli("sweep", str(sweep), "--out", str(out), "--backend", "ray", "--address", address)
+    run = run_cli("sweep", str(sweep), "--out", str(out), "--backend", "ray", "--address", address)
     assert run.code == 2 and "Traceback" not in run.stderr and run.stdout == ""
     last = run.stderr.strip().splitlines()[-1]
     assert last.startswith(f"tetherperch sweep: error: --address '{address}': cannot reach it")
