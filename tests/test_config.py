@@ -78,6 +78,8 @@ def test_with_values_validates(paper: Scenario) -> None:
         (["energy.figure_of_merit=1.5"], "energy.figure_of_merit", "<= 1"),
         (["tether.length_m=1.0"], "tether.length_m", "Eq. 2"),
         (["tether.wraps=4"], "tether.length_m", "Eq. 2"),
+        (["twin.contact_timeconst_s=0.0009"], "twin.contact_timeconst_s", ">= 2 x"),
+        (["twin.timestep_s=0.001"], "twin.contact_timeconst_s", "0.002 s"),
         (["drone.wingspan_m=1"], "drone.wingspan_m", "unknown key"),
         (["rotor.count=1"], "rotor", "unknown section"),
         (["drone.mass_kg=heavy"], "drone.mass_kg", "expected a number"),
@@ -92,6 +94,14 @@ def test_bad_values_name_field_value_and_bound(sets, field, expected) -> None:
     assert "\n" not in msg
     assert field in msg
     assert expected in msg
+
+
+def test_contact_time_constant_of_exactly_two_steps_is_allowed() -> None:
+    """The default is the least: 1 ms at the 0.5 ms step (MuJoCo clamps below two steps)."""
+    sc = load_scenario()
+    assert sc.twin.contact_timeconst_s == pytest.approx(2.0 * sc.twin.timestep_s)
+    twice = load_scenario(sets=["twin.timestep_s=0.001", "twin.contact_timeconst_s=0.002"])
+    assert twice.twin.contact_timeconst_s == 0.002
 
 
 def test_eq2_bound_is_exact() -> None:

@@ -332,8 +332,11 @@ class TwinConfig:
     rope_armature_kg_m2: float = _p(1e-5, ge=0.0, gt=None, unit="kg*m^2")
     # Hard contacts: a 0.24 g capsule bent round the branch under T feels T / m ~ 1e5 m/s^2,
     # and MuJoCo's soft contact sinks by (1 - d) a / (d k): the defaults (0.02 s, d = 0.95)
-    # let the rope sink 2 cm or pass through; 2 ms (>= 2 steps) and d = 0.9999 keep it < 1 mm.
-    contact_timeconst_s: float = _p(0.002, unit="s")
+    # let the rope sink 2 cm or pass through; d = 0.9999 and a time constant of 2 steps
+    # (1 ms, the least MuJoCo's soft contacts resolve) keep it < 0.4 mm. A rope sliding into
+    # the branch sinks by about its speed times the time constant: with 2 ms, 3 of 100 flown
+    # figure-of-eight missions had a capsule centre up to 2.4 mm inside it (docs/twin.md).
+    contact_timeconst_s: float = _p(0.001, unit="s")
     contact_dmax: float = _p(0.9999, lt=1.0)
     branch_length_m: float = _p(1.2, unit="m")  # a straight piece of branch along x
     # Yaw reaction torque per newton of rotor thrust (9-10 in props: ~0.016 m).
@@ -559,8 +562,9 @@ def _check_field(section: str, f: dataclasses.Field, value: Any) -> None:
 def validate(sc: Scenario) -> Scenario:
     """Check every field's bounds and the cross-field rules; return ``sc`` unchanged.
 
-    Cross-field rules: the weight's range must contain its nominal mass, and the tether must
-    be at least as long as Eq. 2 asks for the wraps (L >= 2 n d pi, paper §III-A).
+    Cross-field rules: the weight's range must contain its nominal mass, the tether must be
+    at least as long as Eq. 2 asks for the wraps (L >= 2 n d pi, paper §III-A), and the
+    twin's contact time constant must span two of its steps.
     """
     for section in _SECTIONS:
         obj = getattr(sc, section)
@@ -583,6 +587,13 @@ def validate(sc: Scenario) -> Scenario:
     if sc.flip.t_i_s >= sc.flip.t_max_s:
         raise ConfigError(
             f"flip.t_i_s = {sc.flip.t_i_s!r}: expected < flip.t_max_s = {sc.flip.t_max_s:g} s"
+        )
+    tw = sc.twin
+    if tw.contact_timeconst_s < 2.0 * tw.timestep_s:
+        # MuJoCo clamps a contact time constant below two steps to two steps without a word.
+        raise ConfigError(
+            f"twin.contact_timeconst_s = {tw.contact_timeconst_s!r}: expected >= 2 x "
+            f"twin.timestep_s = {2.0 * tw.timestep_s:g} s (MuJoCo resolves no faster contact)"
         )
     lc = sc.learn
     if lc.transition_end_fraction < lc.imitation_end_fraction:
