@@ -333,7 +333,8 @@ class TwinConfig:
     # Hard contacts: a 0.24 g capsule bent round the branch under T feels T / m ~ 1e5 m/s^2,
     # and MuJoCo's soft contact sinks by (1 - d) a / (d k): the defaults (0.02 s, d = 0.95)
     # let the rope sink 2 cm or pass through; d = 0.9999 and a time constant of 2 steps
-    # (1 ms, the least MuJoCo's soft contacts resolve) keep it < 0.4 mm. A rope sliding into
+    # (1 ms, the least MuJoCo's soft contacts resolve) keep it within about 0.5 mm (capsule
+    # centres >= 0.99 mm outside the branch in 100 flown missions). A rope sliding into
     # the branch sinks by about its speed times the time constant: with 2 ms, 3 of 100 flown
     # figure-of-eight missions had a capsule centre up to 2.4 mm inside it (docs/twin.md).
     contact_timeconst_s: float = _p(0.001, unit="s")
