@@ -36,3 +36,38 @@ def test_tail_folds_into_the_disarm_step() -> None:
     assert np.all(np.isclose(r, 3.0) | np.isclose(r, want))
     buf.set_weights(1.0, 0.0)  # relabel keeps the tail
     assert np.isclose(buf.rewards[1, 0], 2.0 * (3.0 + tail1))
+
+
+def test_energy_cost_is_subtracted_and_survives_relabelling() -> None:
+    buf = RelabelReplayBuffer(
+        10, OBS, ACT, device="cpu", n_envs=2, reward_scale=0.5, energy_weight=2.0
+    )
+    o, a = np.zeros((2, 5), np.float32), np.zeros((2, 1), np.float32)
+    infos = [
+        {**_info(3.0, 4.0, False), "step_energy_j": 1.5},
+        {**_info(3.0, 4.0, True), "step_energy_j": 0.0},  # hanging: no thrust, no cost
+    ]
+    buf.add(o, o, a, np.zeros(2), np.zeros(2, bool), infos)
+    assert np.allclose(buf.rewards[0], [0.5 * (3.0 - 2.0 * 1.5), 0.5 * 3.0])
+    buf.set_weights(0.2, 0.8)
+    assert np.allclose(buf.rewards[0], [0.5 * (0.2 * 3 + 0.8 * 4 - 3.0), 0.5 * (0.6 + 3.2)])
+    plain = RelabelReplayBuffer(10, OBS, ACT, device="cpu", n_envs=2, reward_scale=0.5)
+    plain.add(o, o, a, np.zeros(2), np.zeros(2, bool), infos)
+    assert np.allclose(plain.rewards[0], [1.5, 1.5])  # the paper's rewards alone by default
+
+
+def test_env_reports_each_steps_energy_until_the_disarm(paper) -> None:
+    from tetherperch.flip.sb3 import FlipSB3VecEnv
+
+    env = FlipSB3VecEnv(1, paper, seed=0)
+    env.reset()
+    total, disarmed_steps = 0.0, 0
+    for _ in range(100):
+        _, _, _, (info,) = env.step(np.full((1, 1), 2.35 / 50 / 0.1, np.float32))
+        total += info["step_energy_j"]
+        assert np.isclose(total, info["energy_j"])
+        if info["disarmed"]:
+            disarmed_steps += 1
+            if disarmed_steps > 1:  # the disarm step still flew on thrust
+                assert info["step_energy_j"] == 0.0
+    assert disarmed_steps > 1

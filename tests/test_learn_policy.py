@@ -9,7 +9,7 @@ import pytest
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
 
-EPISODES = 60
+EPISODES = 500  # the model card's batch: one batched evaluation, seconds
 
 
 @pytest.fixture(scope="module")
@@ -27,22 +27,36 @@ def test_shipped_policy_success_and_safety(evals) -> None:
     assert p.reward_weights == b.reward_weights == (0.2, 0.8)  # scored alike
     assert p.success_rate >= b.success_rate
     assert p.failures["propeller_tether"] == 0
-    assert rand["policy"].success_rate >= 0.97  # 99.2 % on 500 episodes (model card)
+    assert rand["policy"].success_rate >= 0.99  # issue 4's target (card: 100 %)
     assert rand["policy"].failures["propeller_tether"] == 0
 
 
-# Issue 4's return and energy targets are not met by the shipped policy (model card: 0.741x
-# return, 1.033x energy on 500 episodes). They stay asserted at their full values; strict
+def test_shipped_policy_matches_its_model_card(evals) -> None:
+    import json
+
+    from tetherperch.learn.policy import shipped_policy_path
+
+    card = json.loads(shipped_policy_path().with_name("flip_sac.json").read_text())
+    nominal, rand = evals
+    for ev, key in ((nominal, "nominal"), (rand, "randomised")):
+        want = card["table"][key]["policy"]
+        got = ev["policy"]
+        assert got.mean_return == pytest.approx(want["mean_return"], rel=1e-6)
+        assert got.success_rate == want["success_rate"]
+        assert got.mean_energy_j == pytest.approx(want["mean_energy_j"], rel=1e-6)
+
+
+# Issue 4's return and energy targets are not met by the shipped policy (model card: 1.106x
+# return, 0.902x energy on 500 episodes). They stay asserted at their full values; strict
 # xfail makes this test fail the day a policy meets them, so the marker must then go.
-# Re-scored with R2's near case latched (flip.rewards.near_case): the same 0.741x / 1.033x;
-# no SAC run after the latch met all five either (23 runs, the best 4 of 5: BENCHMARKS.md).
-@pytest.mark.xfail(strict=True, reason="shipped policy: return 0.741x baseline (card)")
+# No SAC run since R2's near case was latched met all five (37 runs, BENCHMARKS.md).
+@pytest.mark.xfail(strict=True, reason="shipped policy: return 1.106x baseline (card)")
 def test_shipped_policy_return_target(evals) -> None:
     nominal, _ = evals
     assert nominal["policy"].mean_return >= 1.18 * nominal["baseline"].mean_return
 
 
-@pytest.mark.xfail(strict=True, reason="shipped policy: energy 1.033x baseline (card)")
+@pytest.mark.xfail(strict=True, reason="shipped policy: energy 0.902x baseline (card)")
 def test_shipped_policy_energy_target(evals) -> None:
     nominal, _ = evals
     assert nominal["policy"].mean_energy_j <= 0.9 * nominal["baseline"].mean_energy_j
@@ -69,7 +83,7 @@ def test_onnx_matches_torch(tmp_path) -> None:
     model = load_sac(None)
     path = export_onnx(model.policy.actor, tmp_path / "flip.onnx")
     rng = np.random.default_rng(1)
-    obs = rng.uniform(model.observation_space.low, model.observation_space.high, (512, 5))
+    obs = rng.uniform(model.observation_space.low[:5], model.observation_space.high[:5], (512, 5))
     obs = obs.astype(np.float32)
     torch_a = PolicyController(model.policy.actor)(obs)
     onnx_a = onnx_actions(path, obs)

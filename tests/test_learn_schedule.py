@@ -21,7 +21,8 @@ def test_schedule_shape(paper: Scenario) -> None:
     w1, w2 = s.weights(f)
     assert np.all(np.diff(w1) <= 1e-12) and np.all(np.diff(w2) >= -1e-12)
     assert np.allclose(w1 + w2, 1.0)
-    assert [s.phase(x) for x in (0.0, 0.45, 0.9)] == ["imitation", "transition", "exploration"]
+    mid = 0.5 * (s.imitation_end + s.transition_end)
+    assert [s.phase(x) for x in (0.0, mid, 0.9)] == ["imitation", "transition", "exploration"]
 
 
 def test_schedule_bounds_are_validated() -> None:
@@ -73,3 +74,39 @@ def test_callback_changes_the_weights_the_env_sees(paper: Scenario) -> None:
     end = buf.pos
     want = 0.2 * (buf.r1 + buf.tail1) + 0.8 * (buf.r2 + buf.tail2)
     assert np.allclose(buf.rewards[:end], want[:end], atol=1e-4)
+
+
+def test_learning_rate_is_constant_then_falls_linearly_to_the_final() -> None:
+    from tetherperch.learn.schedule import learning_rate_at
+
+    assert learning_rate_at(0.0, 1e-3, 1e-4, 0.6) == 1e-3
+    assert learning_rate_at(0.6, 1e-3, 1e-4, 0.6) == 1e-3
+    assert learning_rate_at(0.8, 1e-3, 1e-4, 0.6) == pytest.approx(5.5e-4)
+    assert learning_rate_at(1.0, 1e-3, 1e-4, 0.6) == pytest.approx(1e-4)
+    assert learning_rate_at(1.7, 1e-3, 1e-4, 0.6) == pytest.approx(1e-4)  # clipped
+    assert learning_rate_at(0.9, 1e-3, 1e-4, 1.0) == 1e-3  # no exploration phase: constant
+    lr = [learning_rate_at(f, 1e-3, 1e-4, 0.3) for f in np.linspace(0, 1, 101)]
+    assert np.all(np.diff(lr) <= 0.0)
+
+
+def test_sac_runs_on_the_scenarios_learning_rate(tmp_path) -> None:
+    from stable_baselines3 import SAC
+
+    from tetherperch.learn.train import _make_env, _new_model
+
+    sc = load_scenario(
+        "paper",
+        sets=[
+            "learn.n_envs=2",
+            "learn.learning_rate_final=2e-4",
+            "learn.transition_end_fraction=0.6",
+            "learn.hidden_units=8",
+        ],
+    )
+    model = _new_model(sc, _make_env(sc, 0), 0, None)
+    # SB3 passes the progress remaining: 1 at the start, 0 at the end
+    assert model.lr_schedule(1.0) == pytest.approx(1e-3)
+    assert model.lr_schedule(0.4) == pytest.approx(1e-3)  # transition_end_fraction = 0.6
+    assert model.lr_schedule(0.0) == pytest.approx(2e-4)
+    model.save(tmp_path / "m.zip")
+    assert SAC.load(tmp_path / "m.zip").lr_schedule(0.2) == pytest.approx(6e-4)

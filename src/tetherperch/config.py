@@ -206,8 +206,10 @@ class LearnConfig:
 
     # Curriculum (§III-B, Fig. 4): R1 alone, then a linear move to ~20 % R1 / 80 % R2, then
     # exploration at the final weights. Every controller is scored with the final weights.
-    imitation_end_fraction: float = _p(0.3, ge=0.0, gt=None, le=1.0)
-    transition_end_fraction: float = _p(0.6, ge=0.0, gt=None, le=1.0)
+    # 0.1 / 0.4: on R1 alone the policy is best at 10-15 k steps, then loses the position (R1
+    # pays for the roll only), so a longer imitation phase is spent undoing it (BENCHMARKS.md).
+    imitation_end_fraction: float = _p(0.1, ge=0.0, gt=None, le=1.0)
+    transition_end_fraction: float = _p(0.4, ge=0.0, gt=None, le=1.0)
     final_weight_r1: float = _p(0.2, ge=0.0, gt=None)  # §III-B: "approximately 20 % R1"
     final_weight_r2: float = _p(0.8, ge=0.0, gt=None)  # "and 80 % R2"
     # Domain randomisation per episode (§V-E: vary rope length and thrust), on in training.
@@ -221,27 +223,42 @@ class LearnConfig:
     dropout_max_fraction: float = _p(0.10, ge=0.0, gt=None, lt=1.0)  # Fig. 8 mocap gaps
     dropout_max_burst_s: float = _p(0.3, ge=0.0, gt=None, unit="s")
     # SAC (stable-baselines3). Sized for 2 CPU cores: updates, not the env, set wall time.
-    timesteps: int = _i(150_000)
+    timesteps: int = _i(120_000)  # ~4 min alone on this machine at 2 updates per 8 steps
     n_envs: int = _i(16)
     hidden_units: int = _i(64)  # two hidden layers, actor and critics
     learning_rate: float = _p(1e-3)
+    # The rate falls linearly from learning_rate at transition_end_fraction to this at the end
+    # of the run (learn/schedule.py); equal to learning_rate: constant.
+    learning_rate_final: float = _p(1e-3)
     batch_size: int = _i(256)
     buffer_size: int = _i(200_000)
     learning_starts: int = _i(2_000, ge=0)
     gamma: float = _p(0.98, lt=1.0)
     tau: float = _p(0.01, le=1.0)
-    gradient_steps: int = _i(2)  # per vector step of n_envs transitions: 1 update per 8
+    # per vector step of n_envs transitions: 1 update per 4 (robust kept models, BENCHMARKS.md)
+    gradient_steps: int = _i(4)
     reward_scale: float = _p(0.01)  # rewards of ~10-30 per step to ~0.1-0.3 for the critic
     # SAC's automatic entropy tuning: the coefficient's start value and the target entropy
-    # (SB3's "auto": 1.0 and -dim(action) = -1; the same numbers as passing "auto").
+    # (SB3's "auto" is 1.0 and -dim(action) = -1). -3: a less noisy policy; the kept models
+    # disarm by 1.10 s far more often (BENCHMARKS.md).
     ent_coef_init: float = _p(1.0)
-    target_entropy: float = _p(-1.0, gt=None)
+    target_entropy: float = _p(-3.0, gt=None)
     # Fold the disarmed tail into the disarm step (learn/buffer.py); off: on the paper's
     # rewards it made SAC prefer hovering beside the final point to disarming (benchmarks).
     fold_disarmed_tail: int = _i(0, ge=0, le=1)
+    # Asymmetric actor-critic (learn/critic.py): the critics also see the state the paper's
+    # observation leaves out (time, R2's running level and latch, roll set-point, the
+    # episode's draws); the actor, which flies, reads the observation only.
+    critic_state: int = _i(0, ge=0, le=1)
+    # Training cost per joule of electrical energy while armed (learn/buffer.py; 0: the
+    # paper's rewards alone). Scoring never includes it. 1 / J: hovering to t_max costs
+    # ~600, a tenth of the baseline's return; 0.14 s of earlier disarm gains ~10. With it
+    # the seed-0 model disarms in 100 % of 500 randomised flips (95 % without it and the
+    # 0.1 / 0.4 curriculum, BENCHMARKS.md).
+    energy_weight: float = _p(1.0, ge=0.0, gt=None, unit="per J")
     torch_threads: int = _i(1)
     # Evaluation during training (keep the best), checkpoints.
-    eval_interval: int = _i(10_000)
+    eval_interval: int = _i(5_000)  # SAC's evaluations swing: more chances to keep a good one
     eval_episodes: int = _i(64)
     checkpoint_interval: int = _i(20_000)
 

@@ -36,7 +36,8 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     model = load_sac(args.policy, option="--policy")
     path = export_onnx(model.policy.actor, args.onnx)
     rng = np.random.default_rng(0)
-    lo, hi = model.observation_space.low, model.observation_space.high
+    # the actor's input: the observation's 5 numbers (the critic's state, if any, follows them)
+    lo, hi = model.observation_space.low[:5], model.observation_space.high[:5]
     obs = rng.uniform(lo, hi, size=(256, 5)).astype(np.float32)
     diff = float(
         np.max(np.abs(onnx_actions(path, obs) - PolicyController(model.policy.actor)(obs)))

@@ -48,9 +48,29 @@ from tetherperch.flip.rng import (
 )
 from tetherperch.physics.energy import electrical_power_w
 
-__all__ = ["ENV_ID", "FlipCore", "FlipEnv", "FlipVectorEnv", "register_envs"]
+__all__ = ["CRITIC_NAMES", "ENV_ID", "FlipCore", "FlipEnv", "FlipVectorEnv", "register_envs"]
 
 OBS_NAMES = ("y_m", "z_m", "roll_rad", "vy_mps", "vz_mps")
+# What the critic sees besides the observation under ``learn.critic_state`` (learn/critic.py):
+# the MDP's state that the paper's observation leaves out (DESIGN.md, "The flip MDP"), and
+# R2's running level R_L and its near-case latch, on which the reward depends. Each is scaled
+# to order one (the scale in the name's comment).
+CRITIC_NAMES = (
+    "y_true_m",  # without sensor noise or dropouts
+    "z_true_m",
+    "roll_rate_rad_s",  # / 10
+    "roll_setpoint_rad",
+    "time_fraction",  # t / t_max
+    "r2_level",  # R_L / 30 (30 is R1's largest step)
+    "r2_near_latched",
+    "disarmed",
+    "d_target_m",
+    "free_length_scale",
+    "thrust_scale",
+    "mass_scale",
+    "attitude_lag_s",  # / 0.1
+)
+_CRITIC_BOUND = 1.0e3  # observation-space bound only
 _MAX_SPEED_MPS = 20.0  # observation bound only; the swing stays far below it
 
 
@@ -205,6 +225,32 @@ class FlipCore:
         obs = np.column_stack([pos, s.roll_rad[sel], s.vel_mps[sel]]).astype(np.float32)
         return np.minimum(np.maximum(obs, self.obs_low), self.obs_high)
 
+    def critic_state(self) -> np.ndarray:
+        """The state the critic sees besides the observation (N, len(CRITIC_NAMES)) float32.
+
+        Not an observation of the flight computer: the true position, roll rate and set-point,
+        time, R2's level and latch, whether disarmed, the distance to the final point and the
+        episode's physical draws (``CRITIC_NAMES``).
+        """
+        s, d = self.state, self.domain
+        out = np.column_stack(
+            [
+                s.pos_m,
+                s.roll_rate_rad_s / 10.0,
+                s.roll_setpoint_rad,
+                s.time_s / self._t_max,
+                self.r2_last / 30.0,
+                self.r2_near,
+                s.disarmed,
+                self.d_target,
+                d.free_length_scale,
+                d.thrust_scale,
+                d.mass_kg / self.scenario.drone.mass_kg,
+                d.attitude_lag_s / 0.1,
+            ]
+        ).astype(np.float32)
+        return np.clip(out, -_CRITIC_BOUND, _CRITIC_BOUND)
+
     def set_reward_weights(self, w1: float, w2: float, indices=None) -> None:
         """Set w1 (R1) and w2 (R2) for the envs ``indices`` (default all), from the next step."""
         self.weights[slice(None) if indices is None else indices] = (float(w1), float(w2))
@@ -222,7 +268,7 @@ class FlipCore:
         Returns:
             obs (N, 5), reward (N,), terminated (N,), truncated (N,), info: arrays (N,) of
             r1, r2, failure (cause code, see FAILURE_CAUSES), disarmed, tension_n, energy_j,
-            time_s.
+            step_energy_j (this step's electrical energy), time_s.
         """
         p = self.params
         a = np.asarray(action, dtype=float).reshape(self.n)
@@ -233,7 +279,8 @@ class FlipCore:
         self.steps += 1
         if self.randomize:
             self._dropouts()
-        self.energy_j += electrical_power_w(prev.thrust_n, self.scenario) * p.control_dt_s
+        step_energy_j = electrical_power_w(prev.thrust_n, self.scenario) * p.control_dt_s
+        self.energy_j += step_energy_j
         # Checks: geometry only while armed (motors off, a touch harms nothing); the capstan
         # always (a perch that slips is lost).
         code = check_failures(p, s)
@@ -277,6 +324,7 @@ class FlipCore:
             "disarmed": s.disarmed.copy(),
             "tension_n": s.tension_n,
             "energy_j": self.energy_j.copy(),
+            "step_energy_j": step_energy_j,
             "time_s": s.time_s,
         }
         return (

@@ -15,12 +15,13 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from tetherperch.config import Scenario, load_scenario
 from tetherperch.flip.checks import FAILURE_CAUSES
-from tetherperch.flip.env import FlipCore, _random_key, _spaces
+from tetherperch.flip.env import _CRITIC_BOUND, CRITIC_NAMES, FlipCore, _random_key, _spaces
 
 __all__ = ["FlipSB3VecEnv"]
 
@@ -57,6 +58,9 @@ class FlipSB3VecEnv(VecEnv):
         scenario: the Scenario (default: the paper preset).
         seed: optional seed for the first reset (env i gets ``seed + i``).
         randomize: per-episode domain randomisation (``FlipCore``; ranges in ``learn``).
+        critic_state: append ``FlipCore.critic_state()`` to each observation (5 + 13 values):
+            for an actor that reads the first 5 only and a critic that reads all
+            (``learn.critic``, ``learn.critic_state``).
     """
 
     def __init__(
@@ -65,12 +69,21 @@ class FlipSB3VecEnv(VecEnv):
         scenario: Scenario | None = None,
         seed: int | None = None,
         randomize: bool = False,
+        critic_state: bool = False,
     ) -> None:
         self.core = FlipCore(
             scenario if scenario is not None else load_scenario("paper"), num_envs, randomize
         )
         self._subs = [_SubEnv(self.core, i) for i in range(num_envs)]
         obs_space, act_space = _spaces(self.core)
+        self.critic_state = bool(critic_state)
+        if self.critic_state:
+            k = len(CRITIC_NAMES)
+            obs_space = gym.spaces.Box(
+                np.concatenate([obs_space.low, np.full(k, -_CRITIC_BOUND, np.float32)]),
+                np.concatenate([obs_space.high, np.full(k, _CRITIC_BOUND, np.float32)]),
+                dtype=np.float32,
+            )
         super().__init__(num_envs, obs_space, act_space)
         self._actions: np.ndarray | None = None
         self._rng = np.random.default_rng()
@@ -81,7 +94,7 @@ class FlipSB3VecEnv(VecEnv):
         """Reset all envs; uses and clears the seeds set by ``seed()``."""
         seeds = [_random_key(self._rng) if s is None else s for s in self._seeds]
         self.core.reset(seeds=seeds)
-        obs = self.core.observe()
+        obs = self._with_critic_state(self.core.observe())
         self._reset_seeds()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]
@@ -94,6 +107,7 @@ class FlipSB3VecEnv(VecEnv):
     def step_wait(self):
         """Step all envs; finished ones are reset at once (SB3 same-step autoreset)."""
         obs, reward, term, trunc, info = self.core.step(self._actions)
+        obs = self._with_critic_state(obs)
         done = term | trunc
         infos: list[dict[str, Any]] = [
             {
@@ -103,6 +117,7 @@ class FlipSB3VecEnv(VecEnv):
                 "disarmed": bool(info["disarmed"][i]),
                 "tension_n": float(info["tension_n"][i]),
                 "energy_j": float(info["energy_j"][i]),
+                "step_energy_j": float(info["step_energy_j"][i]),
                 "time_s": float(info["time_s"][i]),
                 "TimeLimit.truncated": bool(trunc[i] and not term[i]),
             }
@@ -111,8 +126,17 @@ class FlipSB3VecEnv(VecEnv):
         if done.any():
             for i in np.flatnonzero(done):
                 infos[i]["terminal_observation"] = obs[i].copy()
-            obs[done] = self.core.reset(done)
+            fresh = self.core.reset(done)
+            obs[done, : fresh.shape[1]] = fresh
+            if self.critic_state:
+                obs[done, fresh.shape[1] :] = self.core.critic_state()[done]
         return obs, reward.astype(np.float32), done, infos
+
+    def _with_critic_state(self, obs: np.ndarray) -> np.ndarray:
+        """The observations, with the critic's state appended when ``critic_state``."""
+        if not self.critic_state:
+            return obs
+        return np.concatenate([obs, self.core.critic_state()], axis=1)
 
     def close(self) -> None:
         """Nothing to release."""

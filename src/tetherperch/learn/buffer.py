@@ -1,10 +1,18 @@
-"""A replay buffer for the flip: R1 and R2 kept apart and re-weighted with the schedule, and
-the disarmed tail of an episode folded into the disarm transition.
+"""A replay buffer for the flip: R1 and R2 kept apart and re-weighted with the schedule, an
+optional training cost on the electrical energy, and the disarmed tail of an episode folded
+into the disarm transition.
 
 Re-weighting: the curriculum changes the weights while the buffer still holds transitions
 collected under older weights; this buffer re-weights every stored transition when they
 change, so the critic always learns the current objective (the imitation phase's data stay
 useful as demonstrations).
+
+Energy cost (``learn.energy_weight``, 0 = the paper's rewards alone): the stored reward is
+lowered by the weight times the step's electrical energy while armed (J), in training only;
+every controller is still scored on w1 R1 + w2 R2. The paper's rewards pay nothing for
+disarming (hovering beside the final point scores about as much, docs/learning.md), while
+its claim and issue 4's targets are about the energy to disarm and the share of flips that
+disarm; the cost is what asks for them (docs/assumptions.md).
 
 Disarmed tail: once the drone has disarmed it hangs to t_max and ignores every action
 (``flip.env``), so the value of the disarm transition's next state is the discounted sum of
@@ -26,20 +34,28 @@ __all__ = ["RelabelReplayBuffer"]
 
 
 class RelabelReplayBuffer(ReplayBuffer):
-    """ReplayBuffer with rewards ``scale (w1 (R1 + tail1) + w2 (R2 + tail2))``.
+    """ReplayBuffer with rewards ``scale (w1 (R1 + tail1) + w2 (R2 + tail2) - w3 E)``.
 
-    Needs ``infos[i]["r1"]``, ``["r2"]`` and ``["disarmed"]`` from ``FlipSB3VecEnv``.
-    Extra kwargs: ``reward_scale`` (default 1), ``gamma`` (discount of the folded tail; None:
-    do not fold, sample every transition).
+    Needs ``infos[i]["r1"]``, ``["r2"]``, ``["step_energy_j"]`` and ``["disarmed"]`` from
+    ``FlipSB3VecEnv``. Extra kwargs: ``reward_scale`` (default 1), ``gamma`` (discount of the
+    folded tail; None: do not fold, sample every transition), ``energy_weight`` (w3, per J;
+    the energy after the disarm is 0, so a folded tail has none).
     """
 
     def __init__(
-        self, *args: Any, reward_scale: float = 1.0, gamma: float | None = None, **kwargs: Any
+        self,
+        *args: Any,
+        reward_scale: float = 1.0,
+        gamma: float | None = None,
+        energy_weight: float = 0.0,
+        **kwargs: Any,
     ) -> None:
         super().__init__(*args, **kwargs)
         shape = (self.buffer_size, self.n_envs)
         self.r1 = np.zeros(shape, dtype=np.float32)
         self.r2 = np.zeros(shape, dtype=np.float32)
+        self.energy = np.zeros(shape, dtype=np.float32)  # J of the step
+        self.energy_weight = float(energy_weight)
         self.tail1 = np.zeros(shape, dtype=np.float32)  # discounted R1 after the disarm
         self.tail2 = np.zeros(shape, dtype=np.float32)
         self.valid = np.zeros(shape, dtype=bool)  # may be sampled
@@ -54,6 +70,7 @@ class RelabelReplayBuffer(ReplayBuffer):
         return self.reward_scale * (
             w1 * (self.r1[rows, envs] + self.tail1[rows, envs])
             + w2 * (self.r2[rows, envs] + self.tail2[rows, envs])
+            - self.energy_weight * self.energy[rows, envs]
         )
 
     def set_weights(self, w1: float, w2: float) -> None:
@@ -61,7 +78,9 @@ class RelabelReplayBuffer(ReplayBuffer):
         self.weights = (float(w1), float(w2))
         end = self.buffer_size if self.full else self.pos
         self.rewards[:end] = self.reward_scale * (
-            w1 * (self.r1[:end] + self.tail1[:end]) + w2 * (self.r2[:end] + self.tail2[:end])
+            w1 * (self.r1[:end] + self.tail1[:end])
+            + w2 * (self.r2[:end] + self.tail2[:end])
+            - self.energy_weight * self.energy[:end]
         )
 
     def add(self, obs, next_obs, action, reward, done, infos: list[dict[str, Any]]) -> None:
@@ -69,7 +88,8 @@ class RelabelReplayBuffer(ReplayBuffer):
         row, envs = self.pos, np.arange(self.n_envs)
         r1 = np.array([i["r1"] for i in infos], dtype=np.float32)
         r2 = np.array([i["r2"] for i in infos], dtype=np.float32)
-        self.r1[row], self.r2[row] = r1, r2
+        energy = np.array([i.get("step_energy_j", 0.0) for i in infos], dtype=np.float32)
+        self.r1[row], self.r2[row], self.energy[row] = r1, r2, energy
         self.tail1[row] = self.tail2[row] = 0.0
         hanging = self._pending >= 0
         first = np.zeros(self.n_envs, dtype=bool)
@@ -82,7 +102,8 @@ class RelabelReplayBuffer(ReplayBuffer):
             self.tail2[p, e] += self._discount[hanging] * r2[hanging]
         self.valid[row] = ~hanging & ~first
         w1, w2 = self.weights
-        super().add(obs, next_obs, action, self.reward_scale * (w1 * r1 + w2 * r2), done, infos)
+        reward = self.reward_scale * (w1 * r1 + w2 * r2 - self.energy_weight * energy)
+        super().add(obs, next_obs, action, reward, done, infos)
         if self.gamma is None:
             return
         self.dones[row, first] = 1.0  # the tail's value is in the reward: no bootstrap

@@ -15,9 +15,11 @@ from typing import Any
 import numpy as np
 
 from tetherperch.errors import UserError
+from tetherperch.flip.env import CRITIC_NAMES, OBS_NAMES
 
 __all__ = ["SHIPPED_POLICY", "PolicyController", "load_sac", "shipped_policy_path"]
 
+OBS_DIM = len(OBS_NAMES)
 SHIPPED_POLICY = "flip_sac.zip"  # in tetherperch/policies/, with flip_sac.md (model card)
 
 
@@ -51,10 +53,14 @@ def load_sac(path: str | Path | None, option: str = "--controller policy:PATH", 
             f"{option} {str(p)!r}: cannot load ({exc.__class__.__name__}); "
             f"expected a SAC policy .zip saved by tetherperch train"
         ) from None
-    if tuple(model.observation_space.shape) != (5,) or tuple(model.action_space.shape) != (1,):
+    # (5,): the actor reads the observation; (5 + 13,): learn.critic_state, the actor reads
+    # the first 5 of it (learn/critic.py)
+    shapes = {(OBS_DIM,), (OBS_DIM + len(CRITIC_NAMES),)}
+    if tuple(model.observation_space.shape) not in shapes or model.action_space.shape != (1,):
         raise UserError(
             f"{option} {str(p)!r}: observation/action shapes {model.observation_space.shape}/"
-            f"{model.action_space.shape}; expected (5,)/(1,) of the flip MDP"
+            f"{model.action_space.shape}; expected ({OBS_DIM},) or "
+            f"({OBS_DIM + len(CRITIC_NAMES)},) / (1,) of the flip MDP"
         )
     return model
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from tetherperch.config import Scenario
 
-__all__ = ["RewardSchedule"]
+__all__ = ["RewardSchedule", "learning_rate_at"]
 
 
 @dataclass(frozen=True)
@@ -58,3 +58,17 @@ class RewardSchedule:
         if fraction < self.imitation_end:
             return "imitation"
         return "transition" if fraction < self.transition_end else "exploration"
+
+
+def learning_rate_at(fraction: float, start: float, final: float, decay_from: float) -> float:
+    """SAC's learning rate at training progress ``fraction``: ``start`` up to ``decay_from``,
+    then linear to ``final`` at the end of the run (``learn.learning_rate_final``).
+
+    Late in the exploration phase runs drift from disarming to hovering beside the final
+    point (docs/learning.md); a learning rate that falls through the phase settles the
+    policy the schedule reached instead of moving it on.
+    """
+    f = min(max(float(fraction), 0.0), 1.0)
+    if f <= decay_from or decay_from >= 1.0:
+        return float(start)
+    return float(start + (final - start) * (f - decay_from) / (1.0 - decay_from))

@@ -27,7 +27,7 @@ from typing import Any
 
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
-from tetherperch.learn.schedule import RewardSchedule
+from tetherperch.learn.schedule import RewardSchedule, learning_rate_at
 
 __all__ = ["TrainResult", "final_scenario", "read_state", "train"]
 
@@ -107,9 +107,31 @@ class _Timer:
 def _make_env(sc: Scenario, seed: int):
     from tetherperch.flip.sb3 import FlipSB3VecEnv
 
-    env = FlipSB3VecEnv(sc.learn.n_envs, sc, seed=seed, randomize=bool(sc.learn.randomize))
+    lc = sc.learn
+    env = FlipSB3VecEnv(
+        lc.n_envs,
+        sc,
+        seed=seed,
+        randomize=bool(lc.randomize),
+        critic_state=bool(lc.critic_state),
+    )
     env.step_wait = _Timer(env.step_wait)  # env time of the benchmark
     return env
+
+
+@dataclass(frozen=True)
+class LearningRate:
+    """SB3's learning-rate schedule (of progress remaining, 1 -> 0): ``learning_rate_at``.
+
+    A class, not a closure, so that a saved model unpickles it without this module's locals.
+    """
+
+    start: float
+    final: float
+    decay_from: float
+
+    def __call__(self, progress_remaining: float) -> float:
+        return learning_rate_at(1.0 - progress_remaining, self.start, self.final, self.decay_from)
 
 
 def _new_model(sc: Scenario, env, seed: int, tb: Path | None):
@@ -118,10 +140,14 @@ def _new_model(sc: Scenario, env, seed: int, tb: Path | None):
     from tetherperch.learn.buffer import RelabelReplayBuffer
 
     lc = sc.learn
+    from tetherperch.learn.critic import AsymmetricSACPolicy
+
     return SAC(
-        "MlpPolicy",
+        AsymmetricSACPolicy if lc.critic_state else "MlpPolicy",
         env,
-        learning_rate=lc.learning_rate,
+        learning_rate=LearningRate(
+            lc.learning_rate, lc.learning_rate_final, lc.transition_end_fraction
+        ),
         buffer_size=lc.buffer_size,
         learning_starts=lc.learning_starts,
         batch_size=lc.batch_size,
@@ -134,6 +160,7 @@ def _new_model(sc: Scenario, env, seed: int, tb: Path | None):
         replay_buffer_class=RelabelReplayBuffer,
         replay_buffer_kwargs={
             "reward_scale": lc.reward_scale,
+            "energy_weight": lc.energy_weight,
             "gamma": lc.gamma if lc.fold_disarmed_tail else None,
         },
         policy_kwargs={"net_arch": [lc.hidden_units, lc.hidden_units]},
