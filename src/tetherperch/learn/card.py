@@ -41,7 +41,7 @@ def model_card(info: dict[str, Any], path: str | Path) -> Path:
         f"- command: `{info['command']}`",
         f"- seed: {info['seed']}; timesteps: {info['timesteps']}; the best evaluation during",
         f"  training, kept at {info['best_timesteps']} steps",
-        f"- wall time: {info['wall_s']:.0f} s on {info['machine']} (2 cores, shared)",
+        f"- wall time: {info['wall_s']:.0f} s on {info['machine']}",
         f"- env {info['env_s']:.0f} s, SAC updates {info['update_s']:.0f} s, evaluation "
         f"{info['eval_s']:.0f} s",
         f"- versions: tetherperch {v.get('tetherperch', '?')}, torch {v['torch']}, "
