@@ -49,7 +49,7 @@ def test_shipped_policy_matches_its_model_card(evals) -> None:
 # Issue 4's return and energy targets are not met by the shipped policy (model card: 1.106x
 # return, 0.902x energy on 500 episodes). They stay asserted at their full values; strict
 # xfail makes this test fail the day a policy meets them, so the marker must then go.
-# No SAC run since R2's near case was latched met all five (37 runs, BENCHMARKS.md).
+# No SAC run since R2's near case was latched met all five (40 runs, BENCHMARKS.md).
 @pytest.mark.xfail(strict=True, reason="shipped policy: return 1.106x baseline (card)")
 def test_shipped_policy_return_target(evals) -> None:
     nominal, _ = evals
