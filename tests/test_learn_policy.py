@@ -46,20 +46,20 @@ def test_shipped_policy_matches_its_model_card(evals) -> None:
         assert got.mean_energy_j == pytest.approx(want["mean_energy_j"], rel=1e-6)
 
 
-# Issue 4's return and energy targets are not met by the shipped policy (model card: 1.106x
-# return, 0.902x energy on 500 episodes). They stay asserted at their full values; strict
-# xfail makes this test fail the day a policy meets them, so the marker must then go.
-# No SAC run since R2's near case was latched met all five (40 runs, BENCHMARKS.md).
-@pytest.mark.xfail(strict=True, reason="shipped policy: return 1.106x baseline (card)")
+def test_shipped_policy_energy_target(evals) -> None:
+    """Issue 4: energy to disarm at most 0.9x the baseline's (card: 0.857x)."""
+    nominal, _ = evals
+    assert nominal["policy"].mean_energy_j <= 0.9 * nominal["baseline"].mean_energy_j
+
+
+# Issue 4's return target is not met by the shipped policy (model card: 1.138x on 500
+# episodes). It stays asserted at its full value; strict xfail makes this test fail the day a
+# policy meets it, so the marker must then go. No SAC run since R2's near case was latched
+# met all five targets (42 runs, BENCHMARKS.md).
+@pytest.mark.xfail(strict=True, reason="shipped policy: return 1.138x baseline (card)")
 def test_shipped_policy_return_target(evals) -> None:
     nominal, _ = evals
     assert nominal["policy"].mean_return >= 1.18 * nominal["baseline"].mean_return
-
-
-@pytest.mark.xfail(strict=True, reason="shipped policy: energy 0.902x baseline (card)")
-def test_shipped_policy_energy_target(evals) -> None:
-    nominal, _ = evals
-    assert nominal["policy"].mean_energy_j <= 0.9 * nominal["baseline"].mean_energy_j
 
 
 def test_flip_both_json(cli, tmp_path) -> None:

@@ -106,7 +106,7 @@ def test_reward_ratio_equals_flip_json(reproduced, claims) -> None:
         flip["ratios"]["mean_return"], rel=1e-12
     )
     assert c["values"]["episodes"] == int(EPISODES)
-    assert c["status"] == "differs"  # the shipped policy: 1.105x (docs/learning.md)
+    assert c["status"] == "differs"  # the shipped policy: 1.14x (docs/learning.md)
 
 
 def test_without_missions_the_twin_rows_say_not_run(reproduced, claims) -> None:
