@@ -12,7 +12,11 @@ import torch
 from tetherperch.config import Scenario, load_scenario
 from tetherperch.flip.env import CRITIC_NAMES, OBS_NAMES
 
-BASELINE_ACTION = 2.35 / 50.0 / 0.1  # the baseline's roll rate as a set-point step
+
+def _baseline_action(sc: Scenario) -> float:
+    """The baseline's constant roll rate as the action (a set-point step / the largest)."""
+    f = sc.flip
+    return f.baseline_roll_rate_rad_s / f.control_rate_hz / f.max_roll_step_rad
 
 
 def _rollout(env, steps: int, action: float):
@@ -31,7 +35,9 @@ def test_observation_is_the_plain_one_followed_by_the_critic_state(paper: Scenar
     k = len(OBS_NAMES)
     assert full.observation_space.shape == (k + len(CRITIC_NAMES),)
     for (o1, r1, d1, i1), (o2, r2, d2, i2) in zip(
-        _rollout(plain, 520, BASELINE_ACTION), _rollout(full, 520, BASELINE_ACTION), strict=True
+        _rollout(plain, 520, _baseline_action(paper)),
+        _rollout(full, 520, _baseline_action(paper)),
+        strict=True,
     ):
         assert np.array_equal(o1, o2[:, :k]) and np.array_equal(r1, r2)
         assert np.array_equal(d1, d2)
@@ -48,12 +54,12 @@ def test_critic_state_holds_time_r2_level_latch_and_draws(paper: Scenario) -> No
     env.reset()
     col = {name: 5 + i for i, name in enumerate(CRITIC_NAMES)}
     core = env.core
-    t_max = paper.flip.t_max_s
+    t_max, dt = paper.flip.t_max_s, 1.0 / paper.flip.control_rate_hz
     disarmed_seen = False
     for step in range(1, 101):
-        obs, _, done, infos = env.step(np.full((2, 1), BASELINE_ACTION, dtype=np.float32))
+        obs, _, done, infos = env.step(np.full((2, 1), _baseline_action(paper), np.float32))
         assert not done.any()
-        assert obs[:, col["time_fraction"]] == pytest.approx(step * 0.02 / t_max, rel=1e-5)
+        assert obs[:, col["time_fraction"]] == pytest.approx(step * dt / t_max, rel=1e-5)
         r2 = np.array([i["r2"] for i in infos])
         assert obs[:, col["r2_level"]] == pytest.approx(r2 / 30.0, rel=1e-5, abs=1e-6)
         assert np.array_equal(obs[:, col["r2_near_latched"]] == 1.0, core.r2_near)
@@ -66,7 +72,7 @@ def test_critic_state_holds_time_r2_level_latch_and_draws(paper: Scenario) -> No
     lc = paper.learn
     assert np.all(np.abs(obs[:, col["thrust_scale"]] - 1.0) <= lc.thrust_spread)
     assert np.all(np.abs(obs[:, col["free_length_scale"]] - 1.0) <= lc.free_length_spread)
-    lag = obs[:, col["attitude_lag_s"]] * 0.1
+    lag = obs[:, col["attitude_lag_s"]] * lc.attitude_lag_max_s
     assert np.all((lag >= lc.attitude_lag_min_s - 1e-7) & (lag <= lc.attitude_lag_max_s + 1e-7))
     assert core.disarm_time_s[0] == pytest.approx(1.24, abs=0.15)
     assert math.isfinite(float(obs.sum()))

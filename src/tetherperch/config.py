@@ -223,7 +223,7 @@ class LearnConfig:
     dropout_max_fraction: float = _p(0.10, ge=0.0, gt=None, lt=1.0)  # Fig. 8 mocap gaps
     dropout_max_burst_s: float = _p(0.3, ge=0.0, gt=None, unit="s")
     # SAC (stable-baselines3). Sized for 2 CPU cores: updates, not the env, set wall time.
-    timesteps: int = _i(120_000)  # ~4 min alone on this machine at 2 updates per 8 steps
+    timesteps: int = _i(120_000)  # ~5 min alone on this machine at 1 update per 4 steps
     n_envs: int = _i(16)
     hidden_units: int = _i(64)  # two hidden layers, actor and critics
     learning_rate: float = _p(1e-3)

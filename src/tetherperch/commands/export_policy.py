@@ -30,15 +30,16 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         raise UserError(f"--onnx {args.onnx!r}: its folder does not exist; expected a folder")
     import numpy as np
 
+    from tetherperch.flip.env import OBS_DIM
     from tetherperch.learn.export import export_onnx, onnx_actions
     from tetherperch.learn.policy import PolicyController, load_sac
 
     model = load_sac(args.policy, option="--policy")
     path = export_onnx(model.policy.actor, args.onnx)
     rng = np.random.default_rng(0)
-    # the actor's input: the observation's 5 numbers (the critic's state, if any, follows them)
-    lo, hi = model.observation_space.low[:5], model.observation_space.high[:5]
-    obs = rng.uniform(lo, hi, size=(256, 5)).astype(np.float32)
+    # the actor's input: the observation's numbers (the critic's state, if any, follows them)
+    lo, hi = model.observation_space.low[:OBS_DIM], model.observation_space.high[:OBS_DIM]
+    obs = rng.uniform(lo, hi, size=(256, OBS_DIM)).astype(np.float32)
     diff = float(
         np.max(np.abs(onnx_actions(path, obs) - PolicyController(model.policy.actor)(obs)))
     )

@@ -48,29 +48,39 @@ from tetherperch.flip.rng import (
 )
 from tetherperch.physics.energy import electrical_power_w
 
-__all__ = ["CRITIC_NAMES", "ENV_ID", "FlipCore", "FlipEnv", "FlipVectorEnv", "register_envs"]
+__all__ = [
+    "CRITIC_BOUND",
+    "CRITIC_NAMES",
+    "ENV_ID",
+    "OBS_DIM",
+    "FlipCore",
+    "FlipEnv",
+    "FlipVectorEnv",
+    "register_envs",
+]
 
 OBS_NAMES = ("y_m", "z_m", "roll_rad", "vy_mps", "vz_mps")
+OBS_DIM = len(OBS_NAMES)  # what the flight computer observes, the actor's and ONNX's input
 # What the critic sees besides the observation under ``learn.critic_state`` (learn/critic.py):
 # the MDP's state that the paper's observation leaves out (DESIGN.md, "The flip MDP"), and
 # R2's running level R_L and its near-case latch, on which the reward depends. Each is scaled
-# to order one (the scale in the name's comment).
+# to order one by a number of the Scenario (the scale in the name's comment).
 CRITIC_NAMES = (
     "y_true_m",  # without sensor noise or dropouts
     "z_true_m",
-    "roll_rate_rad_s",  # / 10
+    "roll_rate_rad_s",  # / drone.max_roll_rate_rad_s
     "roll_setpoint_rad",
     "time_fraction",  # t / t_max
-    "r2_level",  # R_L / 30 (30 is R1's largest step)
+    "r2_level",  # R_L / rewards.R1_MAX (R1's largest step, 30)
     "r2_near_latched",
     "disarmed",
     "d_target_m",
     "free_length_scale",
     "thrust_scale",
-    "mass_scale",
-    "attitude_lag_s",  # / 0.1
+    "mass_scale",  # mass / drone.mass_kg
+    "attitude_lag_s",  # / learn.attitude_lag_max_s
 )
-_CRITIC_BOUND = 1.0e3  # observation-space bound only
+CRITIC_BOUND = 1.0e3  # observation-space bound only
 _MAX_SPEED_MPS = 20.0  # observation bound only; the swing stays far below it
 
 
@@ -232,24 +242,24 @@ class FlipCore:
         time, R2's level and latch, whether disarmed, the distance to the final point and the
         episode's physical draws (``CRITIC_NAMES``).
         """
-        s, d = self.state, self.domain
+        s, d, sc = self.state, self.domain, self.scenario
         out = np.column_stack(
             [
                 s.pos_m,
-                s.roll_rate_rad_s / 10.0,
+                s.roll_rate_rad_s / self.params.max_roll_rate_rad_s,
                 s.roll_setpoint_rad,
                 s.time_s / self._t_max,
-                self.r2_last / 30.0,
+                self.r2_last / rewards.R1_MAX,
                 self.r2_near,
                 s.disarmed,
                 self.d_target,
                 d.free_length_scale,
                 d.thrust_scale,
-                d.mass_kg / self.scenario.drone.mass_kg,
-                d.attitude_lag_s / 0.1,
+                d.mass_kg / sc.drone.mass_kg,
+                d.attitude_lag_s / sc.learn.attitude_lag_max_s,
             ]
         ).astype(np.float32)
-        return np.clip(out, -_CRITIC_BOUND, _CRITIC_BOUND)
+        return np.clip(out, -CRITIC_BOUND, CRITIC_BOUND)
 
     def set_reward_weights(self, w1: float, w2: float, indices=None) -> None:
         """Set w1 (R1) and w2 (R2) for the envs ``indices`` (default all), from the next step."""

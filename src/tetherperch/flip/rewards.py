@@ -32,6 +32,7 @@ import numpy as np
 
 __all__ = [
     "R1_GAIN",
+    "R1_MAX",
     "R1_ROLL_CAP_RAD",
     "R2_FAR_GAIN",
     "R2_MIN_PROGRESS_M",
@@ -47,6 +48,7 @@ __all__ = [
 # The constants printed in the paper's reward definitions (§III-B).
 R1_GAIN = 3.0e5  # I = 3e5 (0.1 - min(|s_a - s'_a|, 0.1))^4
 R1_ROLL_CAP_RAD = 0.1
+R1_MAX = R1_GAIN * R1_ROLL_CAP_RAD**4  # 30: R1 of a step on the baseline's roll
 R2_MIN_PROGRESS_M = 0.005  # (Delta X_target - 0.005) / l_r * 50
 R2_FAR_GAIN = 50.0
 R2_NEAR_GAIN = 100.0  # Delta X_branch / d_drone * 100

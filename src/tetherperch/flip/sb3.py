@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from tetherperch.config import Scenario, load_scenario
 from tetherperch.flip.checks import FAILURE_CAUSES
-from tetherperch.flip.env import _CRITIC_BOUND, CRITIC_NAMES, FlipCore, _random_key, _spaces
+from tetherperch.flip.env import CRITIC_BOUND, CRITIC_NAMES, FlipCore, _random_key, _spaces
 
 __all__ = ["FlipSB3VecEnv"]
 
@@ -60,7 +60,7 @@ class FlipSB3VecEnv(VecEnv):
         randomize: per-episode domain randomisation (``FlipCore``; ranges in ``learn``).
         critic_state: append ``FlipCore.critic_state()`` to each observation (5 + 13 values):
             for an actor that reads the first 5 only and a critic that reads all
-            (``learn.critic``, ``learn.critic_state``).
+            (``tetherperch.learn.critic``, ``learn.critic_state``).
     """
 
     def __init__(
@@ -80,8 +80,8 @@ class FlipSB3VecEnv(VecEnv):
         if self.critic_state:
             k = len(CRITIC_NAMES)
             obs_space = gym.spaces.Box(
-                np.concatenate([obs_space.low, np.full(k, -_CRITIC_BOUND, np.float32)]),
-                np.concatenate([obs_space.high, np.full(k, _CRITIC_BOUND, np.float32)]),
+                np.concatenate([obs_space.low, np.full(k, -CRITIC_BOUND, np.float32)]),
+                np.concatenate([obs_space.high, np.full(k, CRITIC_BOUND, np.float32)]),
                 dtype=np.float32,
             )
         super().__init__(num_envs, obs_space, act_space)

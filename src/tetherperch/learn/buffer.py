@@ -65,22 +65,24 @@ class RelabelReplayBuffer(ReplayBuffer):
         self._pending = np.full(self.n_envs, -1, dtype=np.int64)  # row of the disarm step
         self._discount = np.ones(self.n_envs)
 
-    def _reward(self, rows, envs) -> np.ndarray:
+    def _mix(self, r1: np.ndarray, r2: np.ndarray, energy_j: np.ndarray) -> np.ndarray:
+        """The stored reward: ``scale (w1 R1 + w2 R2 - w3 E)`` with the current weights."""
         w1, w2 = self.weights
-        return self.reward_scale * (
-            w1 * (self.r1[rows, envs] + self.tail1[rows, envs])
-            + w2 * (self.r2[rows, envs] + self.tail2[rows, envs])
-            - self.energy_weight * self.energy[rows, envs]
+        return self.reward_scale * (w1 * r1 + w2 * r2 - self.energy_weight * energy_j)
+
+    def _reward(self, rows, envs) -> np.ndarray:
+        return self._mix(
+            self.r1[rows, envs] + self.tail1[rows, envs],
+            self.r2[rows, envs] + self.tail2[rows, envs],
+            self.energy[rows, envs],
         )
 
     def set_weights(self, w1: float, w2: float) -> None:
         """Re-weight every stored transition and those to come."""
         self.weights = (float(w1), float(w2))
         end = self.buffer_size if self.full else self.pos
-        self.rewards[:end] = self.reward_scale * (
-            w1 * (self.r1[:end] + self.tail1[:end])
-            + w2 * (self.r2[:end] + self.tail2[:end])
-            - self.energy_weight * self.energy[:end]
+        self.rewards[:end] = self._mix(
+            self.r1[:end] + self.tail1[:end], self.r2[:end] + self.tail2[:end], self.energy[:end]
         )
 
     def add(self, obs, next_obs, action, reward, done, infos: list[dict[str, Any]]) -> None:
@@ -101,9 +103,7 @@ class RelabelReplayBuffer(ReplayBuffer):
             self.tail1[p, e] += self._discount[hanging] * r1[hanging]
             self.tail2[p, e] += self._discount[hanging] * r2[hanging]
         self.valid[row] = ~hanging & ~first
-        w1, w2 = self.weights
-        reward = self.reward_scale * (w1 * r1 + w2 * r2 - self.energy_weight * energy)
-        super().add(obs, next_obs, action, reward, done, infos)
+        super().add(obs, next_obs, action, self._mix(r1, r2, energy), done, infos)
         if self.gamma is None:
             return
         self.dones[row, first] = 1.0  # the tail's value is in the reward: no bootstrap

@@ -21,22 +21,22 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.sac.policies import SACPolicy
 
-__all__ = ["ACTOR_OBS_DIM", "ActorObservation", "AsymmetricSACPolicy"]
+from tetherperch.flip.env import OBS_DIM
 
-ACTOR_OBS_DIM = 5  # (y, z, roll, vy, vz): flip.env.OBS_NAMES
+__all__ = ["ActorObservation", "AsymmetricSACPolicy"]
 
 
 class ActorObservation(BaseFeaturesExtractor):
-    """The first ``ACTOR_OBS_DIM`` numbers of the observation: what the flight computer has.
+    """The first ``OBS_DIM`` (5) numbers of the observation: what the flight computer has.
 
     Takes the critic's longer vector in training and the bare observation (N, 5) in flight.
     """
 
     def __init__(self, observation_space: gym.spaces.Box) -> None:
-        super().__init__(observation_space, ACTOR_OBS_DIM)
+        super().__init__(observation_space, OBS_DIM)
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
-        return observations[..., :ACTOR_OBS_DIM]
+        return observations[..., :OBS_DIM]
 
 
 class AsymmetricSACPolicy(SACPolicy):

@@ -15,11 +15,10 @@ from typing import Any
 import numpy as np
 
 from tetherperch.errors import UserError
-from tetherperch.flip.env import CRITIC_NAMES, OBS_NAMES
+from tetherperch.flip.env import CRITIC_NAMES, OBS_DIM
 
 __all__ = ["SHIPPED_POLICY", "PolicyController", "load_sac", "shipped_policy_path"]
 
-OBS_DIM = len(OBS_NAMES)
 SHIPPED_POLICY = "flip_sac.zip"  # in tetherperch/policies/, with flip_sac.md (model card)
 
 
