@@ -8,8 +8,9 @@ scored with the final reward weights. Reports:
 
 - wall time of the run, split into env stepping, SAC updates, evaluation and the rest
   (action sampling, buffer, callbacks); updates per second;
-- the first evaluation during training at which every target was met on the evaluation
-  batch (seeds 100000.., 64 episodes), and its wall time: the "time to the targets";
+- the first evaluation during training at which every target was met (on 64 + 64 episodes,
+  seeds 100000.., then confirmed on 500 + 500, seeds 200000.., ``learn.confirm_episodes``),
+  and its wall time: the "time to the targets";
 - the 500-episode table policy vs baseline and the ratios; whether each target is met.
 
 The reference in the same run is the baseline controller (its return, success, energy) and

@@ -38,6 +38,24 @@ def test_tail_folds_into_the_disarm_step() -> None:
     assert np.isclose(buf.rewards[1, 0], 2.0 * (3.0 + tail1))
 
 
+def test_undiscounted_tail_is_the_scored_sum_of_the_hanging_rewards(paper) -> None:
+    # learn.tail_discount = 1 (the default): the disarm transition carries the hanging
+    # rewards exactly as the score sums them, so its R1 + R2 parts add up to the episode's.
+    assert paper.learn.tail_discount == 1.0 and paper.learn.fold_disarmed_tail == 1
+    buf = RelabelReplayBuffer(100, OBS, ACT, device="cpu", n_envs=1, gamma=1.0)
+    buf.set_weights(0.2, 0.8)
+    o, a = np.zeros((1, 5), np.float32), np.zeros((1, 1), np.float32)
+    rng = np.random.default_rng(0)
+    r1, r2 = rng.uniform(0, 30, 40), rng.uniform(0, 20, 40)
+    for k in range(40):  # disarm at step 10, hang to step 39
+        buf.add(o, o, a, np.zeros(1), np.array([k == 39]), [_info(r1[k], r2[k], k >= 10)])
+    scored = 0.2 * r1.sum() + 0.8 * r2.sum()
+    stored = buf.rewards[: buf.pos, 0][buf.valid[: buf.pos, 0]]
+    assert stored.size == 11  # ten flight steps and the disarm; the tail is never sampled
+    assert np.isclose(stored.sum(), scored, rtol=1e-5)
+    assert np.isclose(buf.rewards[10, 0], 0.2 * r1[10:].sum() + 0.8 * r2[10:].sum(), rtol=1e-5)
+
+
 def test_energy_cost_is_subtracted_and_survives_relabelling() -> None:
     buf = RelabelReplayBuffer(
         10, OBS, ACT, device="cpu", n_envs=2, reward_scale=0.5, energy_weight=2.0

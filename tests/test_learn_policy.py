@@ -47,17 +47,13 @@ def test_shipped_policy_matches_its_model_card(evals) -> None:
 
 
 def test_shipped_policy_energy_target(evals) -> None:
-    """Issue 4: energy to disarm at most 0.9x the baseline's (card: 0.857x)."""
+    """Issue 4: energy to disarm at most 0.9x the baseline's (card: 0.885x)."""
     nominal, _ = evals
     assert nominal["policy"].mean_energy_j <= 0.9 * nominal["baseline"].mean_energy_j
 
 
-# Issue 4's return target is not met by the shipped policy (model card: 1.138x on 500
-# episodes). It stays asserted at its full value; strict xfail makes this test fail the day a
-# policy meets it, so the marker must then go. No SAC run since R2's near case was latched
-# met all five targets (42 runs, BENCHMARKS.md).
-@pytest.mark.xfail(strict=True, reason="shipped policy: return 1.138x baseline (card)")
 def test_shipped_policy_return_target(evals) -> None:
+    """Issue 4: mean return at least 1.18x the baseline's, final weights (card: 1.273x)."""
     nominal, _ = evals
     assert nominal["policy"].mean_return >= 1.18 * nominal["baseline"].mean_return
 

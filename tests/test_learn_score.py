@@ -47,3 +47,83 @@ def test_nan_counts_as_missed() -> None:
     e = ev(ret=float("nan"))
     assert shortfalls(e, REF)["return"] == 1.0
     assert score(e, REF) < -100
+
+
+class _FakeModel:
+    """What EvalCallback reads of a SAC model: an actor, a logger, save()."""
+
+    def __init__(self) -> None:
+        from stable_baselines3.common.logger import configure
+
+        self.policy = type("P", (), {"actor": None})()
+        self.logger = configure(None, [])
+        self.saved = 0
+
+    def save(self, path, exclude=None) -> None:
+        self.saved += 1
+
+
+def _callback(monkeypatch, small, large, confirm_episodes=500):
+    """An EvalCallback whose evaluations return ``small`` (64 episodes) or ``large``."""
+    from tetherperch.learn import callbacks
+
+    calls = []
+
+    def fake_pair(sc, controller, episodes, seed=callbacks.EVAL_SEED):
+        calls.append((episodes, seed, controller))
+        if controller == "baseline":
+            return REF | {"rand_success_rate": 0.87}
+        return small if episodes == 64 else large
+
+    monkeypatch.setattr(callbacks, "evaluate_pair", fake_pair)
+    monkeypatch.setattr(
+        "tetherperch.flip.baseline.BaselineController.from_scenario", lambda sc: "baseline"
+    )
+    monkeypatch.setattr(
+        "tetherperch.learn.policy.PolicyController.from_model", lambda model: "policy"
+    )
+    cb = callbacks.EvalCallback(
+        None, REF, 5000, 64, "unused.zip", confirm_episodes=confirm_episodes
+    )
+    cb.model = _FakeModel()
+    return cb, calls
+
+
+def _full(e):
+    extra = ("return_r1", "return_r2", "return_std", "rand_return", "time_to_disarm_s")
+    return e | dict.fromkeys(extra, 0.0)
+
+
+def test_a_model_meeting_all_five_is_kept_only_if_a_larger_batch_confirms(monkeypatch) -> None:
+    from tetherperch.learn.callbacks import CONFIRM_SEED, EVAL_SEED
+
+    lucky = _full(ev(ret=1.3, rand=1.0))  # 64 of 64 randomised flips
+    fails = _full(ev(ret=1.3, rand=0.986))  # 493 of 500: misses 99 %
+    cb, calls = _callback(monkeypatch, lucky, fails)
+    rec = cb.evaluate()
+    # the policy and, once, the baseline on the confirming seeds, apart from the training
+    # evaluations' and the final 500's (0..499)
+    assert calls == [
+        (64, EVAL_SEED, "policy"),
+        (500, CONFIRM_SEED, "baseline"),
+        (500, CONFIRM_SEED, "policy"),
+    ]
+    assert CONFIRM_SEED not in (EVAL_SEED, 0) and CONFIRM_SEED >= 500
+    assert rec.episodes == 500 and rec.rand_success_rate == 0.986
+    assert rec.score == score(fails, REF) < 0  # the confirmed numbers decide: one missed
+    assert cb.model.saved == 1  # still the best so far (the first evaluation)
+    cb.evaluate()  # the same again: the baseline is not re-evaluated, nothing new kept
+    assert [c for _, _, c in calls].count("baseline") == 1 and cb.model.saved == 1
+
+
+def test_confirmed_model_is_kept_and_small_misses_are_not_confirmed(monkeypatch) -> None:
+    good = _full(ev(ret=1.3))
+    cb, calls = _callback(monkeypatch, good, good)
+    rec = cb.evaluate()
+    assert rec.episodes == 500 and rec.score == 1.3 and cb.model.saved == 1 and len(calls) == 3
+    miss = _full(ev(ret=1.1))  # misses the return on the small batch: no confirmation
+    cb2, calls2 = _callback(monkeypatch, miss, good)
+    rec2 = cb2.evaluate()
+    assert rec2.episodes == 64 and len(calls2) == 1 and rec2.score == score(miss, REF)
+    cb3, calls3 = _callback(monkeypatch, good, miss, confirm_episodes=0)  # off
+    assert cb3.evaluate().episodes == 64 and len(calls3) == 1

@@ -243,13 +243,19 @@ class LearnConfig:
     # disarm by 1.10 s far more often (BENCHMARKS.md).
     ent_coef_init: float = _p(1.0)
     target_entropy: float = _p(-3.0, gt=None)
-    # Fold the disarmed tail into the disarm step (learn/buffer.py); off: on the paper's
-    # rewards it made SAC prefer hovering beside the final point to disarming (benchmarks).
-    fold_disarmed_tail: int = _i(0, ge=0, le=1)
+    # Fold the disarmed tail into the disarm step (learn/buffer.py): after the disarm every
+    # action is ignored, so the rewards of the hanging tail are the disarm's to claim.
+    fold_disarmed_tail: int = _i(1, ge=0, le=1)
+    # Discount of the folded tail. 1: the tail counts as the score counts it (undiscounted),
+    # so a disarm is worth its share of the scored return, ~440 steps of hanging R1 and R2,
+    # not SAC's ~50-step horizon of it (gamma): with it and critic_state the runs stop
+    # drifting to hovering and keep fast, high-return models (BENCHMARKS.md, fourth session).
+    tail_discount: float = _p(1.0, ge=0.0, gt=None, le=1.0)
     # Asymmetric actor-critic (learn/critic.py): the critics also see the state the paper's
     # observation leaves out (time, R2's running level and latch, roll set-point, the
-    # episode's draws); the actor, which flies, reads the observation only.
-    critic_state: int = _i(0, ge=0, le=1)
+    # episode's draws); the actor, which flies, reads the observation only. The folded tail
+    # is R2's running level times the steps left: the critic needs both to value a disarm.
+    critic_state: int = _i(1, ge=0, le=1)
     # Training cost per joule of electrical energy while armed (learn/buffer.py; 0: the
     # paper's rewards alone). Scoring never includes it. 1 / J: hovering to t_max costs
     # ~600, a tenth of the baseline's return; 0.14 s of earlier disarm gains ~10. With it
@@ -260,6 +266,10 @@ class LearnConfig:
     # Evaluation during training (keep the best), checkpoints.
     eval_interval: int = _i(5_000)  # SAC's evaluations swing: more chances to keep a good one
     eval_episodes: int = _i(64)
+    # A model that meets all five targets on those batches is evaluated again on this many
+    # nominal and randomised episodes (other seeds) before it is kept: 64 of 64 randomised
+    # flips is no proof of a 99 % success rate. 0: no confirmation.
+    confirm_episodes: int = _i(500, ge=0)
     checkpoint_interval: int = _i(20_000)
 
 

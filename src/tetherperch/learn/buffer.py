@@ -19,7 +19,11 @@ Disarmed tail: once the drone has disarmed it hangs to t_max and ignores every a
 the rewards that follow, which the episode itself supplies: the buffer stores that sum on the
 disarm transition as a terminal reward, and never samples the hanging transitions (about 85 %
 of the steps of a successful episode). This is exact, not an approximation: the tail does not
-depend on the policy.
+depend on the policy. The tail's discount is ``learn.tail_discount``: at SAC's gamma the
+folded sum equals what the critic would learn from the hanging transitions; at 1 (the
+default) it is the tail as the score counts it, so that a disarm's value is its share of the
+scored return (~440 steps of hanging rewards) and not the ~1 / (1 - gamma) = 50 steps of it
+that SAC's horizon sees (docs/assumptions.md).
 """
 
 from __future__ import annotations
@@ -38,8 +42,9 @@ class RelabelReplayBuffer(ReplayBuffer):
 
     Needs ``infos[i]["r1"]``, ``["r2"]``, ``["step_energy_j"]`` and ``["disarmed"]`` from
     ``FlipSB3VecEnv``. Extra kwargs: ``reward_scale`` (default 1), ``gamma`` (discount of the
-    folded tail; None: do not fold, sample every transition), ``energy_weight`` (w3, per J;
-    the energy after the disarm is 0, so a folded tail has none).
+    folded tail, ``learn.tail_discount``; 1: summed as the score sums it; None: do not fold,
+    sample every transition), ``energy_weight`` (w3, per J; the energy after the disarm is 0,
+    so a folded tail has none).
     """
 
     def __init__(

@@ -2,8 +2,8 @@
 
 - :class:`CurriculumCallback` sets the schedule's weights (Fig. 4) on the env and the buffer.
 - :class:`EvalCallback` evaluates the deterministic policy on fixed seeds, nominal and
-  randomised, with the final weights; keeps the best model (SAC's evaluations swing); records
-  the history of Fig. 6.
+  randomised, with the final weights; keeps the best model (SAC's evaluations swing), after a
+  larger confirming evaluation when it meets all five targets; records the history of Fig. 6.
 - :class:`CheckpointCallback` saves model, replay buffer and run state at a fixed interval.
 """
 
@@ -25,11 +25,13 @@ __all__ = [
     "CurriculumCallback",
     "EvalCallback",
     "EvalRecord",
+    "meets_all",
     "score",
     "shortfalls",
 ]
 
 EVAL_SEED = 100_000  # evaluation seeds during training; the final 500 use 0..499
+CONFIRM_SEED = 200_000  # confirming evaluations: apart from both, so no batch is reused
 
 
 class CurriculumCallback(BaseCallback):
@@ -96,6 +98,9 @@ class EvalRecord:
     rand_success_rate: float
     rand_propeller_strikes: int
     score: float
+    # episodes per batch behind these numbers: eval_episodes, or confirm_episodes when the
+    # model met all five targets on the small batches (then on CONFIRM_SEED's episodes)
+    episodes: int | None = None
 
 
 def shortfalls(ev: dict[str, Any], ref: dict[str, Any]) -> dict[str, float]:
@@ -116,6 +121,11 @@ def shortfalls(ev: dict[str, Any], ref: dict[str, Any]) -> dict[str, float]:
         "propeller": gap(strikes / 10.0),
         "return": gap((return_goal - ev["return"]) / abs(return_goal)),
     }
+
+
+def meets_all(ev: dict[str, Any], ref: dict[str, Any]) -> bool:
+    """Whether an evaluation meets all five targets (:func:`shortfalls` all zero)."""
+    return not any(g > 0 for g in shortfalls(ev, ref).values())
 
 
 def score(ev: dict[str, Any], ref: dict[str, Any]) -> float:
@@ -173,6 +183,11 @@ class EvalCallback(BaseCallback):
         best_path: where the best model goes (.zip).
         history: earlier records (resume).
         on_eval: called with each record (progress messages).
+        confirm_episodes: a model that would be the new best and meets all five targets is
+            evaluated again on this many episodes per batch (seeds from ``CONFIRM_SEED``,
+            against the baseline on the same seeds) and kept only on those numbers; 0: never.
+            64 of 64 randomised flips is no proof of 99 %: the winner of many small batches
+            is often lucky on them.
     """
 
     def __init__(
@@ -184,9 +199,12 @@ class EvalCallback(BaseCallback):
         best_path,
         history: list[EvalRecord] | None = None,
         on_eval: Callable[[EvalRecord], None] | None = None,
+        confirm_episodes: int = 0,
     ) -> None:
         super().__init__()
         self.sc, self.ref, self.interval, self.episodes = sc, reference, interval, episodes
+        self.confirm_episodes = int(confirm_episodes)
+        self._confirm_ref: dict[str, Any] | None = None  # the baseline on CONFIRM_SEED
         self.best_path, self.on_eval = best_path, on_eval
         self.history: list[EvalRecord] = list(history or [])
         self.best = max((r.score for r in self.history), default=-np.inf)
@@ -206,7 +224,11 @@ class EvalCallback(BaseCallback):
         from tetherperch.learn.policy import PolicyController
 
         t = time.perf_counter()
-        s = evaluate_pair(self.sc, PolicyController.from_model(self.model), self.episodes)
+        controller = PolicyController.from_model(self.model)
+        s = evaluate_pair(self.sc, controller, self.episodes)
+        ref, episodes = self.ref, self.episodes
+        if self.confirm_episodes and score(s, ref) > self.best and meets_all(s, ref):
+            s, ref, episodes = self._confirm(controller), self._confirm_ref, self.confirm_episodes
         self.eval_s += time.perf_counter() - t
         rec = EvalRecord(
             timesteps=int(self.num_timesteps),
@@ -222,19 +244,29 @@ class EvalCallback(BaseCallback):
             rand_return=s["rand_return"],
             rand_success_rate=s["rand_success_rate"],
             rand_propeller_strikes=s["rand_propeller_strikes"],
-            score=score(s, self.ref),
+            score=score(s, ref),
+            episodes=episodes,
         )
         self.history.append(rec)
         for k, v in asdict(rec).items():
             if k != "timesteps":
                 self.logger.record(f"eval/{k}", v)
-        self.logger.record("eval/return_ratio", s["return"] / self.ref["return"])
+        self.logger.record("eval/return_ratio", s["return"] / ref["return"])
         if rec.score > self.best:
             self.best = rec.score
             self.model.save(self.best_path, exclude=["train"])
         if self.on_eval is not None:
             self.on_eval(rec)
         return rec
+
+    def _confirm(self, controller) -> dict[str, Any]:
+        """``controller`` and (once) the baseline on ``confirm_episodes`` fresh episodes."""
+        if self._confirm_ref is None:
+            from tetherperch.flip.baseline import BaselineController
+
+            base = BaselineController.from_scenario(self.sc)
+            self._confirm_ref = evaluate_pair(self.sc, base, self.confirm_episodes, CONFIRM_SEED)
+        return evaluate_pair(self.sc, controller, self.confirm_episodes, CONFIRM_SEED)
 
 
 class CheckpointCallback(BaseCallback):

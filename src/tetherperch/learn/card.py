@@ -44,6 +44,15 @@ def model_card(info: dict[str, Any], path: str | Path) -> Path:
         f"- wall time: {info['wall_s']:.0f} s on {info['machine']}",
         f"- env {info['env_s']:.0f} s, SAC updates {info['update_s']:.0f} s, evaluation "
         f"{info['eval_s']:.0f} s",
+        *(
+            [
+                f"- all five targets first met (confirmed on 500 + 500 episodes) at "
+                f"{info['targets_first_met_timesteps']} steps, {info['time_to_targets_s']:.0f} s "
+                f"into the run"
+            ]
+            if info.get("time_to_targets_s") is not None
+            else []
+        ),
         f"- versions: tetherperch {v.get('tetherperch', '?')}, torch {v['torch']}, "
         f"stable-baselines3 {v['stable_baselines3']}, gymnasium {v.get('gymnasium', '?')}, "
         f"numpy {v.get('numpy', '?')}, Python {platform.python_version()}",

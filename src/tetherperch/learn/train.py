@@ -161,7 +161,7 @@ def _new_model(sc: Scenario, env, seed: int, tb: Path | None):
         replay_buffer_kwargs={
             "reward_scale": lc.reward_scale,
             "energy_weight": lc.energy_weight,
-            "gamma": lc.gamma if lc.fold_disarmed_tail else None,
+            "gamma": lc.tail_discount if lc.fold_disarmed_tail else None,
         },
         policy_kwargs={"net_arch": [lc.hidden_units, lc.hidden_units]},
         tensorboard_log=None if tb is None else str(tb),
@@ -255,6 +255,7 @@ def train(
         out / "best_model.zip",
         history,
         on_eval,
+        confirm_episodes=lc.confirm_episodes,
     )
 
     def save() -> None:
