@@ -34,25 +34,12 @@ import time
 
 def _run(backend: str, sc, timesteps: int, seed: int) -> dict:
     from tetherperch.flip.sb3 import FlipSB3VecEnv
+    from tetherperch.learn.train import sac_numbers
 
     lc = sc.learn
     critic = backend == "sb3-critic-state"
     env = FlipSB3VecEnv(lc.n_envs, sc, seed=seed, randomize=True, critic_state=critic)
-    kwargs = dict(
-        learning_rate=lc.learning_rate,
-        buffer_size=lc.buffer_size,
-        learning_starts=lc.learning_starts,
-        batch_size=lc.batch_size,
-        tau=lc.tau,
-        gamma=lc.gamma,
-        train_freq=1,
-        gradient_steps=lc.gradient_steps,
-        ent_coef=f"auto_{lc.ent_coef_init!r}",
-        target_entropy=float(lc.target_entropy),
-        policy_kwargs={"net_arch": [lc.hidden_units, lc.hidden_units]},
-        seed=seed,
-        verbose=0,
-    )
+    kwargs = {"learning_rate": lc.learning_rate, **sac_numbers(sc), "seed": seed, "verbose": 0}
     if backend == "sbx":
         from sbx import SAC
 

@@ -29,7 +29,7 @@ from tetherperch.config import Scenario
 from tetherperch.errors import UserError
 from tetherperch.learn.schedule import RewardSchedule, learning_rate_at
 
-__all__ = ["TrainResult", "final_scenario", "read_state", "train"]
+__all__ = ["TrainResult", "final_scenario", "read_state", "sac_numbers", "train"]
 
 STATE = "state.json"
 CHECKPOINT = "checkpoint"
@@ -134,6 +134,24 @@ class LearningRate:
         return learning_rate_at(1.0 - progress_remaining, self.start, self.final, self.decay_from)
 
 
+def sac_numbers(sc: Scenario) -> dict[str, Any]:
+    """SAC's numbers from ``[learn]`` as stable-baselines3 (and sbx-rl) take them, besides
+    the learning rate, the policy, the replay buffer and the seed."""
+    lc = sc.learn
+    return {
+        "buffer_size": lc.buffer_size,
+        "learning_starts": lc.learning_starts,
+        "batch_size": lc.batch_size,
+        "tau": lc.tau,
+        "gamma": lc.gamma,
+        "train_freq": 1,
+        "gradient_steps": lc.gradient_steps,
+        "ent_coef": f"auto_{lc.ent_coef_init!r}",
+        "target_entropy": float(lc.target_entropy),
+        "policy_kwargs": {"net_arch": [lc.hidden_units, lc.hidden_units]},
+    }
+
+
 def _new_model(sc: Scenario, env, seed: int, tb: Path | None):
     from stable_baselines3 import SAC
 
@@ -148,22 +166,13 @@ def _new_model(sc: Scenario, env, seed: int, tb: Path | None):
         learning_rate=LearningRate(
             lc.learning_rate, lc.learning_rate_final, lc.transition_end_fraction
         ),
-        buffer_size=lc.buffer_size,
-        learning_starts=lc.learning_starts,
-        batch_size=lc.batch_size,
-        tau=lc.tau,
-        gamma=lc.gamma,
-        train_freq=1,
-        gradient_steps=lc.gradient_steps,
-        ent_coef=f"auto_{lc.ent_coef_init!r}",
-        target_entropy=float(lc.target_entropy),
+        **sac_numbers(sc),
         replay_buffer_class=RelabelReplayBuffer,
         replay_buffer_kwargs={
             "reward_scale": lc.reward_scale,
             "energy_weight": lc.energy_weight,
             "gamma": lc.tail_discount if lc.fold_disarmed_tail else None,
         },
-        policy_kwargs={"net_arch": [lc.hidden_units, lc.hidden_units]},
         tensorboard_log=None if tb is None else str(tb),
         seed=seed,
         device="cpu",
