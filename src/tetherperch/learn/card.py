@@ -46,9 +46,9 @@ def model_card(info: dict[str, Any], path: str | Path) -> Path:
         f"{info['eval_s']:.0f} s",
         *(
             [
-                f"- all five targets first met (confirmed on 500 + 500 episodes) at "
-                f"{info['targets_first_met_timesteps']} steps, {info['time_to_targets_s']:.0f} s "
-                f"into the run"
+                f"- all five targets first met by an evaluation during training (after "
+                f"learn.confirm_episodes) at {info['targets_first_met_timesteps']} steps, "
+                f"{info['time_to_targets_s']:.0f} s into the run"
             ]
             if info.get("time_to_targets_s") is not None
             else []
