@@ -106,7 +106,8 @@ def test_reward_ratio_equals_flip_json(reproduced, claims) -> None:
         flip["ratios"]["mean_return"], rel=1e-12
     )
     assert c["values"]["episodes"] == int(EPISODES)
-    assert c["status"] == "differs"  # the shipped policy: 1.14x (docs/learning.md)
+    # the shipped policy: 1.27x on 500 episodes (model card), at least issue 4's 1.18x
+    assert c["values"]["mean_return_ratio"] >= 1.18 and c["status"] == "agrees"
 
 
 def test_without_missions_the_twin_rows_say_not_run(reproduced, claims) -> None:
