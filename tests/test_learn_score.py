@@ -3,7 +3,8 @@ close the missed ones are, then the return."""
 
 from __future__ import annotations
 
-from tetherperch.learn.callbacks import score, shortfalls
+from tetherperch.config import load_scenario
+from tetherperch.learn.callbacks import meets_all, score, shortfalls
 
 REF = {"return": 6330.0, "success_rate": 1.0, "energy_j": 86.9}
 
@@ -23,6 +24,22 @@ def test_all_targets_met_scores_the_return_ratio() -> None:
     e = ev(ret=1.25)
     assert all(g == 0 for g in shortfalls(e, REF).values())
     assert score(e, REF) == 1.25
+
+
+def test_a_score_of_zero_or_more_means_all_five_are_met() -> None:
+    # benchmarks/train_flip.py reads "targets met" from a record's score >= 0
+    cases = [
+        ev(ret=1.18),
+        ev(ret=5.0),
+        ev(ret=1.17),
+        ev(rand=0.989),
+        ev(energy=0.91),
+        ev(success=0.99),
+        ev(strikes=1),
+        ev(ret=9.0, rand=0.0, energy=9.0),
+    ]
+    assert [meets_all(e, REF) for e in cases] == [True, True] + [False] * 6
+    assert all(meets_all(e, REF) == (score(e, REF) >= 0) for e in cases)
 
 
 def test_meeting_more_targets_always_wins() -> None:
@@ -108,7 +125,10 @@ def test_a_model_meeting_all_five_is_kept_only_if_a_larger_batch_confirms(monkey
         (500, CONFIRM_SEED, "baseline"),
         (500, CONFIRM_SEED, "policy"),
     ]
-    assert CONFIRM_SEED not in (EVAL_SEED, 0) and CONFIRM_SEED >= 500
+    lc = load_scenario("paper").learn  # the confirming episodes reuse no other batch's seeds
+    confirm = set(range(CONFIRM_SEED, CONFIRM_SEED + lc.confirm_episodes))
+    assert not confirm & set(range(EVAL_SEED, EVAL_SEED + lc.eval_episodes))
+    assert not confirm & set(range(500))  # the card's final evaluation, seeds 0..499
     assert rec.episodes == 500 and rec.rand_success_rate == 0.986
     assert rec.score == score(fails, REF) < 0  # the confirmed numbers decide: one missed
     assert cb.model.saved == 1  # still the best so far (the first evaluation)

@@ -137,7 +137,8 @@ def score(ev: dict[str, Any], ref: dict[str, Any]) -> float:
     miss the same number, the one closer to its missed targets wins, so a hovering policy
     (0 % success: gaps of 1 on both success targets and on the energy) never beats one that
     disarms but misses, say, the randomised success by a few episodes. The return alone is
-    no success measure. Among models that meet all five (score >= 1.18), the return decides.
+    no success measure. Among models that meet all five (score >= 1.18), the return decides;
+    a score >= 0 means all five are met (:func:`meets_all`), a miss costs at least 95.
     """
     gaps = shortfalls(ev, ref)
     missed = sum(g > 0 for g in gaps.values())
