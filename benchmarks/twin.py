@@ -1,19 +1,21 @@
-"""The MuJoCo twin's speed: real-time factor at N = 20, 40, 80 and perch runs per minute.
+"""The MuJoCo twin's speed: whole missions, old rope and new side by side, against a reference.
 
 Run: ``.venv/bin/python benchmarks/twin.py`` (``--help`` for options; ``--json``).
 
-Rows, all on one core unless said (simulated seconds per wall second = real-time factor):
-- reference: the drone alone (``build_model(sc, rope=False)``) hovering under the SE(3)
-  controller, measured in the same run; every other row is also given as a ratio to it;
-- drone + hanging chain (no contacts) at N = 20, 40, 80, hover;
-- the perch phases (twin/perch.py: wound start, baseline flip, disarm, hang) at N = 20, 40:
-  rope on the branch, noslip, contacts; the mission's costliest part;
-- perch runs per minute with ``--jobs 1`` and ``--jobs 2`` (N = 40, baseline, seeds 0..);
-- whole missions (twin/mission.py: approach, wind-up, wrap, the way round, flip, hang;
-  figure-of-eight swing, baseline) per minute with ``--jobs 1`` and ``--jobs 2``, and their
-  real-time factor (``--mission-runs``; 0 leaves them out).
+Rows, each on one core, as real-time factors (simulated seconds per wall second) and as
+ratios to the reference measured in the same run:
 
-The twin's step is ``twin.timestep_s`` (0.5 ms) for every row.
+- reference: the drone alone (``build_model(sc, rope=False)``) hovering under the SE(3)
+  controller at ``control.rate_hz``, MuJoCo stepping at ``twin.timestep_s``;
+- the rope hanging under a hovering drone (no contacts), for ``twin.rope_model = chain``
+  (one serial chain, the model before) and ``subchains`` (the default);
+- whole missions of the paper preset (figure-of-eight, baseline flip, seeds 0..): the
+  Scenario's defaults, and the previous twin's rope and numerics (the serial chain of 40
+  equal capsules at one 0.5 ms step, 1 ms contacts, noslip 10, impratio 1), flown by the same
+  mission code; for the defaults also the time per phase and the physics' share of it.
+
+The processes' first mission plans the wind-up (about a second, cached after); it is flown
+before the timed ones and not counted.
 """
 
 from __future__ import annotations
@@ -27,88 +29,123 @@ import numpy as np
 
 from tetherperch.config import Scenario, load_scenario
 
+#: The twin before the sub-chains (the previous defaults), as Scenario overrides.
+PREVIOUS_TWIN = {
+    "rope_model": "chain",
+    "segments": 40,
+    "segment_taper": 1.0,
+    "timestep_s": 0.0005,
+    "coarse_timestep_s": 0.0005,
+    "impact_timestep_s": 0.0005,
+    "contact_timeconst_s": 0.001,
+    "noslip_iterations": 10,
+    "impratio": 1.0,
+}
 
-def hover_rtf(sc: Scenario, rope: bool, sim_s: float) -> float:
-    """Simulated seconds per wall second of a hover (controller at ``control.rate_hz``)."""
-    import mujoco
 
-    from tetherperch.twin.control import Setpoint, control_params, position_control
+def hover_rtf(sc: Scenario, rope: bool, sim_s: float, dt_s: float) -> float:
+    """Simulated seconds per wall second of a hover at step ``dt_s``."""
+    from tetherperch.twin.control import control_params, position_thrusts
     from tetherperch.twin.model import build_model
-    from tetherperch.twin.perch import drone_state
+    from tetherperch.twin.sim import TwinSim
 
-    tm = build_model(sc, rope=rope)
-    m = tm.model
-    d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)
-    carried = sc.tether.kit_mass_kg if rope else 0.0
-    params = control_params(sc, carried_mass_kg=carried)
-    sp = Setpoint(d.qpos[tm.free_qpos : tm.free_qpos + 3].copy(), np.zeros(3), np.zeros(3))
-    every = max(1, round(1.0 / (sc.control.rate_hz * m.opt.timestep)))
-    n = round(sim_s / m.opt.timestep)
+    sim = TwinSim(sc, build_model(sc, rope=rope))
+    start = np.array([0.0, -2.5, 2.0])
+    sim.place(start)
+    sim.set_timestep(dt_s)
+    params = control_params(sc, carried_mass_kg=sc.tether.kit_mass_kg if rope else 0.0)
+    per_tick = max(1, round(1.0 / (sc.control.rate_hz * dt_s)))
+    still = [0.0, 0.0, 0.0]
+    sp = start.tolist()
     t0 = time.perf_counter()
-    for i in range(n):
-        if i % every == 0:
-            d.ctrl[:] = position_control(params, drone_state(tm, d), sp)[0]
-        mujoco.mj_step(m, d)
+    for _ in range(round(sim_s * sc.control.rate_hz)):
+        pos, vel, rot, omega = sim.drone()
+        u, _ = position_thrusts(params, pos, vel, rot, omega, sp, still, still)
+        sim.set_thrusts(u)
+        sim.step(per_tick)
     return sim_s / (time.perf_counter() - t0)
 
 
-def perch_rtf(sc: Scenario) -> tuple[float, str]:
-    """Real-time factor of one baseline perch run, and its outcome."""
-    from tetherperch.twin.perch import perch_batch
+def mission_rates(sc: Scenario, seeds: list[int]) -> dict:
+    """Whole missions flown one after another in this process: their real-time factor
+    (total simulated / total wall), outcomes, and per phase the simulated time, the wall
+    time and MuJoCo's own step time (``mjData.timer``)."""
+    import mujoco
 
-    row = perch_batch(sc, [0])[0]
-    return row["simulated_s"] / row["wall_s"], row["outcome"]
+    from tetherperch.flip.baseline import BaselineController
+    from tetherperch.twin import mission, phases
 
+    phase_fns = ("fly_approach", "fly_to_flip", "fly_flip", "hang")
+    totals = {name: np.zeros(3) for name in phase_fns}
 
-def runs_per_minute(sc: Scenario, runs: int, jobs: int) -> tuple[float, list[str]]:
-    """Perch runs per wall minute with ``jobs`` processes (process start-up included)."""
-    from tetherperch.twin.perch import perch_batch
+    def timed(name: str, fn):
+        def run(f, *args, **kwargs):
+            d, i = f.sim.d, int(mujoco.mjtTimer.mjTIMER_STEP)
+            t_sim, t_phys, t_wall = d.time, d.timer[i].duration, time.perf_counter()
+            out = fn(f, *args, **kwargs)
+            totals[name] += [
+                d.time - t_sim,
+                time.perf_counter() - t_wall,
+                d.timer[i].duration - t_phys,
+            ]
+            return out
 
-    t0 = time.perf_counter()
-    rows = perch_batch(sc, list(range(runs)), jobs=jobs)
-    return 60.0 * runs / (time.perf_counter() - t0), [r["outcome"] for r in rows]
+        return run
 
-
-def missions_per_minute(sc: Scenario, runs: int, jobs: int) -> tuple[float, float, list[str]]:
-    """Whole missions per wall minute with ``jobs`` processes, their real-time factor (one
-    core per run) and outcomes."""
-    from tetherperch.twin.mission import mission_batch, summarize_missions
-
-    t0 = time.perf_counter()
-    rows, _ = mission_batch(sc, range(runs), swing="figure8", jobs=jobs)
-    wall = time.perf_counter() - t0
-    rtf = summarize_missions(rows)["real_time_factor"]
-    return 60.0 * runs / wall, rtf, [r["outcome"] for r in rows]
+    controller = BaselineController.from_scenario(sc)
+    mission.mission_run(sc, controller, swing="figure8", seed=10_000, frames=False)  # warm-up
+    saved = {n: getattr(mission, n) for n in phase_fns}
+    for n in phase_fns:
+        setattr(mission, n, timed(n, getattr(phases, n)))
+    try:
+        runs = [
+            mission.mission_run(sc, controller, swing="figure8", seed=s, frames=False)
+            for s in seeds
+        ]
+    finally:
+        for n, fn in saved.items():
+            setattr(mission, n, fn)
+    sim_s = sum(r.sim_s for r in runs)
+    wall_s = sum(r.wall_s for r in runs)
+    return {
+        "runs": len(runs),
+        "rtf": sim_s / wall_s,
+        "wall_s_per_mission": wall_s / len(runs),
+        "sim_s_per_mission": sim_s / len(runs),
+        "outcomes": [str(r.outcome) for r in runs],
+        "phases": {
+            n.removeprefix("fly_"): {
+                "sim_s": v[0] / len(runs),
+                "wall_s": v[1] / len(runs),
+                "physics_s": v[2] / len(runs),
+                "rtf": v[0] / v[1] if v[1] else float("nan"),
+            }
+            for n, v in totals.items()
+        },
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--hover-s", type=float, default=2.0, help="simulated hover per row [s]")
-    ap.add_argument("--runs", type=int, default=4, help="perch runs per --jobs row")
-    ap.add_argument("--mission-runs", type=int, default=2, help="missions per --jobs row")
+    ap.add_argument("--hover-s", type=float, default=4.0, help="simulated hover per row [s]")
+    ap.add_argument("--runs", type=int, default=3, help="missions at the defaults")
+    ap.add_argument("--old-runs", type=int, default=1, help="missions of the previous twin")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
-    base = load_scenario("paper")
-    out: dict = {"machine": platform.processor() or platform.machine()}
-    ref = hover_rtf(base, rope=False, sim_s=args.hover_s)
+    sc = load_scenario("paper")
+    old = sc.with_values(twin=PREVIOUS_TWIN)
+    tw = sc.twin
+    out: dict = {"machine": platform.processor() or platform.machine(), "date": time.ctime()}
+    ref = hover_rtf(sc, rope=False, sim_s=args.hover_s, dt_s=tw.timestep_s)
     out["reference_drone_alone_rtf"] = ref
-    for n in (20, 40, 80):
-        sc = base.with_values(twin={"segments": n})
-        out[f"hover_chain_n{n}_rtf"] = hover_rtf(sc, rope=True, sim_s=args.hover_s)
-    for n in (20, 40):
-        sc = base.with_values(twin={"segments": n})
-        rtf, outcome = perch_rtf(sc)
-        out[f"perch_n{n}_rtf"], out[f"perch_n{n}_outcome"] = rtf, outcome
-    for jobs in (1, 2):
-        rpm, outcomes = runs_per_minute(base, args.runs, jobs)
-        out[f"perch_runs_per_min_jobs{jobs}"] = rpm
-        out[f"perch_outcomes_jobs{jobs}"] = outcomes
-    for jobs in (1, 2) if args.mission_runs else ():
-        rpm, rtf, outcomes = missions_per_minute(base, args.mission_runs, jobs)
-        out[f"mission_runs_per_min_jobs{jobs}"] = rpm
-        out[f"mission_jobs{jobs}_rtf"] = rtf
-        out[f"mission_outcomes_jobs{jobs}"] = outcomes
+    out["hover_subchains_coarse_step_rtf"] = hover_rtf(sc, True, args.hover_s, tw.coarse_timestep_s)
+    out["hover_subchains_rtf"] = hover_rtf(sc, True, args.hover_s, tw.timestep_s)
+    out["hover_previous_chain_rtf"] = hover_rtf(old, True, args.hover_s, old.twin.timestep_s)
+    out["mission"] = mission_rates(sc, list(range(args.runs)))
+    out["mission_rtf"] = out["mission"]["rtf"]
+    if args.old_runs:
+        out["previous"] = mission_rates(old, list(range(args.old_runs)))
+        out["mission_previous_twin_rtf"] = out["previous"]["rtf"]
     if args.json:
         print(json.dumps(out, indent=2))
         return
@@ -116,14 +153,15 @@ def main() -> None:
     for key, value in out.items():
         if key.endswith("_rtf"):
             print(f"{key:<34} {value:>16.3f} {value / ref:>12.4f}")
-    for jobs in (1, 2):
-        print(f"perch runs/min, --jobs {jobs}: {out[f'perch_runs_per_min_jobs{jobs}']:.2f}")
-        if f"mission_runs_per_min_jobs{jobs}" in out:
-            rpm = out[f"mission_runs_per_min_jobs{jobs}"]
-            print(f"missions/min, --jobs {jobs}: {rpm:.2f} {out[f'mission_outcomes_jobs{jobs}']}")
-    print(
-        "outcomes:", out["perch_n20_outcome"], out["perch_n40_outcome"], out["perch_outcomes_jobs2"]
-    )
+    for label, res in (("defaults", out["mission"]), ("previous twin", out.get("previous"))):
+        if res is None:
+            continue
+        print(f"\nwhole missions, {label}: {res['runs']} runs, outcomes {res['outcomes']}")
+        for name, p in res["phases"].items():
+            print(
+                f"  {name:10s} {p['sim_s']:6.2f} s simulated, {p['wall_s']:5.2f} s wall "
+                f"({p['physics_s']:5.2f} s in mj_step): {p['rtf']:5.2f}x"
+            )
 
 
 if __name__ == "__main__":

@@ -83,7 +83,12 @@ def test_with_values_validates(paper: Scenario) -> None:
         (["tether.length_m=1.0"], "tether.length_m", "Eq. 2"),
         (["tether.wraps=4"], "tether.length_m", "Eq. 2"),
         (["twin.contact_timeconst_s=0.0009"], "twin.contact_timeconst_s", ">= 2 x"),
-        (["twin.timestep_s=0.001"], "twin.contact_timeconst_s", "0.002 s"),
+        (["twin.timestep_s=0.002"], "twin.contact_timeconst_s", "0.004 s"),
+        (["twin.impact_timestep_s=0.0003"], "twin.impact_timestep_s", "whole fraction"),
+        (["twin.coarse_timestep_s=0.004"], "twin.coarse_timestep_s", "control period"),
+        (["twin.rope_model=flex"], "twin.rope_model", "expected one of subchains, chain"),
+        (["twin.rope_model=3"], "twin.rope_model", "expected a name"),
+        (["twin.subchain_segments=0"], "twin.subchain_segments", ">= 1"),
         (["drone.wingspan_m=1"], "drone.wingspan_m", "unknown key"),
         (["rotor.count=1"], "rotor", "unknown section"),
         (["drone.mass_kg=heavy"], "drone.mass_kg", "expected a number"),
@@ -101,11 +106,20 @@ def test_bad_values_name_field_value_and_bound(sets, field, expected) -> None:
 
 
 def test_contact_time_constant_of_exactly_two_steps_is_allowed() -> None:
-    """The default is the least: 1 ms at the 0.5 ms step (MuJoCo clamps below two steps)."""
+    """The default is the least: 2 ms at the 1 ms step (MuJoCo clamps below two steps)."""
     sc = load_scenario()
     assert sc.twin.contact_timeconst_s == pytest.approx(2.0 * sc.twin.timestep_s)
-    twice = load_scenario(sets=["twin.timestep_s=0.001", "twin.contact_timeconst_s=0.002"])
-    assert twice.twin.contact_timeconst_s == 0.002
+    twice = load_scenario(sets=["twin.timestep_s=0.002", "twin.contact_timeconst_s=0.004"])
+    assert twice.twin.contact_timeconst_s == 0.004
+
+
+def test_a_name_field_takes_a_bare_word_or_a_toml_string() -> None:
+    """``--set twin.rope_model=chain`` and ``="chain"`` alike; numbers still parse as TOML."""
+    assert load_scenario(sets=["twin.rope_model=chain"]).twin.rope_model == "chain"
+    assert load_scenario(sets=['twin.rope_model="chain"']).twin.rope_model == "chain"
+    assert load_scenario().twin.rope_model == "subchains"
+    with pytest.raises(ConfigError, match=r"drone\.mass_kg = 'heavy'"):
+        load_scenario(sets=["drone.mass_kg=heavy"])
 
 
 def test_eq2_bound_is_exact() -> None:

@@ -1,8 +1,10 @@
 """The twin's rope against the closed forms: capstan slip onset and the wrap times (docs/twin.md).
 
-Small cases at the Scenario's twin settings (N = 40, 0.5 ms; 4 cm capsules). Each of the
-three wraps within 5 % of the ODE is met on the shared case with the rope 2.0 m long at the
-same capsule length; on the 1.6 m rope the third wrap is not reached (docs/twin.md).
+Small cases at the Scenario's twin settings (48 capsules tapering from 4.6 cm at the drone to
+2.3 cm at the weight, sub-chains of 6, the wrap at the 1 ms contact step). The targets:
+each of the three wraps of the paper preset's own 1.6 m rope within 3 % of the Fig. 5 ODE;
+the capstan's slip onset within 10 % of exp(mu phi), at the contact step and at the coarse
+step the hang flies at; no capsule centre inside the branch.
 """
 
 from __future__ import annotations
@@ -22,41 +24,41 @@ def sc():
     return load_scenario("paper")
 
 
-@pytest.fixture(scope="module")
-def capstan(sc):
-    return capstan_study(sc)
-
-
-def test_capstan_slip_onset_within_15_percent(sc, capstan):
+@pytest.mark.parametrize("step", ["timestep_s", "coarse_timestep_s"])
+def test_capstan_slip_onset_within_10_percent(sc, step):
     """Euler-Eytelwein (§III-A, [28]): the rope over the top (phi = pi) slips at exp(mu pi)."""
-    assert capstan.capstan_ratio == pytest.approx(
-        math.exp(sc.tether.friction_coefficient * math.pi)
-    )
-    assert math.isfinite(capstan.slip_ratio)
-    assert abs(capstan.relative_error) <= 0.15
+    dt = getattr(sc.twin, step)
+    at = sc.with_values(twin={"timestep_s": dt, "contact_timeconst_s": 2.0 * dt})
+    study = capstan_study(at)
+    assert study.capstan_ratio == pytest.approx(math.exp(sc.tether.friction_coefficient * math.pi))
+    assert math.isfinite(study.slip_ratio)
+    assert abs(study.relative_error) <= 0.10, study.relative_error
+    assert study.max_penetration_m < 0.0
 
 
-def test_capstan_rope_never_inside_the_branch(capstan):
-    assert capstan.max_penetration_m <= 0.0
-
-
-def test_first_wrap_time_within_5_percent_of_the_ode(sc):
-    """Fig. 5 model: the weight's first wrap from the design's first contact, vs the ODE."""
-    study = wrap_study(sc, wraps=1)
-    assert study.finite
+def test_three_wraps_within_3_percent_on_the_paper_rope(sc):
+    """The Fig. 5 case on the paper preset's 1.6 m rope: every wrap reached and timed within
+    3 % of the ODE, no capsule centre inside the branch, the junctions within 2 mm."""
+    study = wrap_study(sc)
+    assert study.finite and study.ode_times_s.size == sc.tether.wraps == 3
     assert study.ode_times_s[0] == pytest.approx(0.81, abs=0.02)  # the shared case's ODE value
-    assert abs(study.relative_error[0]) <= 0.05
+    assert np.all(np.isfinite(study.twin_times_s)), study.twin_times_s
+    assert np.all(np.abs(study.relative_error) <= 0.03), study.relative_error
+    assert study.max_penetration_m < 0.0
+    assert study.max_junction_gap_m < 0.002
 
 
-def test_three_wraps_within_5_percent_at_the_default_capsule_length(sc):
-    """Issue 5's wrap target: each of the three wraps within 5 % of the ODE (Fig. 5's model)
-    on the shared case with the paper's rope 2.0 m long; N = 50 keeps the default's 4 cm
-    capsules. On the 1.6 m rope the third wrap ends with 9 cm of free rope, two capsules,
-    and the chain does not reach it (docs/twin.md has both)."""
-    long = sc.with_values(tether={"length_m": 2.0}, twin={"segments": 50})
-    seg = long.tether.length_m / long.twin.segments
-    assert seg == pytest.approx(sc.tether.length_m / sc.twin.segments)
+def test_three_wraps_within_3_percent_on_a_two_metre_rope(sc):
+    """The sweep's longest tether (2.0 m, N = 60 keeps the capsules' lengths): as accurate."""
+    long = sc.with_values(tether={"length_m": 2.0}, twin={"segments": 60})
     study = wrap_study(long)
-    assert study.finite and study.ode_times_s.size == long.tether.wraps == 3
-    assert np.all(np.abs(study.relative_error) <= 0.05), study.relative_error
-    assert study.max_penetration_m <= 0.0  # no capsule centre inside the branch
+    assert study.finite and np.all(np.abs(study.relative_error) <= 0.03), study.relative_error
+    assert study.max_penetration_m < 0.0
+
+
+def test_the_serial_chain_is_still_selectable_and_wraps(sc):
+    """``twin.rope_model = chain`` (the old model, for comparison) flies the same case."""
+    chain = sc.with_values(twin={"rope_model": "chain"})
+    study = wrap_study(chain, wraps=2)
+    assert study.finite and np.all(np.abs(study.relative_error) <= 0.03), study.relative_error
+    assert study.max_junction_gap_m == 0.0

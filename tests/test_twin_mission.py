@@ -13,27 +13,28 @@ from conftest import SHORT_MISSION_ARGS
 from tetherperch.sweep import trials as trials_mod
 from tetherperch.twin import mission
 from tetherperch.twin.model import build_model
-from tetherperch.twin.perch import _set_chain, wrapped_rope_nodes
+from tetherperch.twin.outcome import MISSION_OUTCOMES, Outcome
+from tetherperch.twin.rope import wrapped_rope_nodes
 
 pytest.importorskip("mujoco")
 
 
 def test_wound_turns_and_drone_side_of_the_laid_helix(paper) -> None:
-    """On the perch phase's wrapped start the measures read back what was laid."""
-    import mujoco
+    """On the perch phase's wrapped start the running twin reads back what was laid."""
+    from tetherperch.twin.sim import TwinSim
 
-    tm = build_model(paper)
-    data = mujoco.MjData(tm.model)
+    sim = TwinSim(paper, build_model(paper))
     nodes, phi = wrapped_rope_nodes(paper)
-    data.qpos[tm.free_qpos : tm.free_qpos + 3] = nodes[0] + [0.0, 0.0, paper.drone.attach_offset_m]
-    _set_chain(tm, data, nodes)
-    mujoco.mj_forward(tm.model, data)
-    # the laid helix spans phi = 1.5 pi + 2 pi k; the chord ends of the run add < one segment
-    seg_angle = tm.segment_length_m / (paper.branch.radius_m + paper.tether.radius_m)
-    turns = mission.wound_turns(paper, tm, data)
+    sim.place(nodes[0] + [0.0, 0.0, paper.drone.attach_offset_m], nodes)
+    np.testing.assert_allclose(sim.rope_ends(), nodes, atol=1e-9)
+    # the laid helix spans phi = 1.5 pi + 2 pi k; the chord ends of the run add < one capsule
+    lengths = sim.tm.segment_lengths_m
+    seg_angle = lengths.max() / (paper.branch.radius_m + paper.tether.radius_m)
+    turns = sim.wound_turns()
     assert phi / (2 * math.pi) - 0.05 <= turns <= (phi + seg_angle) / (2 * math.pi)
     free = paper.flip.start_distance_fraction * paper.tether.length_m
-    assert mission.drone_side_m(paper, tm, data) == pytest.approx(free, abs=tm.segment_length_m)
+    assert sim.drone_side_m() == pytest.approx(free, abs=lengths.max())
+    assert sim.penetration_m() < 0.0 and sim.rope_reach_m() < 0.005
 
 
 def test_summary_counts_every_outcome_and_the_flat_form_feeds_the_sweep(paper, monkeypatch):
@@ -50,7 +51,7 @@ def test_summary_counts_every_outcome_and_the_flat_form_feeds_the_sweep(paper, m
     ]
     s = mission.summarize_missions(rows)
     assert s["runs"] == 3 and s["success_rate"] == pytest.approx(1 / 3)
-    assert set(s["outcomes"]) == set(mission.MISSION_OUTCOMES) and sum(s["outcomes"].values()) == 3
+    assert set(s["outcomes"]) == set(MISSION_OUTCOMES) and sum(s["outcomes"].values()) == 3
     assert s["mean_wraps"] == pytest.approx(6.4 / 3)
     assert s["mean_wrap_time_s"] == pytest.approx(1.6)  # over the runs with a full turn
     assert s["real_time_factor"] == pytest.approx(0.5)
@@ -60,7 +61,7 @@ def test_summary_counts_every_outcome_and_the_flat_form_feeds_the_sweep(paper, m
     # the sweep's twin columns hold everything monte_carlo returns
     cols = {c.removeprefix("twin_") for c in trials_mod.metric_columns(_twin_stages())}
     twin_cols = {c for c in cols if not c.startswith(("design_", "energy_", "flip_", "train_"))}
-    assert set(flat) <= twin_cols | {"outcome_" + o for o in mission.MISSION_OUTCOMES}
+    assert set(flat) <= twin_cols | {"outcome_" + o for o in MISSION_OUTCOMES}
     assert flat["outcome_perched"] == 1 and flat["outcome_self_strike"] == 1
 
 
@@ -80,7 +81,7 @@ def test_sweep_twin_stage_passes_its_settings_and_sets_the_headline(paper, tmp_p
     def fake(sc, runs, *, seed, controller, jobs, swing):
         calls.append((runs, seed, controller, jobs, swing))
         return {"success_rate": 0.25, "runs": runs} | {
-            f"outcome_{o}": int(o == "perched") for o in mission.MISSION_OUTCOMES
+            f"outcome_{o}": int(o == "perched") for o in MISSION_OUTCOMES
         }
 
     monkeypatch.setattr(mission, "monte_carlo", fake)
@@ -132,14 +133,14 @@ def test_one_mission_end_to_end(cli, tmp_path) -> None:
     )  # fmt: skip
     assert r.code == 0, r.stderr
     d = r.json()
-    assert d["runs"] == 1 and set(d["outcomes"]) == set(mission.MISSION_OUTCOMES)
+    assert d["runs"] == 1 and set(d["outcomes"]) == set(MISSION_OUTCOMES)
     run = d["runs_detail"][0]
     assert run["outcome"] == "perched", run
     assert d["success_rate"] == 1.0
     # the wrap: at least the turns the capstan needs to hold the drone (design: 2)
     assert run["wound_turns"] >= 2.0 and d["mean_wraps"] >= 2.0
     assert 0.5 < d["mean_wrap_time_s"] < 3.0  # Fig. 5 (design: 1.97 s; paper: ~1.6 s)
-    assert run["max_penetration_m"] <= 0.005  # no capsule centre inside the branch
+    assert run["max_penetration_m"] < 0.0  # no capsule centre inside the branch
     assert run["disarm_time_s"] > run["contact_time_s"] > 0
     for key in ("runs_csv", "fig8", "fig9", "animation"):
         assert (tmp_path / d["paths"][key].rsplit("/", 1)[1]).stat().st_size > 0
@@ -148,3 +149,30 @@ def test_one_mission_end_to_end(cli, tmp_path) -> None:
     assert len(rows) == 2 and rows[0].startswith("seed,swing,outcome")
     assert json.loads(json.dumps(d))  # JSON-clean (no NaN)
     assert np.isfinite(d["real_time_factor"])
+
+
+def test_outcomes_are_one_enum_of_the_strings_tables_carry() -> None:
+    assert MISSION_OUTCOMES == tuple(o.value for o in Outcome)
+    assert MISSION_OUTCOMES[0] == "perched" and len(set(MISSION_OUTCOMES)) == len(Outcome)
+    assert Outcome("slip") is Outcome.SLIP and f"{Outcome.SLIP}" == "slip"
+    assert json.dumps({"o": Outcome.PERCHED}) == '{"o": "perched"}'
+    with pytest.raises(ValueError):
+        Outcome("crashed")
+
+
+def test_monte_carlo_json_counts_every_run(cli) -> None:
+    """``simulate --runs 4 --jobs 2 --json``: the summary is the runs' own, in seed order,
+    every outcome one of the enum's, JSON-clean."""
+    r = cli("simulate", "--runs", "4", "--jobs", "2", "--seed", "3", "--json", *SHORT_MISSION_ARGS)
+    assert r.code == 0, r.stderr
+    d = r.json()
+    runs = d["runs_detail"]
+    assert [x["seed"] for x in runs] == [3, 4, 5, 6] and d["runs"] == 4
+    assert sum(d["outcomes"].values()) == 4 and set(d["outcomes"]) == set(MISSION_OUTCOMES)
+    assert all(x["outcome"] in MISSION_OUTCOMES for x in runs)
+    perched = sum(x["outcome"] == "perched" for x in runs)
+    assert d["outcomes"]["perched"] == perched and d["success_rate"] == pytest.approx(perched / 4)
+    assert d["max_penetration_m"] == pytest.approx(max(x["max_penetration_m"] for x in runs))
+    rtf = sum(x["sim_s"] for x in runs) / sum(x["wall_s"] for x in runs)
+    assert d["real_time_factor"] == pytest.approx(rtf)
+    assert json.loads(json.dumps(d))

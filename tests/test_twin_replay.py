@@ -14,7 +14,7 @@ from tetherperch.commands.simulate import require_twin
 from tetherperch.errors import UserError
 from tetherperch.mission import plan_flight, to_ned
 from tetherperch.twin.mission import plan_replay
-from tetherperch.twin.perch import FlipSchedule
+from tetherperch.twin.phases import FlipSchedule
 
 needs_mujoco = pytest.mark.skipif(
     importlib.util.find_spec("mujoco") is None, reason="needs the twin extra (mujoco)"
@@ -55,7 +55,10 @@ def test_replay_reads_the_rows_as_written(paper, plan) -> None:
 
 
 def test_replay_refuses_a_plan_for_other_rates_or_without_a_flip(paper, plan) -> None:
-    faster = paper.with_values(control={"rate_hz": 2.0 * paper.control.rate_hz})
+    faster = paper.with_values(
+        control={"rate_hz": 2.0 * paper.control.rate_hz},
+        twin={"coarse_timestep_s": 0.5 / paper.control.rate_hz},
+    )
     with pytest.raises(ValueError, match=r"control\.rate_hz"):
         plan_replay(faster, plan)
     slow_flip = paper.with_values(flip={"control_rate_hz": 0.5 * paper.flip.control_rate_hz})

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
@@ -60,6 +61,11 @@ def _p(
 def _i(default: int, *, ge: int = 1, le: int | None = None) -> Any:
     """An integer field with bounds."""
     return field(default=default, metadata={"ge": ge, "le": le, "int": True})
+
+
+def _c(default: str, choices: tuple[str, ...]) -> Any:
+    """A field that takes one of a few names (``--set twin.rope_model=chain``)."""
+    return field(default=default, metadata={"choices": choices})
 
 
 @dataclass(frozen=True)
@@ -307,7 +313,7 @@ class ApproachConfig:
     # and rotor reach 0.35 m); with the design's 0.5 that clearance is 0.09 m, and in the twin
     # the weight struck the rotors or wound round the drone's side in most runs, at 0.56 in
     # 3 of 10 (docs/twin.md). The drone's side then winds on as the whip pulls it down.
-    swing_height_fraction: float = _p(0.6, lt=1.0)
+    swing_height_fraction: float = _p(0.65, lt=1.0)
     swing_min_tension_g: float = _p(0.3, ge=0.0, gt=None, unit="of m g")
     swing_max_contact_speed_mps: float = _p(2.0, ge=0.0, gt=None, unit="m/s")
     swing_start_tolerance_m: float = _p(1.5, unit="m")
@@ -340,31 +346,57 @@ class EnergyConfig:
 class TwinConfig:
     """The MuJoCo twin's model and numerics (twin/, docs/twin.md)."""
 
-    # Capsules in the rope chain. docs/twin.md: N = 40 times the first wrap within 4 % of the
-    # Fig. 5 ODE (not yet all three); N = 80 costs 6x the time per step (dense mass matrix).
-    segments: int = _i(40, ge=4)
-    # Step: a stiff chain under tension T carries waves at sqrt(T / rho); the step must stay
-    # below segment length / wave speed (0.7 ms at N = 40 and 40 N), docs/twin.md.
-    timestep_s: float = _p(0.0005, le=0.01, unit="s")
+    # How the rope is built (twin/model.py, docs/twin.md): "subchains", short ball-joint
+    # chains of ``subchain_segments`` capsules joined end to end by connect equalities (each
+    # chain's mass matrix is small and dense, the whole sparse), or "chain", one serial chain
+    # nested under the drone (a dense mass matrix of 3 N + 6 dofs: about N^2 per step).
+    rope_model: str = _c("subchains", ("subchains", "chain"))
+    subchain_segments: int = _i(6, ge=1)
+    # Capsules of the rope, and the ratio of the first's length (at the drone) to the last's
+    # (at the weight): a geometric series (twin/model.py). docs/twin.md: a wound polygon of
+    # chords of length l uses about (1 + theta^2 / 12) more rope per turn than the circle
+    # (theta = l / r); with 3.3 cm capsules throughout the weight had no rope left for the
+    # third wrap of the Fig. 5 case, with the weight's end at 2 cm it has.
+    segments: int = _i(48, ge=4)
+    segment_taper: float = _p(2.0, ge=1.0, gt=None)
+    # Steps (twin/phases.py, docs/twin.md): ``timestep_s`` for the wrap, the flip and the
+    # first half of the hang (at 2 ms the flip went unstable in 3 of 5 missions, the drop into
+    # the hang in 1 of 100); ``coarse_timestep_s`` while the rope swings free before it
+    # comes within ``approach_reach_m`` of the branch, for the way round to the flip start
+    # and the hang's second half (the perch at rest); ``impact_timestep_s``, with MuJoCo's
+    # speculative contacts, from that approach until ``impact_s`` after the rope's first
+    # touch (the slap of the first contact: at 1 ms steps it sank capsule centres up to
+    # 2 mm into the branch, at 2 ms up to 28 mm; the speculative contacts stay on to the end
+    # of the wrap). Each must divide the control period.
+    timestep_s: float = _p(0.001, le=0.01, unit="s")
+    coarse_timestep_s: float = _p(0.002, le=0.01, unit="s")
+    impact_timestep_s: float = _p(0.0005, le=0.01, unit="s")
+    approach_reach_m: float = _p(0.1, unit="m")
+    impact_s: float = _p(0.3, ge=0.0, gt=None, unit="s")
     solver_iterations: int = _i(50)
-    # Noslip post-pass: without it soft contacts let the rope creep around the branch and the
-    # capstan hold depends on the loading rate (docs/twin.md, capstan study).
-    noslip_iterations: int = _i(10, ge=0)
-    impratio: float = _p(1.0, ge=1.0, gt=None)  # 1: noslip already makes friction hard
+    # The solver while the rope swings free (no contact: the sub-chains' junctions alone):
+    # PGS solves those 21 rows in 11 us, Newton in 85 us (docs/twin.md); every phase with
+    # contacts uses Newton, which is faster and surer there.
+    free_solver: str = _c("pgs", ("pgs", "newton"))
+    # Friction (docs/twin.md, the capstan study): elliptic cones with impratio 3 make the
+    # frictional constraint 3x harder than the normal one, so the rope creeps less round the
+    # branch under load (the capstan's onset within 7 %; at 1 within 18 %; at 10 the wrap
+    # case went unstable). The noslip post-pass (0: off) stalled the wrap case and cost 30 %.
+    noslip_iterations: int = _i(0, ge=0)
+    impratio: float = _p(3.0, ge=1.0, gt=None)
     # Rotor inertia added to each ball joint: the 0.24 g capsules between a 150 g weight and a
     # 1.2 kg drone make the chain stiff; 1e-5 kg m^2 slows its fastest modes (the flown wrap
     # whips the weight round at 50 rad/s: with 1e-6 it went unstable at 0.5 ms) and is
     # < 1e-2 of the weight's inertia about any joint at >= 3 cm; it also brought the wrap
     # times within 1-3 % of the ODE (docs/twin.md).
     rope_armature_kg_m2: float = _p(1e-5, ge=0.0, gt=None, unit="kg*m^2")
-    # Hard contacts: a 0.24 g capsule bent round the branch under T feels T / m ~ 1e5 m/s^2,
+    # Hard contacts: a 0.2 g capsule bent round the branch under T feels T / m ~ 1e5 m/s^2,
     # and MuJoCo's soft contact sinks by (1 - d) a / (d k): the defaults (0.02 s, d = 0.95)
-    # let the rope sink 2 cm or pass through; d = 0.9999 and a time constant of 2 steps
-    # (1 ms, the least MuJoCo's soft contacts resolve) keep it within about 0.5 mm (capsule
-    # centres >= 0.99 mm outside the branch in 100 flown missions). A rope sliding into
-    # the branch sinks by about its speed times the time constant: with 2 ms, 3 of 100 flown
-    # figure-of-eight missions had a capsule centre up to 2.4 mm inside it (docs/twin.md).
-    contact_timeconst_s: float = _p(0.001, unit="s")
+    # let the rope sink 2 cm or pass through; d = 0.9999 and a time constant of two steps
+    # (the least MuJoCo's soft contacts resolve; it scales with the step, twin/sim.py) keep
+    # it within about 0.5 mm. A rope pressed or sliding into the branch sinks by about its
+    # speed times the time constant (docs/twin.md).
+    contact_timeconst_s: float = _p(0.002, unit="s")
     contact_dmax: float = _p(0.9999, lt=1.0)
     branch_length_m: float = _p(1.2, unit="m")  # a straight piece of branch along x
     # Yaw reaction torque per newton of rotor thrust (9-10 in props: ~0.016 m).
@@ -481,6 +513,10 @@ def _read_toml_text(text: str, source: str) -> dict[str, Any]:
 def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any:
     """Convert a TOML or --set value to the field's type, or raise ConfigError."""
     name = f"{section}.{key}"
+    if isinstance(target, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{name} = {value!r} ({source}): expected a name")
+        return value
     if isinstance(target, bool) or isinstance(value, bool):
         raise ConfigError(f"{name} = {value!r} ({source}): expected a number")
     if isinstance(target, int):
@@ -530,8 +566,13 @@ def _parse_set(item: str) -> dict[str, Any]:
     try:
         value = tomllib.loads(f"v = {rhs.strip()}")["v"]
     except tomllib.TOMLDecodeError:
-        raise ConfigError(f"--set {section}.{key}={rhs!r}: expected a number") from None
+        if not _BARE_NAME.fullmatch(rhs.strip()):
+            raise ConfigError(f"--set {section}.{key}={rhs!r}: expected a number") from None
+        value = rhs.strip()  # a bare name, for the fields that take one (twin.rope_model=chain)
     return {section: {key: value}}
+
+
+_BARE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")
 
 
 def load_scenario(
@@ -572,6 +613,10 @@ def _check_field(section: str, f: dataclasses.Field, value: Any) -> None:
     name = f"{section}.{f.name}"
     md = f.metadata
     if not md:
+        return
+    if "choices" in md:
+        if value not in md["choices"]:
+            raise ConfigError(f"{name} = {value!r}: expected one of {', '.join(md['choices'])}")
         return
     if not math.isfinite(value):
         raise ConfigError(f"{name} = {value!r}: expected a finite number")
@@ -617,6 +662,15 @@ def validate(sc: Scenario) -> Scenario:
             f"flip.t_i_s = {sc.flip.t_i_s!r}: expected < flip.t_max_s = {sc.flip.t_max_s:g} s"
         )
     tw = sc.twin
+    period = 1.0 / sc.control.rate_hz
+    for key in ("timestep_s", "coarse_timestep_s", "impact_timestep_s"):
+        dt = getattr(tw, key)
+        steps = period / dt
+        if dt > period or abs(steps - round(steps)) > 1e-6 * steps:
+            raise ConfigError(
+                f"twin.{key} = {dt!r}: expected a whole fraction of the control period "
+                f"1 / control.rate_hz = {period:g} s"
+            )
     if tw.contact_timeconst_s < 2.0 * tw.timestep_s:
         # MuJoCo clamps a contact time constant below two steps to two steps without a word.
         raise ConfigError(

@@ -33,7 +33,14 @@ from tetherperch.approach.windup import WindupPlan, plan_windup
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.physics.design import design_summary
 
-__all__ = ["SWINGS", "ApproachPlan", "Quintic", "plan_approach", "round_the_branch"]
+__all__ = [
+    "SWINGS",
+    "ApproachPlan",
+    "Quintic",
+    "plan_approach",
+    "round_the_branch",
+    "sample_segments",
+]
 
 #: The approach's swings: the paper's in-plane one and the figure-of-eight of §V-E.
 SWINGS: tuple[str, ...] = ("inplane", "figure8")
@@ -127,6 +134,21 @@ class ApproachPlan:
 
 def _state(p, v=(0.0, 0.0, 0.0)) -> np.ndarray:
     return np.array([p, v, (0.0, 0.0, 0.0)], dtype=float)
+
+
+def sample_segments(
+    segs: list[Quintic] | tuple[Quintic, ...], t_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and acceleration (T, 3) each of consecutive segments at ``t_s``
+    (T,): each time in the segment that started last before it (the first before its
+    start, the last after its end)."""
+    idx = np.clip(np.searchsorted([s.t0_s for s in segs], t_s, side="right") - 1, 0, None)
+    out = tuple(np.zeros((t_s.size, 3)) for _ in range(3))
+    for k, seg in enumerate(segs):
+        sel = idx == k
+        for order in range(3):
+            out[order][sel] = seg.eval(t_s[sel], order)
+    return out
 
 
 def round_the_branch(
@@ -248,12 +270,7 @@ def plan_approach(
         segs.append(Quintic(t0, seg.duration_s, seg.coeffs, seg.name))
         t0 += seg.duration_s
     t = np.arange(0.0, t0, 1.0 / sc.control.rate_hz)
-    idx = np.searchsorted([s.t0_s for s in segs], t, side="right") - 1
-    out = [np.zeros((t.size, 3)) for _ in range(3)]
-    for k, seg in enumerate(segs):
-        sel = idx == k
-        for order in range(3):
-            out[order][sel] = seg.eval(t[sel], order)
+    out = sample_segments(segs, t)
     g = sc.world.gravity_mps2
     tilt = np.arctan2(np.linalg.norm(out[2][:, :2], axis=1), g + out[2][:, 2])
     # The rotors must keep clear of the branch: half diagonal plus rotor radius from its axis,

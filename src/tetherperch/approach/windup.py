@@ -216,8 +216,12 @@ def _soft_score(sc: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=32)  # a search of ~2000 swings: once per Scenario
+@functools.lru_cache(maxsize=16)
 def plan_windup(sc: Scenario) -> WindupPlan:
     """The wind-up with the largest wrap margin within the limits (module docstring).
+
+    A pure function of the Scenario (frozen, hashable), so it is cached: every twin
+    mission of one Scenario plans the same wind-up, then scales it by its perturbation.
 
     A coarse grid over T1 (0.1-1.6 s) and T2 (T1 + 0.1 to 3 s), 50 ms apart, then finer
     grids round its six best plans by a soft score.

@@ -47,7 +47,7 @@ class _Context:
     label: Callable[[str], None]
     twin_skip: str  # why the report's twin stage is skipped ("" when it runs)
     started: float  # time.perf_counter() when the demo started
-    missions: Any = None  # reproduce.Missions, running since the start
+    missions: Any = None  # twin.batch.SeedMap of reproduce.start_missions, running since the start
     objects: dict[str, Any] = field(default_factory=dict)
 
 

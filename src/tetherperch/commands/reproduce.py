@@ -16,8 +16,7 @@ import argparse
 import json
 import shlex
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -121,49 +120,20 @@ def check(sc: Scenario, episodes: int, seed: int, missions: int) -> str:
     return ""
 
 
-def _mission_one(sc: Scenario, seed: int, keep: bool):
-    """One whole twin mission (a worker process): (its row, the run when ``keep``)."""
-    from tetherperch.twin.mission import mission_batch
-
-    rows, first = mission_batch(
-        sc, [seed], controller=MISSION_CONTROLLER, swing=MISSION_SWING, keep_first=keep
-    )
-    return rows[0], first
-
-
-@dataclass
-class Missions:
-    """Twin missions running in background processes (:func:`start_missions`)."""
-
-    seeds: list[int]
-    pool: Any  # a ProcessPoolExecutor, None when no missions run
-    futures: list  # one per seed: (its row, the run for the first)
-
-    def close(self) -> None:
-        """Stop the pool (cancels what has not started)."""
-        if self.pool is not None:
-            self.pool.shutdown(cancel_futures=True)
-
-
-def start_missions(sc: Scenario, missions: int, skip_twin: str) -> Missions:
-    """Start missions 0..K-1 in background processes, unless the twin is skipped
-    (``skip_twin``, from :func:`check`); ``demo`` starts them before its first stage."""
-    seeds = list(range(missions)) if not skip_twin else []
-    if not seeds:
-        return Missions([], None, [])
-    return Missions(seeds, *_start_missions(sc, seeds))
-
-
-def _start_missions(sc: Scenario, seeds: Sequence[int]):
-    """Start the missions in background processes: (pool, futures); the first keeps its run."""
-    import multiprocessing as mp
+def start_missions(sc: Scenario, missions: int, skip_twin: str):
+    """Start missions 0..K-1 in background processes (one per core), unless the twin is
+    skipped (``skip_twin``, from :func:`check`); the first keeps its whole run. ``demo``
+    starts them before its first stage. Returns a :class:`~tetherperch.twin.batch.SeedMap`
+    (no seeds when skipped)."""
     import os
-    from concurrent.futures import ProcessPoolExecutor
 
+    from tetherperch.twin.batch import SeedMap
+    from tetherperch.twin.mission import mission_seed
+
+    seeds = list(range(missions)) if not skip_twin else []
     jobs = max(1, min(len(seeds), os.cpu_count() or 1))
-    # forkserver: MuJoCo and torch do not survive a plain fork well (twin.mission_batch)
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("forkserver"))
-    return pool, [pool.submit(_mission_one, sc, int(s), i == 0) for i, s in enumerate(seeds)]
+    args = (sc, MISSION_CONTROLLER, MISSION_SWING, True)
+    return SeedMap(mission_seed, seeds, args=args, keep=seeds[0] if seeds else None, jobs=jobs)
 
 
 TRAINING_JSON = "flip_sac_training.json"  # `tetherperch train`'s training.json, as shipped
@@ -246,7 +216,7 @@ def produce(
     missions: int = DEFAULT_MISSIONS,
     options: str = "",
     skip_twin: str | None = None,
-    running: Missions | None = None,
+    running=None,
     step: Step | None = None,
     made_by: str | None = None,
     started: float | None = None,
@@ -279,7 +249,7 @@ def produce(
     if skip_twin is None:
         skip_twin = check(sc, episodes, seed, missions)
     running = running or start_missions(sc, missions, skip_twin)
-    seeds, futures = running.seeds, running.futures
+    seeds = running.seeds
     try:
         step("design: Eq. 1-2, Fig. 3 geometry, Fig. 5 wrap time")
         if design is None:
@@ -309,9 +279,8 @@ def produce(
         step("Fig. 4 and 6: the shipped run's reward weights and history")
         fig4, fig6_note = training_figures(sc, out, _policies_dir())
         rows, first = [], None
-        for i, fut in enumerate(futures):
-            step(f"{MISSION_STEP}{MISSION_SWING}, {MISSION_CONTROLLER}): {i + 1} of {len(futures)}")
-            row, run = fut.result()
+        for i, (row, run) in enumerate(running.ordered()):
+            step(f"{MISSION_STEP}{MISSION_SWING}, {MISSION_CONTROLLER}): {i + 1} of {len(seeds)}")
             rows.append(row)
             first = run if run is not None else first
     finally:
@@ -439,7 +408,7 @@ def _mission_figures(
     shows8 = "the drone's path from the start to the perch, side and top view, by phase"
     shows9 = "roll, pitch and collective thrust over the whole mission, phases shaded"
     why = twin.skipped or ("the first mission recorded nothing" if first is None else "")
-    if not why and first.t_s.size == 0:
+    if not why and first.series.t_s.size == 0:
         why = f"the first mission recorded nothing ({first.outcome})"
     if why:
         return (

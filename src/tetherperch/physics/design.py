@@ -8,6 +8,7 @@ the wrap times come from the quadrature of :func:`~tetherperch.physics.wrapping.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -66,6 +67,7 @@ class DesignSummary:
         return out
 
 
+@functools.lru_cache(maxsize=64)
 def design_summary(sc: Scenario) -> DesignSummary:
     """Summarise the scenario's tether, branch and drone as one design (§III-A, §V-A).
 

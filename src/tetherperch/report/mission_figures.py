@@ -46,26 +46,27 @@ def plot_mission_path(
     ``title`` replaces the side view's default (swing, seed, outcome, turns)."""
     fig = Figure(figsize=(12.0, 5.2), layout="constrained")
     side, top = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1.0]})
+    s = run.series
     for k, name in enumerate(PHASES):
-        sel = run.phase == k
+        sel = s.phase == k
         if not sel.any():
             continue
         c = _COLOURS[name]
-        side.plot(run.pos_m[sel, 1], run.pos_m[sel, 2], ".", ms=2.0, color=c, label=name)
-        top.plot(run.pos_m[sel, 1], run.pos_m[sel, 0], ".", ms=2.0, color=c, label=name)
-    plan = np.isfinite(run.setpoint_m[:, 0])
-    side.plot(run.setpoint_m[plan, 1], run.setpoint_m[plan, 2], "k--", lw=0.8, label="set-point")
-    top.plot(run.setpoint_m[plan, 1], run.setpoint_m[plan, 0], "k--", lw=0.8, label="set-point")
-    side.plot(run.weight_pos_m[:, 1], run.weight_pos_m[:, 2], color="0.75", lw=0.6, label="weight")
+        side.plot(s.pos_m[sel, 1], s.pos_m[sel, 2], ".", ms=2.0, color=c, label=name)
+        top.plot(s.pos_m[sel, 1], s.pos_m[sel, 0], ".", ms=2.0, color=c, label=name)
+    plan = np.isfinite(s.setpoint_m[:, 0])
+    side.plot(s.setpoint_m[plan, 1], s.setpoint_m[plan, 2], "k--", lw=0.8, label="set-point")
+    top.plot(s.setpoint_m[plan, 1], s.setpoint_m[plan, 0], "k--", lw=0.8, label="set-point")
+    side.plot(s.weight_pos_m[:, 1], s.weight_pos_m[:, 2], color="0.75", lw=0.6, label="weight")
     side.add_patch(Circle((0.0, 0.0), branch_radius_m, color="tab:brown", label="branch"))
     top.plot([-branch_radius_m, branch_radius_m], [0.0, 0.0], color="tab:brown", lw=4)
     for ax in (side, top):
         ax.grid(alpha=0.3)
         ax.set_aspect("equal", adjustable="datalim")
     if math.isfinite(run.contact_time_s):
-        k = int(np.argmin(np.abs(run.t_s - run.contact_time_s)))
-        side.plot(*run.pos_m[k, 1:], "k^", ms=7, label="first contact")
-    side.plot(*run.pos_m[0, 1:], "ko", ms=6, label="start")
+        k = int(np.argmin(np.abs(s.t_s - run.contact_time_s)))
+        side.plot(*s.pos_m[k, 1:], "k^", ms=7, label="first contact")
+    side.plot(*s.pos_m[0, 1:], "ko", ms=6, label="start")
     side.set(xlabel="y [m] (towards the branch)", ylabel="z [m] (above the branch axis)")
     top.set(xlabel="y [m]", ylabel="x [m] (along the branch)", title="top view")
     side.set_title(title or _title(run), fontsize=10)
@@ -78,19 +79,20 @@ def plot_mission_attitude(run: MissionRun, path: Path, max_thrust_n: float) -> P
     """Fig. 9-like: roll, pitch and collective thrust (of full thrust) over the mission."""
     fig = Figure(figsize=(10.0, 6.0), layout="constrained")
     ax_r, ax_t = fig.subplots(2, 1, sharex=True)
-    ax_r.plot(run.t_s, np.degrees(run.roll_rad), label="roll")
-    ax_r.plot(run.t_s, np.degrees(run.pitch_rad), label="pitch")
-    ax_t.plot(run.t_s, run.thrust_n / max_thrust_n, color="k", lw=1.0, label="thrust")
+    s = run.series
+    ax_r.plot(s.t_s, np.degrees(s.roll_rad), label="roll")
+    ax_r.plot(s.t_s, np.degrees(s.pitch_rad), label="pitch")
+    ax_t.plot(s.t_s, s.thrust_n / max_thrust_n, color="k", lw=1.0, label="thrust")
     for ax in (ax_r, ax_t):
         for k, name in enumerate(PHASES):
-            sel = np.flatnonzero(run.phase == k)
+            sel = np.flatnonzero(s.phase == k)
             if sel.size:
-                ax.axvspan(run.t_s[sel[0]], run.t_s[sel[-1]], color=_COLOURS[name], alpha=0.12)
+                ax.axvspan(s.t_s[sel[0]], s.t_s[sel[-1]], color=_COLOURS[name], alpha=0.12)
         ax.grid(alpha=0.3)
     for k, name in enumerate(PHASES):
-        sel = np.flatnonzero(run.phase == k)
+        sel = np.flatnonzero(s.phase == k)
         if sel.size:
-            ax_t.text(run.t_s[sel[0]], 1.02, name, fontsize=8, va="bottom")
+            ax_t.text(s.t_s[sel[0]], 1.02, name, fontsize=8, va="bottom")
     ax_r.set(ylabel="angle [deg]", title=_title(run))
     ax_r.legend(fontsize=8)
     ax_t.set(xlabel="mission time [s]", ylabel="collective thrust [of full]", ylim=(0, 1.1))
@@ -106,7 +108,7 @@ def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarra
 
         from tetherperch.twin.model import build_model
 
-        tm = build_model(sc, drone_pos_m=tuple(run.pos_m[0]))
+        tm = build_model(sc, drone_pos_m=tuple(run.series.pos_m[0]))
         data = mujoco.MjData(tm.model)
         renderer = mujoco.Renderer(tm.model, height=size[1], width=size[0])
         cam = mujoco.MjvCamera()
@@ -116,7 +118,7 @@ def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarra
         # shadows and reflections triple the cost of a frame in a software GL (mesa's
         # llvmpipe here: 180 ms against 52 ms at 480 x 360) and tell nothing about the mission
         off = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION)
-        for q in run.frame_qpos:
+        for q in run.series.frame_qpos:
             data.qpos[:] = q
             mujoco.mj_forward(tm.model, data)
             renderer.update_scene(data, camera=cam)
@@ -143,7 +145,8 @@ def animate_mission(sc, run: MissionRun, path: Path, renderer: str = "auto") -> 
     """
     from PIL import Image
 
-    fps = 1.0 / np.median(np.diff(run.frame_t_s)) if run.frame_t_s.size > 1 else 25.0
+    ft = run.series.frame_t_s
+    fps = 1.0 / np.median(np.diff(ft)) if ft.size > 1 else 25.0
     frames = _mujoco_frames(sc, run, (480, 360)) if renderer in ("auto", "mujoco") else None
     used = "mujoco"
     if frames is None:
@@ -170,17 +173,18 @@ def _matplotlib_frames(sc, run: MissionRun) -> list[np.ndarray]:
     ax = fig.add_subplot()
     half = 0.5 * sc.drone.diagonal_m
     out = []
-    ys, zs = run.rope_yz_m[..., 1], run.rope_yz_m[..., 2]
+    s = run.series
+    ys, zs = s.rope_m[..., 1], s.rope_m[..., 2]
     lim_y = (min(ys.min(), -0.5) - 0.3, max(ys.max(), 0.5) + 0.3)
     lim_z = (min(zs.min(), -0.5) - 0.3, max(zs.max(), 0.5) + 0.5)
-    for i, t in enumerate(run.frame_t_s):
+    for i, t in enumerate(s.frame_t_s):
         ax.clear()
         ax.add_patch(Circle((0.0, 0.0), sc.branch.radius_m, color="tab:brown"))
-        pts = run.rope_yz_m[i]
+        pts = s.rope_m[i]
         ax.plot(pts[:, 1], pts[:, 2], "-", color="0.3", lw=1.0)
         ax.plot(pts[-1, 1], pts[-1, 2], "o", color="goldenrod", ms=5)
-        k = int(np.argmin(np.abs(run.t_s - t)))
-        p, roll = run.pos_m[k], run.roll_rad[k]
+        k = int(np.argmin(np.abs(s.t_s - t)))
+        p, roll = s.pos_m[k], s.roll_rad[k]
         arm = half * np.array([math.cos(roll), math.sin(roll)])
         ax.plot([p[1] - arm[0], p[1] + arm[0]], [p[2] - arm[1], p[2] + arm[1]], "k-", lw=3)
         ax.set(xlim=lim_y, ylim=lim_z, aspect="equal", title=f"t = {t:5.2f} s")

@@ -30,7 +30,7 @@ import numpy as np
 
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.sweep.spec import ALIASES, Stages
-from tetherperch.twin.mission import MISSION_OUTCOMES
+from tetherperch.twin.outcome import MISSION_OUTCOMES
 
 __all__ = [
     "HEADLINE",
@@ -116,7 +116,7 @@ def metric_columns(stages: Stages) -> list[str]:
         cols += ["twin_success_rate", "twin_runs"]
         cols += [f"twin_outcome_{n}" for n in TWIN_OUTCOMES]
         cols += ["twin_mean_wraps", "twin_mean_wound_turns", "twin_mean_wrap_time_s"]
-        cols += ["twin_real_time_factor"]
+        cols += ["twin_max_penetration_m", "twin_real_time_factor"]
     return cols
 
 
