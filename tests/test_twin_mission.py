@@ -152,7 +152,7 @@ def test_one_mission_end_to_end(cli, tmp_path) -> None:
 
 
 def test_outcomes_are_one_enum_of_the_strings_tables_carry() -> None:
-    assert MISSION_OUTCOMES == tuple(o.value for o in Outcome)
+    assert tuple(o.value for o in Outcome) == MISSION_OUTCOMES
     assert MISSION_OUTCOMES[0] == "perched" and len(set(MISSION_OUTCOMES)) == len(Outcome)
     assert Outcome("slip") is Outcome.SLIP and f"{Outcome.SLIP}" == "slip"
     assert json.dumps({"o": Outcome.PERCHED}) == '{"o": "perched"}'

@@ -232,7 +232,7 @@ def test_pose_rope_lays_every_capsule_on_its_chord(rope_sc, tm):
     nodes = np.vstack([top, top + np.cumsum(tm.segment_lengths_m[:, None] * dirs, axis=0)])
     d = mujoco.MjData(tm.model)
     q = tm.free_qpos
-    d.qpos[q : q + 3] = top + [0.0, 0.0, rope_sc.drone.attach_offset_m]
+    d.qpos[q : q + 3] = top + np.array([0.0, 0.0, rope_sc.drone.attach_offset_m])
     pose_rope(tm, d, nodes)
     mujoco.mj_kinematics(tm.model, d)
     ends = np.vstack([d.xpos[tm.segment_bodies], d.xpos[tm.weight_body]])
