@@ -48,6 +48,18 @@ def test_three_wraps_within_3_percent_on_the_paper_rope(sc):
     assert study.max_junction_gap_m < 0.002
 
 
+def test_the_design_swing_speed_wraps_too(sc):
+    """At the design's own contact speed (1.25 x Eq. 1 = 1.03 x the least taut-wrap speed on
+    the paper preset) the rope's losses on the branch do not stall the wrap."""
+    from tetherperch.physics.design import design_summary
+
+    des = design_summary(sc)
+    factor = des.contact_speed_used_mps / des.taut_contact_speed_mps
+    assert 1.0 < factor < 1.1
+    study = wrap_study(sc, speed_factor=factor)
+    assert study.finite and np.all(np.abs(study.relative_error) <= 0.03), study.relative_error
+
+
 def test_three_wraps_within_3_percent_on_a_two_metre_rope(sc):
     """The sweep's longest tether (2.0 m, N = 60 keeps the capsules' lengths): as accurate."""
     long = sc.with_values(tether={"length_m": 2.0}, twin={"segments": 60})

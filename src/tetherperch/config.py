@@ -308,11 +308,12 @@ class ApproachConfig:
     swing_accel_mps2: float = _p(4.0, unit="m/s^2")
     # The tether point's height above the branch axis through the wind-up, as a share of the
     # tether: the tether first touches the branch this far along it (the drone side), the
-    # weight keeps 1 - f. 0.6 puts the drone 0.96 m above the branch on the paper design and
-    # at least 0.32 m beyond the weight's first turn over the top (the drone's half diagonal
-    # and rotor reach 0.35 m); with the design's 0.5 that clearance is 0.09 m, and in the twin
-    # the weight struck the rotors or wound round the drone's side in most runs, at 0.56 in
-    # 3 of 10 (docs/twin.md). The drone's side then winds on as the whip pulls it down.
+    # weight keeps 1 - f. 0.65 puts the drone 1.04 m above the branch on the paper design;
+    # the whip of the first turn pulls it down about 0.25 m while the weight comes over the
+    # top. With strikes looked for at every control tick the weight grazed a rotor in 4 of
+    # 10 perturbed missions at 0.6, in none of 10 at 0.62 and none of 100 at 0.65; with the
+    # design's 0.5 it struck or wound round the drone's side in most (docs/twin.md). The
+    # weight's side (0.56 m) still holds the capstan's two turns; the drone's side winds on.
     swing_height_fraction: float = _p(0.65, lt=1.0)
     swing_min_tension_g: float = _p(0.3, ge=0.0, gt=None, unit="of m g")
     swing_max_contact_speed_mps: float = _p(2.0, ge=0.0, gt=None, unit="m/s")
@@ -379,9 +380,9 @@ class TwinConfig:
     # contacts uses Newton, which is faster and surer there.
     free_solver: str = _c("pgs", ("pgs", "newton"))
     # Friction (docs/twin.md, the capstan study): elliptic cones with impratio 3 make the
-    # frictional constraint 3x harder than the normal one, so the rope creeps less round the
-    # branch under load (the capstan's onset within 7 %; at 1 within 18 %; at 10 the wrap
-    # case went unstable). The noslip post-pass (0: off) stalled the wrap case and cost 30 %.
+    # frictional rows 3x harder than the normal ones, so the rope creeps less round the
+    # branch under load: the capstan's onset -6 % of exp(mu phi) (impratio 1: -18 %; 10:
+    # -5 %, 3 % slower missions). The noslip post-pass (0: off) made missions 30 % slower.
     noslip_iterations: int = _i(0, ge=0)
     impratio: float = _p(3.0, ge=1.0, gt=None)
     # Rotor inertia added to each ball joint: the 0.24 g capsules between a 150 g weight and a

@@ -59,7 +59,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=0,
         metavar="RUNS",
         help="also fly RUNS seeded flips in the MuJoCo twin from a wound start: flip, disarm, "
-        "hang (needs the twin extra; about 30 s per run at N = 40)",
+        "hang (needs the twin extra; about 2 s of one core per run)",
     )
     p.add_argument("--jobs", type=int, default=1, help="processes for the --twin runs (default: 1)")
 

@@ -10,7 +10,7 @@ ready, so an error leaves no half-written plan behind.
 ``--twin`` then flies the plan in the MuJoCo twin row by row as written (the approach rows
 as position set-points, the flip rows as roll and collective set-points, disarm at the first
 disarm row; ``twin.mission.replay_plan``) and reports how it ends: the check before the
-plan is flown (about a minute of one core). With ``--out`` it adds ``plan_twin.png``, the
+plan is flown (about 5 s of one core). With ``--out`` it adds ``plan_twin.png``, the
 replay's path round the branch (Fig. 8's view).
 """
 
@@ -186,7 +186,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         from tetherperch.twin.mission import replay_plan
 
         if not args.json:
-            print("flying the plan in the twin (about a minute) ...", file=sys.stderr)
+            print("flying the plan in the twin (about 5 s) ...", file=sys.stderr)
         twin = replay_plan(sc, plan)
     paths = write_plan(plan, out, twin, sc.branch.radius_m) if out is not None else {}
     summary = plan.summary.to_dict()

@@ -63,7 +63,7 @@ def add_report_arguments(p: argparse.ArgumentParser, missions: int = DEFAULT_MIS
         type=int,
         default=missions,
         metavar="K",
-        help="whole twin missions (figure-of-eight, baseline flip), seeds 0..K-1, 40-140 s "
+        help="whole twin missions (figure-of-eight, baseline flip), seeds 0..K-1, about 5 s "
         f"each, one per core; 0: none (default: {missions})",
     )
 

@@ -8,7 +8,7 @@ motion-capture noise; ranges in ``[twin]``). Prints the success rate and the out
 ``--json`` gives ``success_rate``, ``outcomes``, ``mean_wraps``, ``mean_wrap_time_s``,
 ``real_time_factor`` and the runs; ``--out DIR`` writes ``missions.csv`` (one row per run)
 and, of the first run, ``fig8_mission_path.png``, ``fig9_mission_attitude.png`` and
-``mission.gif``. About a minute of one core per run at N = 40.
+``mission.gif``. About 5 s of one core per run (20 s simulated, docs/twin.md).
 """
 
 from __future__ import annotations

@@ -6,8 +6,9 @@ the bottom of the branch, winds counter-clockwise seen from +x (the weight's sen
 rotation when it swung under and over the branch) on a helix whose turns lie side by side
 along x, and leaves the branch's -y side with the weight hanging below. The drone holds its
 position at the flip start (-L_free, 0) (DESIGN.md) for a moment, then flies the flip and
-the hang of twin/phases.py with the controller under test, its disarm test measured against
-the flip MDP's own rest point. Outcomes: :data:`~tetherperch.twin.outcome.PERCH_OUTCOMES`.
+the hang of twin/phases.py with the controller under test and the missions' disarm test
+(the drone under the branch's -y side, roll near pi, slow; docs/twin.md says why not the
+flip MDP's rest point). Outcomes: :data:`~tetherperch.twin.outcome.PERCH_OUTCOMES`.
 """
 
 from __future__ import annotations
@@ -84,7 +85,6 @@ def perch_run(
         settle_s: hold at the flip start before the flip, so that the contacts settle.
         tm: a model built by ``build_model(sc)`` to reuse.
     """
-    from tetherperch.flip.env import FlipCore
     from tetherperch.twin.sim import TwinSim
 
     t_wall = time.perf_counter()
@@ -93,8 +93,6 @@ def perch_run(
     start = nodes[0] + np.array([0.0, 0.0, sc.drone.attach_offset_m])
     sim = TwinSim(sc, tm or build_model(sc))
     sim.place(start, nodes)
-    core = FlipCore(sc, 1)
-    core.reset(seeds=[seed])
     f = Flight(sim, sc, control_params(sc), Recorder(), rng)
     held = start.copy()
     held[1:] += sc.flip.start_position_jitter_m * rng.standard_normal(2)
@@ -102,7 +100,7 @@ def perch_run(
     flip, t_flip = None, sim.time_s
     if outcome is None:
         probe = SlipProbe(sim)
-        flip = fly_flip(f, controller, core.target[0], probe, spare_wrap_m(sc, phi / (2 * math.pi)))
+        flip = fly_flip(f, controller, None, probe, spare_wrap_m(sc, phi / (2 * math.pi)))
         outcome = flip.outcome
         if outcome is None:
             outcome = hang(f, probe, flip.roll_setpoint_rad).outcome

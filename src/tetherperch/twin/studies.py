@@ -77,14 +77,13 @@ def wrap_study(sc: Scenario, *, wraps: int | None = None, speed_factor: float = 
 
     The drone (welded) holds the tether point where the design puts it at first contact; the
     rope runs straight along +y, touching the bottom of the branch (the design's contact
-    angle theta = 0, §III-A); its part beyond the tangency node k = round(contact_fraction
-    N) turns rigidly about the branch axis through that node at ``v / l0``. v is
-    ``speed_factor`` times the design's least taut-wrap speed: at the design's own swing
-    speed (1.03 x that limit on the paper preset) the energy the rope loses as each capsule
-    slaps onto the branch stalls the twin in its second wrap (a finding, docs/twin.md), so the
-    shared case keeps a margin. The ODE is solved for the rope's centre line (radius r +
-    rope radius). A wrap completes when the weight's polar angle passes the ODE's angle
-    psi0 + 2 pi k + atan(l_k / r) (the free part then leaves the tangency point psi0 + 2 pi k).
+    angle theta = 0, §III-A); its part beyond the tangency node (the node nearest the
+    contact fraction of the rope) turns rigidly about the branch axis through that node at
+    ``v / l0``. v is ``speed_factor`` times the design's least taut-wrap speed (the design's
+    own swing speed is 1.03 x that limit on the paper preset). The ODE is solved for the
+    rope's centre line (radius r + rope radius). A wrap completes when the weight's polar
+    angle passes the ODE's angle psi0 + 2 pi k + atan(l_k / r) (the free part then leaves the
+    tangency point psi0 + 2 pi k).
 
     Args:
         sc: the Scenario (its twin section sets the rope model, N and the step).
