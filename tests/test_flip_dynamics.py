@@ -15,6 +15,7 @@ from tetherperch.flip.checks import FAILURE_CAUSES, check_failures
 from tetherperch.flip.dynamics import (
     FlipParams,
     initial_state,
+    inverted_and_slow,
     make_state,
     mechanical_energy_j,
     rest_position,
@@ -261,3 +262,14 @@ def test_capstan_limit_is_euler_eytelwein(paper: Scenario) -> None:
 def test_start_must_leave_rope_for_the_wraps(paper: Scenario) -> None:
     with pytest.raises(ConfigError, match=r"flip\.start_distance_fraction"):
         FlipParams.from_scenario(paper.with_values(flip={"start_distance_fraction": 0.9}))
+
+
+def test_inverted_and_slow_is_the_disarm_tests_roll_and_speed_half(paper) -> None:
+    """§III-B: roll within the tolerance of pi and speed under the disarm speed, both strict;
+    the twin and the MDP read this one rule."""
+    p = FlipParams.from_scenario(paper)
+    tol, v = p.success_roll_tolerance_rad, p.disarm_speed_mps
+    roll = np.array([math.pi, math.pi + 0.99 * tol, math.pi - 1.01 * tol, math.pi, 0.0])
+    speed = np.array([0.0, 0.99 * v, 0.0, v, 0.0])
+    assert inverted_and_slow(p, roll, speed).tolist() == [True, True, False, False, False]
+    assert bool(inverted_and_slow(p, math.pi, 0.0))

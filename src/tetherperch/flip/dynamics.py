@@ -38,6 +38,7 @@ __all__ = [
     "FlipState",
     "body_axes",
     "initial_state",
+    "inverted_and_slow",
     "make_state",
     "mechanical_energy_j",
     "next_setpoint",
@@ -312,6 +313,16 @@ def mechanical_energy_j(params: FlipParams, state: FlipState) -> np.ndarray:
     """Kinetic plus potential energy of the drone (N,) [J] (z = 0 at the branch axis)."""
     v2 = np.sum(state.vel_mps**2, axis=1)
     return params.mass_kg * (0.5 * v2 + params.gravity_mps2 * state.pos_m[:, 1])
+
+
+def inverted_and_slow(
+    params: FlipParams, roll_rad: np.ndarray, speed_mps: np.ndarray
+) -> np.ndarray:
+    """The roll and speed half of the disarm test (§III-B): roll within
+    ``success_roll_tolerance_rad`` of pi and speed under ``disarm_speed_mps``; bool like the
+    inputs."""
+    roll_ok = np.abs(np.asarray(roll_rad) - math.pi) < params.success_roll_tolerance_rad
+    return roll_ok & (np.asarray(speed_mps) < params.disarm_speed_mps)
 
 
 def next_setpoint(setpoint_rad: np.ndarray, roll_step_rad: np.ndarray) -> np.ndarray:

@@ -34,7 +34,14 @@ from tetherperch.config import Scenario, load_scenario
 from tetherperch.flip import ENV_ID, register_envs, rewards
 from tetherperch.flip.baseline import baseline_rolls
 from tetherperch.flip.checks import FAILURE_CAUSES, check_failures
-from tetherperch.flip.dynamics import FlipParams, FlipState, initial_state, rest_position, step
+from tetherperch.flip.dynamics import (
+    FlipParams,
+    FlipState,
+    initial_state,
+    inverted_and_slow,
+    rest_position,
+    step,
+)
 from tetherperch.flip.randomize import N_UNIFORMS, draw_domain, nominal_domain
 from tetherperch.flip.rng import (
     STREAM_DOMAIN,
@@ -303,8 +310,7 @@ class FlipCore:
             ~s.disarmed
             & (code == 0)
             & (d_target < p.success_position_tolerance_m)
-            & (np.abs(s.roll_rad - math.pi) < p.success_roll_tolerance_rad)
-            & (speed < p.disarm_speed_mps)
+            & inverted_and_slow(p, s.roll_rad, speed)
         )
         if arrive.any():
             s = _disarm(s, arrive)

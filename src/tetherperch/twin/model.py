@@ -452,11 +452,6 @@ class TwinModel:
     segment_lengths_m: np.ndarray  # (N,) capsule lengths, drone end first
 
     @property
-    def rope_qpos(self) -> np.ndarray:
-        """(N,) first qpos address of each capsule's joint."""
-        return self.model.jnt_qposadr[self.segment_joints]
-
-    @property
     def rope_dofs(self) -> np.ndarray:
         """(N,) first dof address of each capsule's joint."""
         return self.model.jnt_dofadr[self.segment_joints]

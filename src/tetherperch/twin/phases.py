@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tetherperch.config import Scenario
+from tetherperch.flip.dynamics import inverted_and_slow, next_setpoint
 from tetherperch.twin import rope
 from tetherperch.twin.control import ControlParams, attitude_thrusts, position_thrusts, roll_rot
 from tetherperch.twin.outcome import Outcome
@@ -367,7 +368,7 @@ def _observation(f: Flight, core, roll: float) -> np.ndarray:
     return np.clip(obs, core.obs_low, core.obs_high).astype(np.float32)
 
 
-def _arrived(f: Flight, target: np.ndarray | None, roll: float) -> bool:
+def _arrived(f: Flight, core, target: np.ndarray | None, roll: float) -> bool:
     """The MDP's disarm test: near the rest point (or, with ``target`` None, under the
     branch's -y side), roll near pi, slow."""
     fl = f.sc.flip
@@ -378,9 +379,7 @@ def _arrived(f: Flight, target: np.ndarray | None, roll: float) -> bool:
         under = abs(pos[1] + f.sc.branch.radius_m) < fl.success_position_tolerance_m
         near = under and pos[2] < -0.5 * fl.start_distance_fraction * f.sc.tether.length_m
     speed = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
-    return (
-        near and abs(roll - math.pi) < fl.success_roll_tolerance_rad and speed < fl.disarm_speed_mps
-    )
+    return near and bool(inverted_and_slow(core.params, roll, speed))
 
 
 def fly_flip(
@@ -434,7 +433,7 @@ def fly_flip(
         else:
             action = np.asarray(command(_observation(f, core, roll.now))).reshape(-1)[0]
             step = float(np.clip(action, -1.0, 1.0)) * fl.max_roll_step_rad
-            setpoint = min(max(setpoint + step, -0.5 * math.pi), 1.5 * math.pi)
+            setpoint = float(next_setpoint(np.float64(setpoint), np.float64(step)))
         f.rec.sample(sim, Phase.FLIP, None, thrust, setpoint)
         goal = roll_rot(setpoint)
         for _ in range(f.ticks_per_sample):
@@ -451,7 +450,7 @@ def fly_flip(
                 return end(Outcome.SLIP, False)  # the drone side pulls the rope round
         roll.update()
         f.check_penetration()
-        if schedule is None and _arrived(f, target, roll.now):
+        if schedule is None and _arrived(f, core, target, roll.now):
             return end(None, True)
     return end(Outcome.NO_DISARM, False)
 

@@ -17,8 +17,7 @@ import numpy as np
 
 from tetherperch.config import Scenario
 from tetherperch.twin import rope
-from tetherperch.twin.control import DroneState
-from tetherperch.twin.model import TwinModel, pose_rope, quat_matrix
+from tetherperch.twin.model import TwinModel, pose_rope
 
 __all__ = ["Contacts", "TwinSim"]
 
@@ -141,16 +140,6 @@ class TwinSim:
             2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
         )  # fmt: skip
         return q[:3], v[:3], rot, v[3:]
-
-    def drone_state(self) -> DroneState:
-        """The drone's state as arrays (:class:`~tetherperch.twin.control.DroneState`)."""
-        q0, v0 = self._q[0], self._v[0]
-        return DroneState(
-            self.d.qpos[q0 : q0 + 3].copy(),
-            self.d.qvel[v0 : v0 + 3].copy(),
-            quat_matrix(self.d.qpos[q0 + 3 : q0 + 7]),
-            self.d.qvel[v0 + 3 : v0 + 6].copy(),
-        )
 
     def set_thrusts(self, thrusts_n) -> None:
         self.d.ctrl[:] = thrusts_n
