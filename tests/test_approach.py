@@ -11,7 +11,14 @@ import pytest
 
 from tetherperch.approach import plan_approach
 from tetherperch.approach.swing import first_contact
-from tetherperch.approach.windup import plan_windup, scaled_windup, windup_line
+from tetherperch.approach.windup import (
+    ANGLE_TOLERANCE_RAD,
+    contact_aim,
+    max_wrap_margin,
+    plan_windup,
+    scaled_windup,
+    windup_line,
+)
 from tetherperch.config import ConfigError, load_scenario
 
 WINDUP = ("wind-up back", "wind-up forward", "brake")
@@ -56,8 +63,9 @@ def test_starts_2_5_m_before_the_branch_and_ends_at_the_flip_start(sc, plan):
     off = sc.drone.attach_offset_m
     np.testing.assert_allclose(plan.pos_m[0], [0.0, -2.5, sc.tether.length_m + off])
     L_free = sc.flip.start_distance_fraction * sc.tether.length_m
-    # the flip MDP's start: the CoM at branch height, L/2 beside it (§III-B)
-    np.testing.assert_allclose(plan.pos_m[-1], [0.0, -L_free, 0.0], atol=1e-9)
+    # the flip MDP's start: the tether point level with the branch's bottom, L/2 beside it
+    r = sc.branch.radius_m
+    np.testing.assert_allclose(plan.pos_m[-1], [0.0, -L_free, off - r], atol=1e-9)
     np.testing.assert_allclose(plan.vel_mps[[0, -1]], 0.0, atol=1e-9)
     assert np.all(np.diff(plan.t_s) > 0)
     assert plan.pos_m.shape == plan.vel_mps.shape == plan.acc_mps2.shape == (plan.t_s.size, 3)
@@ -91,10 +99,40 @@ def test_windup_meets_its_limits_and_wraps_in_the_ode(sc, wu):
     assert wu.drone_speed_mps <= ap.swing_max_contact_speed_mps
     assert abs(wu.start_y_m + ap.start_distance_m) <= ap.swing_start_tolerance_m
     assert wu.durations_s[2] == pytest.approx(wu.durations_s[1] - wu.durations_s[0])
-    assert wu.height_m == pytest.approx(ap.swing_height_fraction * sc.tether.length_m)
+    assert wu.height_m == pytest.approx(contact_aim(sc)[1])
     assert math.atan2(wu.accel_mps2, sc.world.gravity_mps2) <= sc.drone.max_tilt_rad
-    # the tether meets the branch's near side from a nearly vertical tether (theta -> pi/2)
-    assert 0.9 < wu.contact_angle_rad <= 0.5 * math.pi
+    assert abs(wu.contact_angle_rad - ap.contact_angle_rad) <= ANGLE_TOLERANCE_RAD
+    assert wu.margin >= ap.wrap_margin
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.25 * math.pi, 0.5 * math.pi])
+def test_the_aimed_contact_point_is_tangent_at_the_drone_side(sc, theta):
+    """Fig. 3: the tether point lies the drone's side from the contact point C, along the
+    tangent at C inclined pi/2 - theta from the vertical."""
+    s = sc.with_values(approach={"contact_angle_rad": theta})
+    rc = s.branch.radius_m + s.tether.radius_m
+    y, z = contact_aim(s)
+    c = rc * np.array([-math.sin(theta), -math.cos(theta)])
+    arm = np.array([y, z]) - c
+    assert np.linalg.norm(arm) == pytest.approx(s.approach.swing_height_fraction * 1.6)
+    assert float(arm @ c) == pytest.approx(0.0, abs=1e-12)  # tangent: normal to the radius
+    assert math.atan2(abs(arm[0]), arm[1]) == pytest.approx(0.5 * math.pi - theta)
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.25 * math.pi, 0.5 * math.pi])
+def test_the_windup_meets_the_branch_at_the_aimed_angle_and_point(sc, theta):
+    s = sc.with_values(approach={"contact_angle_rad": theta, "wrap_margin": 1.0})
+    w = plan_windup(s)
+    assert abs(w.contact_angle_rad - theta) <= ANGLE_TOLERANCE_RAD
+    y, _, _ = windup_line(w, np.array([w.contact_time_s]))
+    assert y[0] == pytest.approx(contact_aim(s)[0], abs=0.02)  # one 4 ms step at <= 2 m/s
+    assert 1.0 <= w.margin <= max_wrap_margin(s) + 1e-12
+
+
+def test_a_margin_the_windup_cannot_reach_is_refused_with_its_reach(sc):
+    top = max_wrap_margin(sc)
+    with pytest.raises(ConfigError, match=rf"approach\.wrap_margin = .*at most {top:.3f}"):
+        plan_windup(sc.with_values(approach={"wrap_margin": top + 0.01}))
 
 
 def test_windup_line_starts_and_ends_at_rest(wu):

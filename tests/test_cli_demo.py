@@ -19,7 +19,7 @@ def test_demo_writes_every_stage(cli, tmp_path) -> None:
     assert "break-even" in run.stdout and "flip success, baseline / policy" in run.stdout
     assert "paper claims that agree" in run.stdout
     assert (
-        "twin mission (figure8, baseline flip)" in run.stdout
+        "twin mission (inplane, baseline flip)" in run.stdout
         and "not run: --missions 0" in run.stdout
     )
     summary = json.loads((out / "summary.json").read_text())

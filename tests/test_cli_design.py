@@ -50,12 +50,17 @@ def test_design_follows_the_scenario(cli) -> None:
     assert more["wrap_time_s"] > base["wrap_time_s"]
 
 
-def test_design_slow_swing_reports_no_wrap(cli) -> None:
-    run = cli("design", "--json", "--set", "approach.contact_speed_factor=1.0")
+def test_design_refuses_a_swing_below_the_taut_wrap_speed(cli, tmp_path) -> None:
+    run = cli("design", "--json", "--out", str(tmp_path / "o"), "--set", "approach.wrap_margin=0.9")
+    assert run.code == 2 and "approach.wrap_margin" in run.stderr and "0.9" in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
+def test_design_json_has_no_wrap_at_the_eq1_speed(cli) -> None:
+    run = cli("design", "--json")
     assert run.code == 0
-    assert run.json()["wrap_time_s"] is None  # JSON null: the tether goes slack
-    table = cli("design", "--set", "approach.contact_speed_factor=1.0")
-    assert "never" in table.stdout
+    assert run.json()["wrap_time_eq1_speed_s"] is None  # JSON null: the tether goes slack
+    assert run.json()["contact_angle_rad"] == pytest.approx(1.5707963, abs=1e-6)
 
 
 def test_design_table(cli) -> None:

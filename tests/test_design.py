@@ -41,8 +41,11 @@ def test_paper_design_numbers(paper):
     assert s.wraps_to_hold == 2
     assert s.holding_margin == pytest.approx(0.15 * math.exp(0.3 * 2 * math.pi * 3) / 1.2)
     assert s.paper_contact_angle_rad == math.pi / 2 and s.paper_wrap_time_s == 1.6
-    assert s.contact_angle_rad == pytest.approx(0.0, abs=1e-9)  # not the paper's pi/2
-    assert s.contact_speed_mps < s.paper_contact_speed_mps < s.taut_contact_speed_mps + 1.0
+    # the weight's energy at contact is least at the paper's pi/2; the speed alone at 0
+    assert s.contact_angle_rad == pytest.approx(math.pi / 2, abs=1e-9)
+    assert s.min_speed_contact_angle_rad == pytest.approx(0.0, abs=1e-9)
+    assert s.contact_energy_j_kg < s.min_speed_contact_energy_j_kg
+    assert s.min_speed_contact_speed_mps < s.contact_speed_mps == s.paper_contact_speed_mps
     assert s.l1_m == pytest.approx(0.8) and s.l1_m + s.drone_side_length_m == pytest.approx(1.6)
     assert s.free_length_after_wraps_m == pytest.approx(0.8 - 6 * math.pi * 0.036)
     assert s.l2_m < s.l1_m
@@ -65,18 +68,20 @@ def test_paper_wrap_times(paper):
         ),
         rel=1e-6,
     )
-    # The design's wrap time is at approach.contact_speed_factor x the Eq. 1 speed (ODE check),
-    # faster than at the least taut speed because the swing is faster.
-    assert s.contact_speed_used_mps == pytest.approx(1.25 * s.contact_speed_mps)
-    assert s.contact_speed_used_mps > s.taut_contact_speed_mps
+    # The design's wrap time is at approach.wrap_margin x the least taut-wrap speed (ODE
+    # check), faster than at the least taut speed itself.
+    m = paper.approach.wrap_margin
+    assert s.contact_speed_used_mps == pytest.approx(m * s.taut_contact_speed_mps)
     assert s.wrap_time_s == pytest.approx(
-        wrapping.wrap_time(0.036, 0.8, s.contact_speed_used_mps, 3, contact_angle_rad=0.0),
+        wrapping.wrap_time(
+            0.036, 0.8, s.contact_speed_used_mps, 3, contact_angle_rad=s.contact_angle_rad
+        ),
         rel=1e-6,
     )
     assert s.wrap_time_s < s.wrap_time_taut_s
-    # A swing too slow for a taut wrap gives no wrap time at all.
-    slow = design_summary(paper.with_values(approach={"contact_speed_factor": 1.1}))
-    assert slow.wrap_time_s == math.inf
+    # A faster swing wraps sooner.
+    fast = design_summary(paper.with_values(approach={"wrap_margin": m + 0.2}))
+    assert fast.wrap_time_s < s.wrap_time_s
     # Gravity-free at the Eq. 1 speed of the paper's angle: 1.61 s.
     assert s.paper_wrap_time_gravity_free_s == pytest.approx(1.6, abs=0.05)
 

@@ -52,8 +52,8 @@ def test_baseline_rolls_at_its_rate_then_holds_pi(paper: Scenario) -> None:
 
 
 def test_roll_rate_sweep_brackets_the_band(paper: Scenario) -> None:
-    rates = sweep_roll_rate(paper, np.array([1.0, 2.35, 3.2]), episodes=40)
-    assert rates[2.35] >= 0.95
+    rates = sweep_roll_rate(paper, np.array([1.0, 2.15, 3.2]), episodes=40)
+    assert rates[2.15] >= 0.95
     assert rates[1.0] < 0.5 and rates[3.2] < 0.5  # too slow: rotors; too fast: swinging
 
 

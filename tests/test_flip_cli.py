@@ -109,14 +109,15 @@ def test_episodes_not_a_number_is_a_usage_error(cli) -> None:
 
 
 def test_twin_runs_are_reported_per_controller(cli) -> None:
-    """--twin: the flip, disarm and hang in MuJoCo (twin/perch.py), counted by outcome.
-    N = 20 keeps it fast: its coarse chain winds too little and slips (docs/twin.md); the
-    paper preset's perch is tested in test_twin_perch.py."""
+    """--twin: whole missions in MuJoCo, their flips again in the MDP from the twin's flip
+    starts (twin/agreement.py); the baseline perches in both and disarms alike."""
     pytest.importorskip("mujoco")
     args = ("flip", "--episodes", "4", "--twin", "2", "--jobs", "2", "--json")
-    d = cli(*args, "--set", "twin.segments=20").json()
+    d = cli(*args, timeout=600).json()
     twin = d["twin"]
-    assert twin["runs"] == 2 and sum(twin["outcomes"].values()) == 2
-    assert twin["outcomes"]["slip"] == 2 and twin["success_rate"] == 0.0
-    assert twin["mean_disarm_time_s"] is None  # none disarmed: null in JSON, not a number
-    assert twin["real_time_factor"] > 0.0
+    assert twin["runs"] == 2 and twin["flips"] == 2 and twin["outcomes"] == {"perched": 2}
+    assert twin["success_rate"] == 1.0 and twin["mean_disarm_time_s"] > 0.5
+    a = twin["agreement"]
+    assert a["agreement"] == 1.0 and a["disagreeing_seeds"] == []
+    assert a["disarm_ratio"] == pytest.approx(1.0, abs=0.1)
+    assert a["classes"] == {"perched": {"perched": 2}}

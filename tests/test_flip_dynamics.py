@@ -1,5 +1,6 @@
-"""Flip dynamics: conservation, closed forms, the pull-only rope, wrapping, the roll loop,
-and the geometry checks on constructed states."""
+"""Flip dynamics: conservation, closed forms, the pull-only rope, the rope's geometry (it
+leaves the branch clockwise and unwinds as the drone swings under), the roll loop, and the
+geometry checks on constructed states."""
 
 from __future__ import annotations
 
@@ -14,17 +15,24 @@ from tetherperch.config import ConfigError, Scenario
 from tetherperch.flip.checks import FAILURE_CAUSES, check_failures
 from tetherperch.flip.dynamics import (
     FlipParams,
+    _rope_into,
     initial_state,
     inverted_and_slow,
     make_state,
     mechanical_energy_j,
     rest_position,
     roll_response,
+    rope,
     rope_geometry,
+    start_free_length_m,
     step,
 )
 
-FREE = {"flip": {"thrust_fraction": 0.0}, "drone": {"drag_coefficient_kg_m": 0.0}}
+# thrust and drag off, the rope taut from the start (a slack rope's catch is inelastic)
+FREE = {
+    "flip": {"thrust_fraction": 0.0, "start_slack_m": 0.0},
+    "drone": {"drag_coefficient_kg_m": 0.0},
+}
 
 
 def _params(sc: Scenario, **sections) -> FlipParams:
@@ -45,17 +53,22 @@ def cause(code) -> str:
 
 def test_free_swing_keeps_its_energy(paper: Scenario) -> None:
     # 10 s of swinging from the flip's start point, thrust and drag off: drift < 1 % of the
-    # swing's energy scale m g L_free (the rope winds on and off the branch on the way).
+    # swing's energy scale m g L_free (the rope unwinds and winds back on the way).
     p = _params(paper, **FREE)
     states = _run(p, initial_state(p, np.zeros((1, 4))), p.n_steps)
     e = np.array([mechanical_energy_j(p, s)[0] for s in states])
     scale = p.mass_kg * p.gravity_mps2 * p.start_distance_m
     assert np.max(np.abs(e - e[0])) / scale < 0.01
-    assert np.max(np.abs(e - e[0])) / scale < 1e-3  # in fact far better
-    # it really swung: through the bottom, over to the other side
+    assert np.max(np.abs(e - e[0])) / scale < 1e-4  # in fact far better
+    # it really swung: through the bottom, over to the other side and up to the start height
     z = np.array([s.pos_m[0, 1] for s in states])
     y = np.array([s.pos_m[0, 0] for s in states])
-    assert z.min() < -0.65 and y.max() > 0.5
+    assert z.min() < -0.8 and y.max() > 0.8
+    assert z[np.argmax(y)] == pytest.approx(z[0], abs=0.02)
+    # the taut rope: G = l - r psi stays the budget, the free length never below the start's
+    free = np.array([s.free_length_m[0] for s in states])
+    assert free.min() == pytest.approx(p.start_distance_m, abs=1e-6)
+    assert free.max() > p.start_distance_m + p.branch_radius_m * math.pi / 2
 
 
 def test_free_swing_energy_with_roll_held_and_other_start(paper: Scenario) -> None:
@@ -97,7 +110,8 @@ def test_rope_pulls_only(paper: Scenario) -> None:
 
 def test_hanging_at_rest_holds_the_weight(paper: Scenario) -> None:
     p = _params(paper, **FREE)
-    s = make_state(p, [[-p.branch_radius_m, -0.75]], roll_rad=math.pi)
+    # hanging from the +y side of the branch, where the flip ends
+    s = make_state(p, [[p.branch_radius_m, -0.75]], roll_rad=math.pi)
     s = _run(p, s, 50)[-1]
     assert s.tension_n[0] == pytest.approx(p.mass_kg * p.gravity_mps2, rel=1e-6)
     assert np.abs(s.vel_mps).max() < 1e-9
@@ -108,11 +122,11 @@ def test_small_swing_period_is_the_pendulum_limit(paper: Scenario, radius: float
     p = _params(paper, branch={"radius_m": radius}, **FREE)
     free = 0.6
     amp = math.radians(2.0)
-    # attachment at angle amp from the vertical below the rope's tangent point (-r, 0)
-    ay, az = -radius + free * math.sin(amp), -free * math.cos(amp)
+    # attachment at angle amp from the vertical below the rope's tangent point (+r, 0)
+    ay, az = radius + free * math.sin(amp), -free * math.cos(amp)
     s = make_state(p, [[ay, az + p.attach_offset_m]])  # upright: CoM above the attachment
     states = _run(p, s, 400)
-    y = np.array([x.pos_m[0, 0] for x in states]) + radius
+    y = np.array([x.pos_m[0, 0] for x in states]) - radius
     t = np.arange(len(y)) * p.control_dt_s
     up = np.flatnonzero((y[:-1] < 0.0) & (y[1:] >= 0.0))
     crossings = t[up] - y[up] / (y[up + 1] - y[up]) * p.control_dt_s
@@ -120,20 +134,118 @@ def test_small_swing_period_is_the_pendulum_limit(paper: Scenario, radius: float
     assert period == pytest.approx(2.0 * math.pi * math.sqrt(free / p.gravity_mps2), rel=0.01)
 
 
-def test_rope_winds_on_as_the_drone_swings_under(paper: Scenario) -> None:
+def _finite_difference_gradient(ay, az, hint, r: float, h: float = 1e-6):
+    gp = rope(ay + h, az, hint, r)[0]
+    gm = rope(ay - h, az, hint, r)[0]
+    hp = rope(ay, az + h, hint, r)[0]
+    hm = rope(ay, az - h, hint, r)[0]
+    return (gp - gm) / (2 * h), (hp - hm) / (2 * h)
+
+
+def test_rope_leaves_the_branch_clockwise_with_a_unit_gradient() -> None:
+    # Attachment points all round the branch: A = r e_r(psi) + l e_cw(psi), e_cw = (sin, -cos)
+    # (the rope leaves clockwise), G = l - r psi, grad G = e_cw(psi) = finite differences of G.
+    r = 0.036
+    rng = np.random.default_rng(3)
+    d = rng.uniform(1.2 * r, 1.5, 500)
+    ang = rng.uniform(-math.pi, math.pi, 500)
+    ay, az = d * np.cos(ang), d * np.sin(ang)
+    hint = np.mod(ang, 2 * math.pi)
+    g, psi, line, gy, gz, theta = rope(ay, az, hint, r)
+    assert line == pytest.approx(np.sqrt(d * d - r * r), rel=1e-12)
+    assert psi == pytest.approx(theta + np.arccos(r / d), abs=1e-12)
+    assert g == pytest.approx(line - r * psi, abs=1e-12)
+    e_cw = np.stack([np.sin(psi), -np.cos(psi)])
+    rebuilt = r * np.stack([np.cos(psi), np.sin(psi)]) + line * e_cw
+    assert rebuilt == pytest.approx(np.stack([ay, az]), abs=1e-12)
+    assert np.hypot(gy, gz) == pytest.approx(1.0, abs=1e-12)
+    assert np.stack([gy, gz]) == pytest.approx(e_cw, abs=1e-12)
+    fy, fz = _finite_difference_gradient(ay, az, hint, r)
+    assert gy == pytest.approx(fy, abs=1e-6) and gz == pytest.approx(fz, abs=1e-6)
+    # the in-place fast path of step() computes the same numbers
+    n = ay.size
+    th = hint.copy()
+    d2, raw, g2, psi2, gy2, gz2 = np.empty((6, n))
+    _rope_into(ay, az, th, r, r * r, d2, raw, g2, psi2, gy2, gz2)
+    for a, b in ((g2, g), (psi2, psi), (gy2, gy), (gz2, gz), (th, theta)):
+        assert np.array_equal(a, b)
+
+
+def test_start_is_level_with_the_branch_bottom(paper: Scenario) -> None:
+    # The tether point L_free beside the branch, level with its bottom: the rope leaves the
+    # branch at the bottom (psi = 3 pi / 2), level, and is L_free long; the CoM is the
+    # attachment offset above the tether point; upright, at rest, taut (slack off here).
+    p = FlipParams.from_scenario(paper.with_values(flip={"start_slack_m": 0.0}))
+    L, r, off = p.start_distance_m, p.branch_radius_m, p.attach_offset_m
+    assert L == start_free_length_m(paper) == 0.549 * paper.tether.length_m
+    s = initial_state(p, np.zeros((2, 4)))
+    assert s.pos_m == pytest.approx(np.array([[-L, -r + off]] * 2), abs=1e-15)
+    assert np.all(s.vel_mps == 0.0) and np.all(s.roll_rad == 0.0)
+    _, psi, line, grad, _ = rope_geometry(np.array([[-L, -r]]), np.array([math.pi + 0.05]), r)
+    assert psi[0] == pytest.approx(1.5 * math.pi, abs=1e-9)
+    assert line[0] == pytest.approx(L, abs=1e-12)
+    assert grad[0] == pytest.approx([-1.0, 0.0], abs=1e-12)  # level, away from the branch
+    assert s.rope_budget_m == pytest.approx(L - r * 1.5 * math.pi, abs=1e-12)
+    assert s.free_length_m == pytest.approx(L, abs=1e-12)
+    # a per-env free length moves the start with it
+    s = initial_state(p, np.zeros((2, 4)), start_distance_m=np.array([0.6, 0.7]))
+    assert s.pos_m[:, 0] == pytest.approx([-0.6, -0.7]) and s.free_length_m == pytest.approx(
+        [0.6, 0.7]
+    )
+
+
+def test_rope_unwinds_as_the_drone_swings_under(paper: Scenario) -> None:
+    # Thrust and drag off, from the start: at the bottom of the swing the rope leaves the
+    # branch at its +y side (psi = 2 pi), r pi / 2 longer than at the start.
     p = _params(paper, **FREE)
     s0 = initial_state(p, np.zeros((1, 4)))
     states = _run(p, s0, 40)
+    r = p.branch_radius_m
     budget = s0.rope_budget_m[0]
     bottom = min(states, key=lambda s: s.pos_m[0, 1])
-    # at the bottom the rope leaves the branch at its -y side: wound on by r * (pi - psi0)
-    assert bottom.free_length_m[0] == pytest.approx(budget - p.branch_radius_m * math.pi, abs=2e-3)
-    assert s0.free_length_m[0] - bottom.free_length_m[0] == pytest.approx(
-        p.branch_radius_m * math.pi / 2, rel=0.1
-    )
-    rest = rest_position(p, s0.rope_budget_m)[0]
-    assert rest[0] == -p.branch_radius_m
-    assert rest[1] == pytest.approx(-(budget - p.branch_radius_m * math.pi) - p.attach_offset_m)
+    assert bottom.free_length_m[0] == pytest.approx(budget + r * 2 * math.pi, abs=2e-3)
+    assert bottom.free_length_m[0] - s0.free_length_m[0] == pytest.approx(r * math.pi / 2, rel=0.05)
+    assert bottom.pos_m[0, 0] == pytest.approx(r, abs=0.02)
+
+
+def test_drone_swung_down_comes_to_rest_hanging_from_the_plus_y_side(paper: Scenario) -> None:
+    # Thrust off, strong (quadratic) drag: the drone swings down from the start and settles
+    # under the branch, the rope straight down from the +y side (tangent point (r, 0)),
+    # unwound by a quarter turn: free length L_free + r pi / 2 (closed form). The roll is
+    # held upright, so the CoM is the attachment offset above the tether point. (Hanging
+    # from the -y side, the old sense, would put it 2 r = 7 cm to the other side.)
+    p = _params(paper, flip={"thrust_fraction": 0.0}, drone={"drag_coefficient_kg_m": 10.0})
+    r, L, off = p.branch_radius_m, p.start_distance_m, p.attach_offset_m
+    states = _run(p, initial_state(p, np.zeros((1, 4))), 2000)  # 40 s
+    s = states[-1]
+    free = L + r * math.pi / 2 + p.start_slack_m  # the start's slack is rope too
+    assert s.free_length_m[0] == pytest.approx(free, abs=2e-4)
+    assert s.pos_m[0] == pytest.approx([r, -free + off], abs=2e-3)
+    assert np.hypot(*s.vel_mps[0]) < 0.01
+    assert s.tension_n[0] == pytest.approx(p.mass_kg * p.gravity_mps2, rel=1e-3)
+    # the rope never wound on past the start: the free length only grew
+    assert min(x.free_length_m[0] for x in states) == pytest.approx(L + p.start_slack_m, abs=1e-9)
+
+
+def test_rest_position_agrees_with_the_rope_geometry(paper: Scenario) -> None:
+    # The final point hangs upside down from the +y side: psi = 2 pi, the same budget
+    # (G = l - r psi) as the start, the rope straight down, and it holds still there.
+    p = _params(paper, **FREE)
+    r, off = p.branch_radius_m, p.attach_offset_m
+    s0 = initial_state(p, np.zeros((1, 4)))
+    rest = rest_position(p, s0.rope_budget_m)
+    free = p.start_distance_m + r * math.pi / 2
+    assert rest[0] == pytest.approx([r, -free - off], abs=1e-12)
+    s = make_state(p, rest, roll_rad=math.pi)
+    assert s.rope_budget_m == pytest.approx(s0.rope_budget_m, abs=1e-12)
+    assert s.free_length_m == pytest.approx([free], abs=1e-12)
+    attach = rest + off * np.array([[0.0, 1.0]])  # body z points down: A above the CoM
+    _, psi, _, grad, _ = rope_geometry(attach, s.attach_angle_rad, r)
+    assert psi[0] == pytest.approx(2 * math.pi, abs=1e-12)
+    assert grad[0] == pytest.approx([0.0, -1.0], abs=1e-12)
+    end = _run(p, s, 50)[-1]
+    assert end.pos_m == pytest.approx(rest, abs=1e-9)
+    assert end.tension_n[0] == pytest.approx(p.mass_kg * p.gravity_mps2, rel=1e-6)
 
 
 def test_roll_loop_is_a_rate_limited_first_order_lag(paper: Scenario) -> None:
@@ -208,15 +320,22 @@ def test_tether_geometry_by_hand(paper: Scenario) -> None:
     assert p.arm_span_m == pytest.approx(0.45 / 2 * math.sqrt(0.5))
     h, off = p.rotor_height_m, p.attach_offset_m
     beta_outer = math.atan((h + off) / (span + p.rotor_radius_m))  # just reaches the tip
-    # world direction of the tether, attachment -> tangent point (it rises to the branch top)
-    s = make_state(p, [[-0.8, 0.0]])
-    attach = s.pos_m - [[0.0, off]]
-    _, _, _, grad, _ = rope_geometry(attach, s.attach_angle_rad, p.branch_radius_m)
-    phi = math.atan2(-grad[0, 1], -grad[0, 0])
-    assert 0.05 < phi < 0.15
-    for beta, hit in ((beta_outer - 0.01, False), (beta_outer + 0.01, True)):
-        s = make_state(p, [[-0.8, 0.0]], roll_rad=phi - beta)
-        assert (cause(check_failures(p, s)[0]) != "") is hit
+    beta_inner = math.atan((h + off) / (span - p.rotor_radius_m))
+    # With the tether point where the flip starts it, (-L_free, -r), the tether runs level
+    # to the branch's bottom, so a roll of -beta (the CoM placed off along body z from the
+    # tether point) puts it at beta above body y.
+    attach = np.array([[-p.start_distance_m, -p.branch_radius_m]])
+    _, _, _, grad, _ = rope_geometry(attach, np.array([math.pi]), p.branch_radius_m)
+    assert grad[0] == pytest.approx([-1.0, 0.0], abs=1e-12)
+    for beta, expected in (
+        (beta_outer - 0.01, ""),
+        (beta_outer + 0.01, "propeller_tether"),
+        (beta_inner - 0.01, "propeller_tether"),
+        (beta_inner + 0.01, "body_tether"),
+    ):
+        com = attach + off * np.array([[math.sin(beta), math.cos(beta)]])  # body z at -beta
+        s = make_state(p, com, roll_rad=-beta)
+        assert cause(check_failures(p, s)[0]) == expected, beta
 
 
 @pytest.mark.parametrize(
@@ -259,9 +378,32 @@ def test_capstan_limit_is_euler_eytelwein(paper: Scenario) -> None:
     )
 
 
+def test_the_start_slack_lengthens_the_rope_and_its_rest_point(paper: Scenario) -> None:
+    """The start's slack (the twin's sagging rope) is rope beyond taut: the budget and the
+    rest point move by it, and the catch of a free fall takes the swing's energy."""
+    taut = FlipParams.from_scenario(paper.with_values(flip={"start_slack_m": 0.0}))
+    slack = FlipParams.from_scenario(paper.with_values(flip={"start_slack_m": 0.02}))
+    a, b = (initial_state(p, np.zeros((1, 4))) for p in (taut, slack))
+    assert b.rope_budget_m[0] - a.rope_budget_m[0] == pytest.approx(0.02, abs=1e-12)
+    ra, rb = rest_position(taut, a.rope_budget_m)[0], rest_position(slack, b.rope_budget_m)[0]
+    assert ra[0] == rb[0] and ra[1] - rb[1] == pytest.approx(0.02, abs=1e-12)
+    first = step(slack, b, np.zeros(1))
+    assert first.tension_n[0] == 0.0  # it falls before the rope catches it
+
+
 def test_start_must_leave_rope_for_the_wraps(paper: Scenario) -> None:
-    with pytest.raises(ConfigError, match=r"flip\.start_distance_fraction"):
+    with pytest.raises(ConfigError, match=r"flip\.start_distance_fraction.*unwinds"):
         FlipParams.from_scenario(paper.with_values(flip={"start_distance_fraction": 0.9}))
+    # the capstan counts the turns the rest of the rope can lie in, at most tether.wraps
+    r, length = paper.branch.radius_m, paper.tether.length_m
+    p = FlipParams.from_scenario(paper.with_values(flip={"start_distance_fraction": 0.6}))
+    left = (length - 0.6 * length - 0.5 * math.pi * r) / (2 * math.pi * r)
+    m_w, mu = paper.tether.weight_mass_kg, paper.tether.friction_coefficient
+    g = paper.world.gravity_mps2
+    assert 2.0 < left < 3.0
+    assert p.capstan_limit_n == pytest.approx(m_w * g * math.exp(mu * 2 * math.pi * left))
+    short = FlipParams.from_scenario(paper.with_values(flip={"start_distance_fraction": 0.4}))
+    assert short.capstan_limit_n == pytest.approx(m_w * g * math.exp(mu * 2 * math.pi * 3))
 
 
 def test_inverted_and_slow_is_the_disarm_tests_roll_and_speed_half(paper) -> None:

@@ -13,11 +13,11 @@ import pytest
 
 from tetherperch.config import Scenario
 from tetherperch.flip import ENV_ID, register_envs
-from tetherperch.flip.dynamics import make_state
+from tetherperch.flip.dynamics import make_state, rest_position, rope_geometry
 from tetherperch.flip.env import FlipCore, FlipEnv, FlipVectorEnv
 
 register_envs()
-BASELINE_ACTION = 2.35 * 0.02 / 0.1  # the paper preset's baseline step, as an action
+BASELINE_ACTION = 2.15 * 0.02 / 0.1  # the paper preset's baseline step, as an action
 
 
 def _actions(steps: int, n: int, seed: int = 1) -> np.ndarray:
@@ -185,21 +185,40 @@ def test_action_is_clipped_and_scaled(paper: Scenario) -> None:
 def test_episode_runs_to_t_max_and_disarms(paper: Scenario) -> None:
     env = FlipEnv(paper)
     env.reset(seed=0)
-    steps, disarmed_at = 0, None
+    p = env.core.params
+    target = env.core.target[0].copy()
+    # the final point: hanging upside down from the +y side of the branch (the rope unwound)
+    assert target == pytest.approx(rest_position(p, env.core.state.rope_budget_m)[0])
+    assert target[0] == p.branch_radius_m
+    steps, disarmed_at, tail = 0, None, []
     while True:
         _, _, term, trunc, info = env.step(np.array([BASELINE_ACTION], dtype=np.float32))
         steps += 1
         if info["disarmed"] and disarmed_at is None:
             disarmed_at = info["time_s"]
             assert env.core.state.thrust_n[0] == 0.0  # thrust cut at the disarm
+            assert np.linalg.norm(env.core.state.pos_m[0] - target) < 0.15
+        s = env.core.state
+        if s.time_s[0] > paper.flip.t_max_s - 4.0:  # the last 4 s (two swing periods)
+            attach = s.pos_m - p.attach_offset_m * np.array(
+                [[-math.sin(s.roll_rad[0]), math.cos(s.roll_rad[0])]]
+            )
+            _, _, _, n, _ = rope_geometry(attach, s.attach_angle_rad, p.branch_radius_m)
+            tail.append(
+                (s.pos_m[0, 0], s.pos_m[0, 1], s.roll_rad[0], math.atan2(n[0, 0], -n[0, 1]))
+            )
         if term or trunc:
             break
     assert (term, trunc) == (False, True)
     assert steps == round(paper.flip.t_max_s * paper.flip.control_rate_hz)
     assert disarmed_at is not None and disarmed_at < paper.flip.t_i_s
-    # hanging, disarmed: upside down under the branch, at rest-ish
-    s = env.core.state
-    assert abs(s.roll_rad[0] - math.pi) < 0.1 and s.pos_m[0, 1] < -0.6
+    # hanging, disarmed: a small swing, upside down, about the point under the +y side of the
+    # branch, its roll following the rope (body z along it, away from the branch)
+    y, z, roll, rope_angle = np.array(tail).T
+    assert 0.5 * (y.min() + y.max()) == pytest.approx(p.branch_radius_m, abs=0.01)
+    assert 0.5 * (roll.min() + roll.max()) == pytest.approx(math.pi, abs=0.1)
+    assert np.abs(roll - math.pi - rope_angle).max() < 0.05
+    assert z.max() < -0.6
 
 
 def _fails_with(core: FlipCore, action: float, expected: str, max_steps: int = 100) -> None:

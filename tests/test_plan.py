@@ -27,8 +27,14 @@ def test_ned_enu_round_trip(plan, paper) -> None:
     np.testing.assert_allclose(ned.pos_m, plan.pos_m[:, [1, 0, 2]] * [1, 1, -1])
     # Facing along the branch (east) is a PX4 yaw of +pi/2; the roll is the same number.
     # The figure-of-eight's sideways lobes tilt the thrust in x as well as y: the heading is
-    # projected on the tilted plane (flatness), so its z-y-x yaw moves by up to 0.02 rad.
-    np.testing.assert_allclose(ned.euler_rad[:, 2], np.pi / 2, atol=0.025)
+    # projected on the tilted plane (flatness), so its z-y-x yaw moves by about the product
+    # of the two tilts, |a_x a_y| / (g + a_z)^2 (to first order; 0.86 of it at most here).
+    a, g = plan.acc_mps2, paper.world.gravity_mps2
+    tilts = np.abs(a[:, 0] * a[:, 1]) / (g + a[:, 2]) ** 2
+    fly = (plan.phase != "flip") & (plan.phase != "disarm")
+    assert np.all(np.abs(ned.euler_rad[fly, 2] - np.pi / 2) <= tilts[fly] + 1e-9)
+    assert np.abs(ned.euler_rad[fly, 2] - np.pi / 2).max() > 0.0  # the lobes do tilt it
+    np.testing.assert_allclose(ned.euler_rad[~fly, 2], np.pi / 2, atol=1e-9)  # planar flip
     inplane = to_ned(plan_flight(paper, "baseline", swing="inplane"))
     np.testing.assert_allclose(inplane.euler_rad[:, 2], np.pi / 2, atol=1e-9)
     np.testing.assert_allclose(ned.euler_rad[:, 0], plan.euler_rad[:, 0], atol=1e-9)
@@ -37,9 +43,12 @@ def test_ned_enu_round_trip(plan, paper) -> None:
 
 
 def test_joint_is_continuous(plan, paper) -> None:
-    """The approach ends at rest where the nominal flip starts: (-L_free, 0), no jump."""
+    """The approach ends at rest where the flip MDP's nominal start is, no jump."""
+    from tetherperch.flip.dynamics import FlipParams, initial_state
+
     first = int(np.flatnonzero(plan.phase == "flip")[0])
-    start = np.array([0.0, -paper.flip.start_distance_fraction * paper.tether.length_m, 0.0])
+    mdp = initial_state(FlipParams.from_scenario(paper), np.zeros((1, 4)))
+    start = np.array([0.0, *mdp.pos_m[0]])
     np.testing.assert_allclose(plan.pos_m[first - 1], start, atol=1e-9)
     np.testing.assert_allclose(plan.pos_m[first], start, atol=1e-9)
     np.testing.assert_allclose(plan.vel_mps[first - 1 : first + 1], 0.0, atol=1e-9)

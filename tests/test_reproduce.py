@@ -96,7 +96,24 @@ def test_numbers_equal_design_and_energy_json(reproduced, claims) -> None:
     assert f"{d['wrap_time_s']:.2f} s" in md
     assert f"gravity-free at π/2: {d['paper_wrap_time_gravity_free_s']:.2f} s" in md
     assert f"{e['flight_time_loss']:.1%}" in md and f"{e['break_even_perch_share']:.1%}" in md
-    assert claims["contact_angle"]["status"] == "differs"  # docs/geometry.md: theta* = 0
+    assert claims["contact_angle"]["status"] == "agrees"  # the weight's energy: pi/2
+
+
+def test_statuses_of_the_claims_the_twin_does_not_need(claims) -> None:
+    """Issue 17: the contact angle, the learned flip's reward, the flight-time loss and the
+    break-even agree; the wrap time differs and its row carries the twin's measurement
+    (with missions run) or the margin it is computed at; the 16/21 row, with no missions,
+    is "not run" (on stand-in missions: test_perched_row_compares_a_rate_only_from_21_runs)."""
+    status = {k: c["status"] for k, c in claims.items()}
+    assert status == {
+        "contact_angle": "agrees",
+        "wrap_time": "differs",
+        "reward_ratio": "agrees",
+        "perched": "not run",
+        "flight_time_loss": "agrees",
+        "break_even": "agrees",
+    }
+    assert "least taut-wrap speed" in claims["wrap_time"]["why"]
 
 
 def test_reward_ratio_equals_flip_json(reproduced, claims) -> None:
@@ -184,7 +201,9 @@ def test_contact_angle_row(paper) -> None:
     d = design_summary(paper)
     angle = contact_angle_claim(d, paper.branch.radius_m, "tetherperch design --json")
     assert angle.values["contact_angle_rad"] == d.contact_angle_rad
-    assert f"L1 = {d.l1_m:.3f} m" in angle.why
+    assert angle.status == AGREES and angle.why == ""
+    assert f"{d.contact_energy_j_kg:.2f} J/kg" in angle.ours
+    assert f"{d.min_speed_contact_energy_j_kg:.2f} J/kg" in angle.ours
 
 
 def test_training_history_beside_the_policy_draws_fig4_and_fig6(paper, tmp_path) -> None:

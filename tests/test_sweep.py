@@ -276,7 +276,7 @@ def test_infeasible_design_skips_the_flip(tmp_path) -> None:
     text = SMALL.replace("flip.t_max_s = 2.0", "flip.t_max_s = 2.0\ntether.wraps = 1")
     text = text.replace("[grid]", "[grid]\ntether.friction_coefficient = [0.05, 0.3]")
     trials = make_trials(spec_of(tmp_path, text), tmp_path)
-    row = run_trial(trials[2])  # mu 0.05, d 0.04, L 1.6
+    row = run_trial(trials[4])  # mu 0.05, d 0.04, L 1.6
     assert row["status"] == "ok" and row["design_holds"] is False
     assert "flip skipped" in row["reason"] and "flip_baseline_success_rate" not in row
     assert row["success_rate"] == 0.0 and row["success_source"] == "design"
@@ -385,7 +385,8 @@ def test_killed_sweep_resumes_without_rerunning(tmp_path) -> None:
     assert sorted(rows) == list(range(8))  # each trial once, in trial order
     assert [r["trial"] for r in read_table(table)[1]] == list(range(8))
     for r in before:  # finished trials kept as they were (a rerun has another wall time)
-        assert rows[r["trial"]] == r
+        # nan (a mean over no disarmed episode) is not equal to itself: compare as written
+        assert json.dumps(rows[r["trial"]], sort_keys=True) == json.dumps(r, sort_keys=True)
     assert all(r["status"] == "ok" for r in rows.values())
     assert {Path(p).name for p in summary["figures"]} == {
         "sweep_heatmaps.png",

@@ -11,7 +11,9 @@ from hypothesis import strategies as st
 
 from tetherperch.physics import tether, wrapping
 from tetherperch.physics.tether import (
+    ContactObjective,
     capstan_ratio,
+    contact_energy_j_kg,
     contact_geometry,
     contact_height,
     contact_speed,
@@ -108,23 +110,53 @@ def test_l2_is_nan_when_the_weight_side_cannot_reach_over_the_top():
 # ---------------------------------------------------------------------------- optimal angle
 
 
-def test_optimal_angle_for_the_paper_design_is_zero_not_pi_over_2():
+def test_energy_optimal_angle_for_the_paper_design_is_pi_over_2():
+    """§III-A: the energy of the weight at contact (kinetic + potential) is least at pi/2:
+    0.686 m g against 0.743 m g at theta = 0 (metres of height over the axis)."""
     opt = optimal_contact_angle(1.6, 0.072, G)
+    assert opt.objective is ContactObjective.ENERGY
+    assert float(opt.contact_angle_rad) == pytest.approx(math.pi / 2, abs=1e-9)
+    assert float(opt.contact_energy_j_kg) / G == pytest.approx(0.686, abs=5e-4)
+    at_zero = float(contact_energy_j_kg(0.0, 1.6, 0.072, 0.5, G)) / G
+    assert at_zero == pytest.approx(0.743, abs=5e-4)
+
+
+def test_contact_energy_at_the_eq1_speed_is_the_height_over_the_top():
+    """Eq. 1 is the energy balance: at its speed the energy is g sqrt(L2^2 + r^2)."""
+    theta = np.linspace(0.0, math.pi / 2, 9)
+    geo = contact_geometry(theta, 1.6, 0.072)
+    e = contact_energy_j_kg(theta, 1.6, 0.072, 0.5, G)
+    np.testing.assert_allclose(e, G * np.sqrt(geo.l2_m**2 + 0.036**2), rtol=1e-12)
+    # and kinetic plus potential by hand at a given speed
+    e5 = contact_energy_j_kg(0.3, 1.6, 0.072, 0.5, G, speed_mps=5.0)
+    z = -(0.036 * math.cos(0.3) + 0.8 * math.sin(0.3))
+    assert float(e5) == pytest.approx(12.5 + G * z, rel=1e-12)
+
+
+def test_least_speed_angle_for_the_paper_design_is_zero():
+    opt = optimal_contact_angle(1.6, 0.072, G, objective="speed")
     assert float(opt.contact_angle_rad) == pytest.approx(0.0, abs=1e-9)
     geo = contact_geometry(math.pi / 2, 1.6, 0.072)
     at_paper = float(contact_speed(geo.l1_m, geo.l2_m, 0.072, math.pi / 2, G))
     assert float(opt.contact_speed_mps) < at_paper - 1.0  # 3.91 vs 5.40 m/s
+    with pytest.raises(ValueError, match="objective"):
+        optimal_contact_angle(1.6, 0.072, G, objective="time")
 
 
-def test_optimal_angle_beats_a_dense_grid_and_broadcasts():
+@pytest.mark.parametrize("objective", list(ContactObjective))
+def test_optimal_angle_beats_a_dense_grid_and_broadcasts(objective):
     L = np.array([1.2, 1.6, 2.4])[:, None]
     d = np.array([0.04, 0.072, 0.1])[None, :]
-    opt = optimal_contact_angle(L, d, G, contact_fraction=0.6)
+    opt = optimal_contact_angle(L, d, G, contact_fraction=0.6, objective=objective)
     assert opt.contact_angle_rad.shape == (3, 3)
     theta = np.linspace(0, math.pi / 2, 2001)
     geo = contact_geometry(theta[:, None, None], L, d, 0.6)
-    dense = contact_speed(geo.l1_m, geo.l2_m, d, theta[:, None, None], G)
-    assert np.all(opt.contact_speed_mps <= dense.min(axis=0) + 1e-12)
+    if objective is ContactObjective.SPEED:
+        dense = contact_speed(geo.l1_m, geo.l2_m, d, theta[:, None, None], G)
+        assert np.all(opt.contact_speed_mps <= dense.min(axis=0) + 1e-12)
+    else:
+        dense = contact_energy_j_kg(theta[:, None, None], L, d, 0.6, G)
+        assert np.all(opt.contact_energy_j_kg <= dense.min(axis=0) + 1e-12)
 
 
 def test_optimal_angle_is_nan_when_no_angle_wraps():
@@ -240,8 +272,13 @@ def test_region_speeds_and_times(region):
 def test_region_at_the_eq1_speed_completes_nothing():
     reg = reachable_region([0.05, 0.072], [1.6, 2.0], [1, 3], 1.2, 0.15, 0.3, G)
     assert not reg.wraps_complete.any()
-    fixed = reachable_region([0.072], [1.6], [3], 1.2, 0.15, 0.3, G, contact_speed_mps=5.0)
-    assert fixed.reachable.all() and np.all(fixed.speed_used_mps == 5.0)
+    fixed = reachable_region([0.072], [1.6], [3], 1.2, 0.15, 0.3, G, contact_speed_mps=6.5)
+    assert fixed.reachable.all() and np.all(fixed.speed_used_mps == 6.5)
+    # a margin over each design's least taut-wrap speed completes every design that can
+    m = reachable_region([0.05, 0.072], [1.6, 2.0], [1, 3], 1.2, 0.15, 0.3, G, taut_margin=1.3)
+    fin = np.isfinite(m.taut_speed_mps)
+    np.testing.assert_allclose(m.speed_used_mps[fin], 1.3 * m.taut_speed_mps[fin])
+    assert m.wraps_complete[fin].all()
 
 
 def test_module_keeps_eq2_for_config():

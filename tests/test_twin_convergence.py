@@ -49,13 +49,13 @@ def test_three_wraps_within_3_percent_on_the_paper_rope(sc):
 
 
 def test_the_design_swing_speed_wraps_too(sc):
-    """At the design's own contact speed (1.25 x Eq. 1 = 1.03 x the least taut-wrap speed on
-    the paper preset) the rope's losses on the branch do not stall the wrap."""
+    """At the design's own contact speed (``approach.wrap_margin`` x the least taut-wrap
+    speed) the rope's losses on the branch do not stall the wrap."""
     from tetherperch.physics.design import design_summary
 
     des = design_summary(sc)
     factor = des.contact_speed_used_mps / des.taut_contact_speed_mps
-    assert 1.0 < factor < 1.1
+    assert factor == pytest.approx(sc.approach.wrap_margin)
     study = wrap_study(sc, speed_factor=factor)
     assert study.finite and np.all(np.abs(study.relative_error) <= 0.03), study.relative_error
 

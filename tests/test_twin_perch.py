@@ -39,17 +39,12 @@ def test_wrapped_start_is_a_chain_of_segments_on_the_branch() -> None:
     mid = 0.5 * (nodes[1:] + nodes[:-1])
     rc = SC.branch.radius_m + SC.tether.radius_m
     assert np.hypot(mid[:, 1], mid[:, 2]).min() > rc
-    # wound to the -y side (3 pi / 2 from the bottom) plus whole turns, to within one
-    # chord of the helix; the weight hangs straight down from there, clear of the branch
-    first = int(np.argmin(np.abs(nodes[:, 1]))) + 1  # first node on the helix
-    chord = 2.0 * math.asin(0.5 * lengths.max() / np.hypot(*nodes[first, 1:]))
-    turns = (phi - 1.5 * math.pi) / (2.0 * math.pi)
-    assert turns >= 1.0
-    assert 0.0 <= (round(turns) - turns) * 2.0 * math.pi < chord
-    assert nodes[-1, 2] < nodes[-2, 2] < 0.0
-    np.testing.assert_allclose(nodes[-1, :2], nodes[-2, :2], atol=1e-6)
-    weight_gap = np.hypot(*nodes[-1, 1:]) - SC.branch.radius_m - SC.tether.weight_radius_m
-    assert weight_gap > 0.0
+    # wound at least 3 pi / 2 from the bottom, its end in the lower quarter on the -y side
+    # (pi to 3 pi / 2 from +y): what is left, the weight last, is the helix's or hangs below
+    assert phi >= 1.5 * math.pi
+    end = (phi - 0.5 * math.pi) % (2.0 * math.pi)
+    assert math.pi - 1e-9 <= end < 1.5 * math.pi
+    assert nodes[-1, 2] < 0.0 and nodes[-1, 1] < 0.0
 
 
 def test_too_short_a_tether_for_the_wrapped_start_is_refused() -> None:
@@ -58,14 +53,14 @@ def test_too_short_a_tether_for_the_wrapped_start_is_refused() -> None:
 
 
 def test_baseline_flip_perches_on_the_paper_preset() -> None:
-    """The rope winds 2.7 turns (exp(0.3 x 17) = 160x the weight side), the baseline flips,
+    """The rope winds 2.8 turns (exp(0.3 x 17.7) = 200x the weight side), the baseline flips,
     disarms and the perch holds (docs/twin.md); a 1.5 s hang (its second half is where slip
     counts)."""
     sc = SC.with_values(twin={"hang_s": 1.5})
     run = perch_run(sc, BaselineController.from_scenario(sc), seed=0)
     assert run.outcome is Outcome.PERCHED
     assert run.wrap_angle_rad == wrapped_rope_nodes(sc)[1]
-    assert run.wrap_angle_rad / (2 * math.pi) == pytest.approx(2.7, abs=0.05)
+    assert run.wrap_angle_rad / (2 * math.pi) == pytest.approx(2.8, abs=0.05)
     assert 1.0 < run.disarm_time_s < 3.0
     assert run.max_penetration_m < 0.0  # never inside the branch
     s = run.series

@@ -183,20 +183,27 @@ class FlipConfig:
     thrust_fraction: float = _p(0.25, ge=0.0, gt=None, le=1.0, unit="of max thrust")
     max_roll_step_rad: float = _p(0.1, unit="rad")  # action 1.0 = this set-point change
     position_noise_std_m: float = _p(0.01, ge=0.0, gt=None, unit="m")  # §III-B sensor noise
-    # §III-B/§V-B: the flip starts at branch height, L/2 to the side of the branch.
-    start_distance_fraction: float = _p(0.5, lt=1.0, unit="of tether length")
+    # The flip starts with the tether point level with the branch's bottom, this share of
+    # the tether beside it (§III-B/§V-B: "L/2 to the side"). Measured in the twin: 100
+    # perturbed figure-of-eight missions (docs/flip.md) left the CoM at y = -0.879 m (std
+    # 0.012 m): the whip of the first turn pulls the drone's side of the rope longer than
+    # L/2; 0.549 L = 0.878 m.
+    start_distance_fraction: float = _p(0.549, lt=1.0, unit="of tether length")
     # Where the drone holds its start point: Vicon-held position/velocity scatter.
     start_position_jitter_m: float = _p(0.02, ge=0.0, gt=None, unit="m")
     start_velocity_jitter_mps: float = _p(0.05, ge=0.0, gt=None, unit="m/s")
-    # t_I of R1, when the final point should be reached: the baseline disarms at ~1.25 s.
+    # Rope on the drone's side beyond taut at the start: the twin's drone holds the start on
+    # a rope that sags, 5 mm (std 4 mm) in the same 100 missions (docs/flip.md).
+    start_slack_m: float = _p(0.005, ge=0.0, gt=None, unit="m")
+    # t_I of R1, when the final point should be reached: the baseline disarms at 1.34 s.
     t_i_s: float = _p(1.5, unit="s")
     # Success (disarm) test: near the hanging rest point, roll near pi, slow.
     success_position_tolerance_m: float = _p(0.15, unit="m")
     success_roll_tolerance_rad: float = _p(0.35, unit="rad")  # 20 deg
     disarm_speed_mps: float = _p(0.5, unit="m/s")
     # Picked by hand from a sweep (flip/baseline.py, docs/flip.md): >= 99 % success from
-    # 2.1 to 2.6 rad/s on 200 seeded episodes; 2.35 is the middle of that band.
-    baseline_roll_rate_rad_s: float = _p(2.35, unit="rad/s")
+    # 2.0 to 2.3 rad/s on 200 seeded episodes (0.05 apart); 2.15 is the middle of that band.
+    baseline_roll_rate_rad_s: float = _p(2.15, unit="rad/s")
     # Reward weights w1 R1 + w2 R2 at reset; training changes them at run time (Fig. 4:
     # training starts on R1 alone).
     reward_weight_r1: float = _p(1.0, ge=0.0, gt=None)
@@ -288,10 +295,6 @@ class ApproachConfig:
     # exactly "the weight's half makes n wraps" and puts the drone L/2 beside the branch
     # after wrapping (§III-B, §V-B). docs/geometry.md.
     contact_fraction: float = _p(0.5, lt=1.0)
-    # The swing gives the weight this multiple of the Eq. 1 speed at first contact. Eq. 1
-    # leaves zero speed at the top, where a taut tether needs v^2 >= g l; on the paper design
-    # the least taut speed is 1.22x Eq. 1, so 1.25 is the smallest round factor that wraps.
-    contact_speed_factor: float = _p(1.25, ge=1.0, gt=None)
     # Set-point limits of approach/ (tilt: drone.max_tilt_rad, tilt ~ atan(a_h / (g + a_z))).
     # 6 m/s: above the design's 4.9 m/s contact speed, an indoor-arena top speed.
     max_speed_mps: float = _p(6.0, unit="m/s")
@@ -315,6 +318,16 @@ class ApproachConfig:
     # design's 0.5 it struck or wound round the drone's side in most (docs/twin.md). The
     # weight's side (0.56 m) still holds the capstan's two turns; the drone's side winds on.
     swing_height_fraction: float = _p(0.65, lt=1.0)
+    # The wind-up aims the tether's first contact at this theta of Eq. 1 [0, pi/2], the
+    # drone's side of the tether straight from the contact point (Fig. 3), and throws the
+    # weight at the least speed at or above this multiple of the least speed that keeps the
+    # tether taut over the wraps (Eq. 1 made sufficient, docs/geometry.md). Both from the
+    # twin (docs/geometry.md, src/tetherperch/evidence/contact_angle_study.json): aimed at
+    # 0, pi/8 or pi/4 the approach wound the capstan's turns in none of 50 perturbed
+    # figure-of-eight runs, at 3 pi/8 in 24, at pi/2 in 50; at pi/2 with margin 1.15 9 of
+    # 30 runs fell short of speed, at 1.25 1 of 30, at 1.30 and 1.34 (its reach) none.
+    contact_angle_rad: float = _p(0.5 * math.pi, ge=0.0, gt=None, le=0.5 * math.pi, unit="rad")
+    wrap_margin: float = _p(1.3, ge=1.0, gt=None)
     swing_min_tension_g: float = _p(0.3, ge=0.0, gt=None, unit="of m g")
     swing_max_contact_speed_mps: float = _p(2.0, ge=0.0, gt=None, unit="m/s")
     swing_start_tolerance_m: float = _p(1.5, unit="m")

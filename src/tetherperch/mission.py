@@ -27,6 +27,7 @@ from scipy.spatial.transform import Rotation
 from tetherperch.approach import ApproachPlan, plan_approach
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
+from tetherperch.flip.dynamics import FlipParams
 from tetherperch.flip.evaluate import FlipTrajectory
 from tetherperch.frames import (
     enu_to_ned,
@@ -35,7 +36,6 @@ from tetherperch.frames import (
     ned_to_enu,
     quaternion_from_roll,
 )
-from tetherperch.physics.tether import capstan_ratio
 
 __all__ = [
     "COLUMNS",
@@ -99,7 +99,7 @@ class PlanSummary:
     hover_thrust: float  # normalised, drone plus kit
     flip_thrust: float  # normalised, the flip's set-point
     flip_peak_tension_n: float
-    capstan_limit_n: float  # m_w g exp(mu 2 pi n), Euler-Eytelwein
+    capstan_limit_n: float  # the flip MDP's m_w g exp(mu 2 pi n), n the turns left wound
     tension_margin: float  # capstan_limit / peak tension
     flip_success: bool  # the nominal rollout disarmed without a failure
     flip_failure: str  # '' or the cause
@@ -176,7 +176,7 @@ def flatness_attitude(
 def nominal_flip_scenario(sc: Scenario) -> Scenario:
     """``sc`` with the flip's sensor noise and start scatter off: one deterministic rollout.
 
-    With the scatter off the flip starts at rest at exactly (-L_free, 0), where the
+    With the scatter off the flip starts at rest at exactly (-L_free, -r + offset), where the
     approach's last hold ends, so the plan's position is continuous at the joint.
     """
     return sc.with_values(
@@ -292,11 +292,7 @@ def plan_flight(sc: Scenario, controller: str = "baseline", swing: str = "figure
     thrust = np.concatenate([thrust_app_n, thrust_f_n]) / d.max_thrust_n
 
     tilt_app = np.arccos(np.clip(1.0 - 2.0 * (q_app[:, 1] ** 2 + q_app[:, 2] ** 2), -1.0, 1.0))
-    limit = (
-        sc.tether.weight_mass_kg
-        * g
-        * float(capstan_ratio(sc.tether.friction_coefficient, sc.tether.wraps))
-    )  # Euler-Eytelwein, §III-A
+    limit = FlipParams.from_scenario(sc).capstan_limit_n  # the MDP's check, §III-A
     success = traj.failure == "" and np.isfinite(traj.disarm_time_s)
     summary = PlanSummary(
         controller=controller,

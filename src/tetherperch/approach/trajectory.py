@@ -5,9 +5,10 @@ tether's height, moves slowly (over two swing periods, so that the weight still 
 straight when it arrives) to the start of the wind-up, at the height of the tether's drone
 side above the branch; swings the weight onto the branch with the wind-up and throw of
 :mod:`tetherperch.approach.windup` (back, forward, brake: three constant-acceleration
-segments); holds above the branch's near side while the weight wraps (the Fig. 5 wrap time
+segments); holds where the wind-up ends while the weight wraps (the Fig. 5 wrap time
 and a margin); moves round the branch on the tether's drone side to the flip start
-(-L_free, 0) (§III-B) and holds. The figure-of-eight variant (§V-E) adds a sideways (x)
+(the tether point L_free beside the branch, level with its bottom, §III-B) and holds. The
+figure-of-eight variant (§V-E) adds a sideways (x)
 excursion to the wind-up, one lobe each way and at rest at both ends, so the drone's path
 seen from above is a figure of eight and the weight reaches the branch moving sideways,
 off the plane of its own tether's drone side.
@@ -31,6 +32,7 @@ import numpy as np
 from tetherperch.approach.swing import pendulum_frequency_rad_s
 from tetherperch.approach.windup import WindupPlan, plan_windup
 from tetherperch.config import ConfigError, Scenario
+from tetherperch.flip.dynamics import start_free_length_m
 from tetherperch.physics.design import design_summary
 
 __all__ = [
@@ -222,8 +224,9 @@ def plan_approach(
     start = start + np.asarray(start_offset_m, dtype=float)
     w0 = np.array([0.0, wu.start_y_m, wu.height_m + off])
     above = np.array([0.0, wu.end_y_m, wu.height_m + off])
-    # the flip MDP's start (-L_free, 0): the CoM at branch height, L/2 beside it (§III-B)
-    flip = np.array([0.0, -sc.flip.start_distance_fraction * sc.tether.length_m, 0.0])
+    # the flip MDP's start: the tether point level with the branch's bottom, L_free beside
+    # it (§III-B; flip/dynamics.py)
+    flip = np.array([0.0, -start_free_length_m(sc), off - sc.branch.radius_m])
     amp = ap.figure8_amplitude_m if swing == "figure8" else 0.0
 
     def side(tau: float) -> np.ndarray:
@@ -248,13 +251,22 @@ def plan_approach(
     )
     wind, y0, v0, tau = [], wu.start_y_m, 0.0, 0.0
     names = ("wind-up back", "wind-up forward", "brake")
+    # each phase in pieces cut at sixths of the wind-up: a quintic matched at its ends
+    # holds the figure-of-eight's sine (its peaks at 1/3 and 2/3) to a few per cent, and
+    # the constant acceleration along y exactly
+    cuts = np.linspace(0.0, wu.duration_s, 7)
     for dur, a, name in zip(wu.durations_s, wu.accels_mps2, names, strict=True):
-        y1, v1 = y0 + v0 * dur + 0.5 * a * dur**2, v0 + a * dur
-        s0, s1 = side(tau), side(tau + dur)
-        st0 = np.array([[s0[0], y0, w0[2]], [s0[1], v0, 0.0], [s0[2], a, 0.0]])
-        st1 = np.array([[s1[0], y1, w0[2]], [s1[1], v1, 0.0], [s1[2], a, 0.0]])
-        wind.append(_quintic(0.0, dur, st0, st1, name))
-        y0, v0, tau = y1, v1, tau + dur
+        inner = cuts[(cuts > tau + 1e-9) & (cuts < tau + dur - 1e-9)]
+        edges = [tau, *inner.tolist(), tau + dur]
+        for t_a, t_b in itertools.pairwise(edges):
+            h = t_b - t_a
+            y1, v1 = y0 + v0 * h + 0.5 * a * h**2, v0 + a * h
+            s0, s1 = side(t_a), side(t_b)
+            st0 = np.array([[s0[0], y0, w0[2]], [s0[1], v0, 0.0], [s0[2], a, 0.0]])
+            st1 = np.array([[s1[0], y1, w0[2]], [s1[1], v1, 0.0], [s1[2], a, 0.0]])
+            wind.append(_quintic(0.0, h, st0, st1, name))
+            y0, v0 = y1, v1
+        tau += dur
     des = design_summary(sc)
     wait = ap.wrap_wait_factor * des.wrap_time_s if math.isfinite(des.wrap_time_s) else 2.0
     chain = [

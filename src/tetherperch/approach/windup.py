@@ -1,31 +1,38 @@
 """The wind-up and throw that swing the weight onto the branch (paper §III-A, §V-C).
 
-The drone holds its tether point ``approach.swing_height_fraction`` of the tether above the
-branch axis (the tether then touches the branch that far along it, leaving the weight the
-rest for its wraps, Eq. 2, and the drone clear of the weight's first turn) and swings the
-weight like a sling in three constant-acceleration phases along the swing line:
+The wind-up is aimed at a first contact (:func:`contact_aim`): the tether meets the branch
+at theta = ``approach.contact_angle_rad`` of Eq. 1 (pi/2: the tether "mostly straight
+underneath the drone", the weight's least energy, and the only angle at which the twin's
+approach wraps, docs/geometry.md) with the drone's side of it,
+``approach.swing_height_fraction`` of the tether, straight from the contact point (Fig. 3;
+the weight keeps the rest for its wraps, and the drone stays clear of its first turn). The
+drone holds its tether point at that height and swings the weight like a sling in three
+constant-acceleration phases along the swing line:
 
 1. **back** (acceleration -A for T1): the drone backs away, the weight lags ahead of it;
 2. **forward** (+A for T2): the drone drives at the branch, the weight swings back and
    then, as the drone slows, forward through the lowest point;
-3. **brake** (-A for T3 = T2 - T1): the drone comes to rest above the branch's near side.
+3. **brake** (-A for T3 = T2 - T1): the drone comes to rest just past the contact point.
 
-The weight's tether meets the branch's near side while the weight passes under it (the
-paper's contact angle theta = pi/2, tether "mostly straight underneath the drone"), moving
-faster than the drone: a pendulum pumped by the drone's motion gives the weight more speed
-than a drone could carry it at, and the drone is slow when the wrapped tether takes its
-pull (the yank of a fast fly-over made the twin's rigid chain unstable, docs/twin.md).
+The weight meets the branch moving faster than the drone: a pendulum pumped by the drone's
+motion gives the weight more speed than a drone could carry it at, and the drone is slow
+when the wrapped tether takes its pull (the yank of a fast fly-over made the twin's rigid
+chain unstable, docs/twin.md).
 
 T1 and T2 are chosen by a grid search on the swing's compound pendulum (the same model as
-:mod:`tetherperch.approach.swing`, integrated for the whole grid at once): the largest
-margin (weight speed over the least speed that keeps the tether taut over ``tether.wraps``,
-Eq. 1 made sufficient, docs/geometry.md) such that
+:mod:`tetherperch.approach.swing`, integrated for the whole grid at once), each plan placed
+so that it meets the branch at the aimed point: the most turns the weight's side can make,
+then the least margin (weight speed over the least speed that keeps the tether taut over
+them, Eq. 1 made sufficient, docs/geometry.md) at or above ``approach.wrap_margin``, such
+that
 
 - the tether stays taut before contact (tension >= ``approach.swing_min_tension_g`` m g): a
   weight thrown above the drone falls slack, and its tether snaps taut and loses energy;
 - the drone is no faster than ``approach.swing_max_contact_speed_mps`` at contact;
 - the wind-up starts within ``approach.swing_start_tolerance_m`` of
-  ``approach.start_distance_m`` before the branch (§V-C: 2.5 m).
+  ``approach.start_distance_m`` before the branch (§V-C: 2.5 m);
+- the tether touches the branch nowhere before the aimed contact, and the drone brakes to
+  rest with its rotors clear of the branch.
 
 Pure numpy; no MuJoCo.
 """
@@ -42,9 +49,19 @@ from tetherperch.approach.swing import pendulum_frequency_rad_s
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.physics.wrapping import taut_wrap_speed
 
-__all__ = ["WindupPlan", "plan_windup", "scaled_windup", "windup_line"]
+__all__ = [
+    "ANGLE_TOLERANCE_RAD",
+    "WindupPlan",
+    "contact_aim",
+    "max_wrap_margin",
+    "plan_windup",
+    "scaled_windup",
+    "windup_line",
+]
 
 _DT_S = 4e-3  # RK4 step of the grid search: 1/160 of the swing's 2.5 s period
+#: A wind-up hits the aimed contact angle when its first contact lies this close to it.
+ANGLE_TOLERANCE_RAD = 0.05
 
 
 @dataclass(frozen=True)
@@ -54,7 +71,7 @@ class WindupPlan:
     accel_mps2: float  # A
     durations_s: tuple[float, float, float]  # T1 (back), T2 (forward), T3 (brake)
     start_y_m: float  # tether point's y at the start (branch axis at y = 0)
-    end_y_m: float  # at rest at the end: above the branch's near side
+    end_y_m: float  # at rest at the end (it brakes on past the contact point)
     height_m: float  # tether point above the branch axis, constant through the wind-up
     contact_time_s: float  # predicted first contact, since the wind-up's start
     weight_speed_mps: float  # the weight's speed across the tether at contact
@@ -102,34 +119,44 @@ def windup_line(plan: WindupPlan, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return y, v, acc
 
 
+def _line(t: float, t1: np.ndarray, t2: np.ndarray, accel: float):
+    """Position and velocity along the swing line at ``t`` of plans (T1, T2) from y = 0 at
+    rest: back (-A for T1), forward (+A for T2), brake (-A for T2 - T1), then at rest."""
+    t3 = t2 - t1
+    y, v = np.zeros_like(t1), np.zeros_like(t1)
+    t0 = np.zeros_like(t1)
+    for dur, a in ((t1, -accel), (t2, accel), (t3, -accel)):
+        tau = np.clip(t - t0, 0.0, dur)
+        y = y + v * tau + 0.5 * a * tau**2
+        v = v + a * tau
+        t0 = t0 + dur
+    return y, v
+
+
 def _search(
-    sc: Scenario, t1: np.ndarray, t2: np.ndarray, accel: float, height: float
+    sc: Scenario, t1: np.ndarray, t2: np.ndarray, accel: float, aim: tuple[float, float]
 ) -> dict[str, np.ndarray]:
-    """Swing the pendulum under every (T1, T2) at once (RK4); first contact of each."""
+    """Swing the pendulum under every (T1, T2) at once (RK4) and place each plan along the
+    swing line so that its tether meets the branch at the aimed angle.
+
+    The pendulum's swing depends on the drone's acceleration alone, not on where the drone
+    is, so each plan is first swung from y = 0; the moment its tether is inclined
+    pi/2 - theta forward (the weight ahead of the drone and swinging forward) the drone must
+    be at the aimed contact point ``aim``, which fixes the plan's start. A plan whose tether
+    would touch the branch before that moment (at another angle) never contacts as aimed.
+    """
     g, teth = sc.world.gravity_mps2, sc.tether
     length = teth.length_m
     rc = sc.branch.radius_m + teth.radius_m
     w2g = pendulum_frequency_rad_s(sc) ** 2 / g  # phi'' = -w2g ((g + a_z) sin + a_y cos)
+    aim_y, height = aim
+    side = sc.approach.swing_height_fraction * length
+    phi_aim = 0.5 * math.pi - sc.approach.contact_angle_rad
     t3 = t2 - t1
-    ends = np.stack([t1, t1 + t2, t1 + t2 + t3])
-
-    # where each plan starts so that it ends at rest above the near side (y = -rc)
-    d1 = -0.5 * accel * t1**2
-    v1 = -accel * t1
-    d2 = v1 * t2 + 0.5 * accel * t2**2
-    v2 = v1 + accel * t2
-    d3 = v2 * t3 - 0.5 * accel * t3**2
-    start = -rc - (d1 + d2 + d3)
+    e0, e1, e2 = t1, t1 + t2, t1 + t2 + t3
     n = t1.size
-    found = np.zeros(n, dtype=bool)
     out = {k: np.full(n, np.nan) for k in ("t", "vw", "taut", "theta", "l1", "vd", "turns")}
     tmin = np.full(n, np.inf)
-    # the plans still swinging: dropped at their contact or one second after their end
-    live = np.arange(n)
-    y, v = start.copy(), np.zeros(n)
-    phi, om = np.zeros(n), np.zeros(n)
-    e0, e1, e2 = ends[0].copy(), ends[1].copy(), ends[2].copy()
-    stop = e2 + 1.0
 
     def acc(t: float) -> np.ndarray:
         late = np.where(t < e2, -accel, 0.0)
@@ -138,38 +165,65 @@ def _search(
     def f(p: np.ndarray, w: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return w, -w2g * (g * np.sin(p) + a * np.cos(p))
 
-    t, h = 0.0, _DT_S
-    while live.size:
-        a0, ah, a1 = acc(t), acc(t + 0.5 * h), acc(t + h)
-        k1 = f(phi, om, a0)
-        k2 = f(phi + 0.5 * h * k1[0], om + 0.5 * h * k1[1], ah)
-        k3 = f(phi + 0.5 * h * k2[0], om + 0.5 * h * k2[1], ah)
-        k4 = f(phi + h * k3[0], om + h * k3[1], a1)
-        phi = phi + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        om = om + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        # constant acceleration over the step (the phase ends fall on the grid's times)
-        y = y + v * h + 0.5 * a0 * h * h
-        v = v + a0 * h
-        t += h
-        # tension over m (point-mass reading): g cos phi - a_y sin phi + l phi'^2
-        tens = g * np.cos(phi) - a1 * np.sin(phi) + om**2 / w2g
-        tmin[live] = np.minimum(tmin[live], tens)
-        ux, uz = np.sin(phi), -np.cos(phi)
-        s = -(y * ux + height * uz)  # foot of the branch axis along the tether
-        dist = np.abs(y * uz - height * ux)
-        hit = (dist <= rc) & (s > 0.0) & (s < length)
-        if hit.any():
-            i, j = live[hit], hit
-            out["t"][i] = t
-            out["l1"][i] = length - s[j]
-            out["theta"][i] = np.clip(0.5 * math.pi - np.abs(phi[j]), 0.0, 0.5 * math.pi)
-            out["vw"][i] = v[j] * np.cos(phi[j]) + length * om[j]
-            out["vd"][i] = np.abs(v[j])
-            found[i] = True
-        keep = ~hit & (t < stop)
-        if not keep.all():
-            live, y, v, phi, om = live[keep], y[keep], v[keep], phi[keep], om[keep]
-            e0, e1, e2, stop = e0[keep], e1[keep], e2[keep], stop[keep]
+    def swing(offset: np.ndarray | None):
+        """Swing every plan from y = ``offset`` (0 when None) until its tether reaches the
+        aimed inclination, or one second after its end. With offsets, also look for a touch
+        of the branch before that moment (the rope line through the drone, any angle)."""
+        nonlocal tmin
+        v = np.zeros(n)
+        phi, om = np.zeros(n), np.zeros(n)
+        live = np.ones(n, dtype=bool) if offset is None else np.isfinite(offset)
+        early = np.zeros(n, dtype=bool)
+        y_at = np.full(n, np.nan)
+        t, h = 0.0, _DT_S
+        while live.any():
+            a0, ah, a1 = acc(t), acc(t + 0.5 * h), acc(t + h)
+            k1 = f(phi, om, a0)
+            k2 = f(phi + 0.5 * h * k1[0], om + 0.5 * h * k1[1], ah)
+            k3 = f(phi + 0.5 * h * k2[0], om + 0.5 * h * k2[1], ah)
+            k4 = f(phi + h * k3[0], om + h * k3[1], a1)
+            phi_new = phi + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            om = om + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            t += h
+            y, v = _line(t, t1, t2, accel)
+            if offset is not None:
+                y = y + offset
+            # the forward swing after the back-up (the weight lags ahead while the drone backs)
+            cross = live & (phi < phi_aim) & (phi_new >= phi_aim) & (om > 0.0) & (t > e0)
+            phi = phi_new
+            if offset is None:
+                # tension over m (point-mass reading): g cos phi - a_y sin phi + l phi'^2
+                tens = g * np.cos(phi) - a1 * np.sin(phi) + om**2 / w2g
+                tmin = np.where(live, np.minimum(tmin, tens), tmin)
+                if cross.any():
+                    out["t"][cross] = t
+                    out["vw"][cross] = v[cross] * np.cos(phi[cross]) + length * om[cross]
+                    out["vd"][cross] = np.abs(v[cross])
+                    out["theta"][cross] = np.clip(0.5 * math.pi - phi[cross], 0.0, 0.5 * math.pi)
+                    y_at[cross] = y[cross]
+            else:
+                ux, uz = np.sin(phi), -np.cos(phi)
+                foot = -(y * ux + height * uz)  # foot of the branch axis along the tether
+                touch = (np.abs(y * uz - height * ux) <= rc) & (foot > 0.0) & (foot < length)
+                early |= live & ~cross & touch
+            live &= ~cross & (t < e2 + 1.0)
+        return y_at, early
+
+    y_at, _ = swing(None)
+    crossed = np.isfinite(y_at)
+    # place each plan: the drone at the aimed point when its tether reaches the angle
+    offset = np.where(crossed, aim_y - y_at, np.nan)
+    _, early = swing(offset)
+    found = crossed & ~early
+    # the drone is at the aimed point: its side is straight from the contact point (Fig. 3)
+    out["l1"] = np.where(crossed, length - side, np.nan)
+    d1 = -0.5 * accel * t1**2
+    v1 = -accel * t1
+    d2 = v1 * t2 + 0.5 * accel * t2**2
+    v2 = v1 + accel * t2
+    d3 = v2 * t3 - 0.5 * accel * t3**2
+    start = offset
+    end_y = offset + d1 + d2 + d3
     # the least taut-wrap speed for each contact (one scalar ODE bound per contact), over
     # tether.wraps turns or as many whole turns as the weight's side holds, if fewer
     # (one ODE each: only for plans near the limits, the rest can neither win nor seed)
@@ -187,8 +241,10 @@ def _search(
         if turns >= 1:
             out["taut"][i] = float(taut_wrap_speed(rc, out["l1"][i], turns, out["theta"][i], g))
     out["start"] = start
+    out["end"] = end_y
     out["tmin"] = tmin / g
-    out["hit"] = found.astype(float)  # touched the branch at all
+    out["hit"] = crossed.astype(float)  # reached the aimed inclination at all
+    out["early"] = (crossed & early).astype(float)
     out["found"] = found & np.isfinite(out["taut"])
     return out
 
@@ -200,31 +256,54 @@ def _feasible(sc: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
         & (r["tmin"] >= ap.swing_min_tension_g)
         & (r["vd"] <= ap.swing_max_contact_speed_mps)
         & (np.abs(r["start"] + ap.start_distance_m) <= ap.swing_start_tolerance_m)
+        & (np.abs(r["theta"] - ap.contact_angle_rad) <= ANGLE_TOLERANCE_RAD)
+        & _clear(sc, r)
     )
 
 
+def _clear(sc: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
+    """The drone comes to rest with its rotors clear of the branch (it brakes on after the
+    contact, towards the branch when the contact is low)."""
+    d = sc.drone
+    reach = 0.5 * d.diagonal_m + d.rotor_radius_m + sc.branch.radius_m
+    height = contact_aim(sc)[1] + d.attach_offset_m  # the CoM
+    return np.hypot(r["end"], height) > reach
+
+
 def _soft_score(sc: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
-    """Margin less 10x each limit's overshoot (-inf without contact): ranks near misses."""
+    """Turns less the miss of the aimed margin less 10x each limit's overshoot (-inf without
+    contact): ranks near misses."""
     ap = sc.approach
     over = (
         np.maximum(ap.swing_min_tension_g - r["tmin"], 0.0)
         + np.maximum(r["vd"] - ap.swing_max_contact_speed_mps, 0.0) / ap.swing_max_contact_speed_mps
         + np.maximum(np.abs(r["start"] + ap.start_distance_m) - ap.swing_start_tolerance_m, 0.0)
+        + np.maximum(np.abs(r["theta"] - ap.contact_angle_rad) - ANGLE_TOLERANCE_RAD, 0.0)
     )
-    score = r["vw"] / r["taut"] + r["turns"] - 10.0 * over  # a turn outweighs any margin
+    miss = np.abs(r["vw"] / r["taut"] - ap.wrap_margin)
+    score = r["turns"] - miss - 10.0 * over  # a turn outweighs any margin
     return np.where(r["found"], score, -np.inf)
 
 
-@functools.lru_cache(maxsize=32)  # a search of ~2000 swings: once per Scenario
-@functools.lru_cache(maxsize=16)
-def plan_windup(sc: Scenario) -> WindupPlan:
-    """The wind-up with the largest wrap margin within the limits (module docstring).
+def contact_aim(sc: Scenario) -> tuple[float, float]:
+    """Where the tether point is at first contact, (y, z) [m] from the branch axis: the
+    drone's side of the tether (``approach.swing_height_fraction`` of it) straight from the
+    contact point C = rc (-sin theta, -cos theta) at ``approach.contact_angle_rad``, along
+    the tangent inclined pi/2 - theta from the vertical (docs/geometry.md, Fig. 3)."""
+    ap = sc.approach
+    rc = sc.branch.radius_m + sc.tether.radius_m
+    theta, side = ap.contact_angle_rad, ap.swing_height_fraction * sc.tether.length_m
+    return (
+        -rc * math.sin(theta) - side * math.cos(theta),
+        -rc * math.cos(theta) + side * math.sin(theta),
+    )
 
-    A pure function of the Scenario (frozen, hashable), so it is cached: every twin
-    mission of one Scenario plans the same wind-up, then scales it by its perturbation.
 
-    A coarse grid over T1 (0.1-1.6 s) and T2 (T1 + 0.1 to 3 s), 50 ms apart, then finer
-    grids round its six best plans by a soft score.
+def _plans(sc: Scenario) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray], np.ndarray]:
+    """Every wind-up searched: (T1, T2, their swings, the feasible ones with the most turns).
+
+    A coarse grid over T1 (0.1-1.6 s) and T2 (T1 + 0.1 to 3 s), 25 ms apart, then finer
+    grids round its eight best plans by a soft score.
 
     Raises:
         ConfigError: the acceleration exceeds the tilt limit, or no wind-up in the grid meets
@@ -238,23 +317,23 @@ def plan_windup(sc: Scenario) -> WindupPlan:
             f"approach.swing_accel_mps2 = {accel}: tilts the drone {tilt:.2f} rad; expected "
             f"at most drone.max_tilt_rad = {sc.drone.max_tilt_rad} (a = g tan(tilt))"
         )
-    height = ap.swing_height_fraction * sc.tether.length_m  # the drone side, tether vertical
+    aim = contact_aim(sc)
 
     def grid(a1: np.ndarray, a2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x1, x2 = np.meshgrid(a1, a2, indexing="ij")
         keep = x2 - x1 >= 0.1
         return x1[keep], x2[keep]
 
-    t1, t2 = grid(np.linspace(0.1, 1.6, 31), np.linspace(0.2, 3.0, 57))
-    coarse = _search(sc, t1, t2, accel, height)
-    # The feasible set hugs the tension limit in a thin band that a 50 ms grid can miss:
-    # refine round the best few coarse plans by a soft score (margin less the overshoot of
-    # each limit), 12.5 ms apart, then take the best plan that meets every limit.
-    seeds = np.argsort(-_soft_score(sc, coarse))[:6]
+    t1, t2 = grid(np.linspace(0.1, 1.6, 61), np.linspace(0.2, 3.0, 113))
+    coarse = _search(sc, t1, t2, accel, aim)
+    # The feasible set hugs the tension limit in a thin band that a 25 ms grid can miss:
+    # refine round the best few coarse plans by a soft score (turns, the aimed margin's
+    # miss, each limit's overshoot), 12.5 ms apart, then take the best plan that meets every limit.
+    seeds = np.argsort(-_soft_score(sc, coarse))[:8]
     parts = [(t1, t2, coarse)]
     for k in seeds:
         f1, f2 = grid(t1[k] + np.linspace(-0.05, 0.05, 9), t2[k] + np.linspace(-0.05, 0.05, 9))
-        parts.append((f1, f2, _search(sc, f1, f2, accel, height)))
+        parts.append((f1, f2, _search(sc, f1, f2, accel, aim)))
     t1 = np.concatenate([p[0] for p in parts])
     t2 = np.concatenate([p[1] for p in parts])
     r = {key: np.concatenate([p[2][key] for p in parts]) for key in coarse}
@@ -272,23 +351,63 @@ def plan_windup(sc: Scenario) -> WindupPlan:
                 r["start"] + ap.start_distance_m
             )
             > ap.swing_start_tolerance_m,
+            "the tether touches the branch before it reaches approach.contact_angle_rad = "
+            f"{ap.contact_angle_rad}": r["early"] > 0.0,
+            "the drone brakes into the branch": ~_clear(sc, r),
         }
         worst = max(reasons, key=lambda k: int(np.sum(reasons[k])))
         raise ConfigError(
             f"approach: no wind-up with approach.swing_accel_mps2 = {accel} m/s^2 meets the "
             f"limits (most plans: {worst}); expected a design the swing can wrap"
         )
-    # as many turns as the weight's side can make (tether.wraps where it can), then margin
+    # as many turns as the weight's side can make (tether.wraps where it can)
     most = np.nanmax(np.where(ok, r["turns"], np.nan))
-    k = int(np.argmax(np.where(ok & (r["turns"] == most), r["vw"] / r["taut"], -np.inf)))
+    return t1, t2, r, ok & (r["turns"] == most)
+
+
+def max_wrap_margin(sc: Scenario) -> float:
+    """The largest margin (weight speed over the least taut-wrap speed) a wind-up within the
+    limits reaches at ``approach.contact_angle_rad`` with the most turns.
+
+    Raises:
+        ConfigError: as :func:`plan_windup`.
+    """
+    high = replace(sc, approach=replace(sc.approach, wrap_margin=1e3))
+    _, _, r, best = _plans(high)
+    return float(np.max((r["vw"] / r["taut"])[best]))
+
+
+@functools.lru_cache(maxsize=32)  # a search of ~4000 swings: once per Scenario
+def plan_windup(sc: Scenario) -> WindupPlan:
+    """The wind-up at ``approach.contact_angle_rad`` with the least wrap margin at or above
+    ``approach.wrap_margin`` (the least speed that still wraps with it) and the most turns,
+    within the limits (module docstring).
+
+    A pure function of the Scenario (frozen, hashable), so it is cached: every twin
+    mission of one Scenario plans the same wind-up, then scales it by its perturbation.
+
+    Raises:
+        ConfigError: the acceleration exceeds the tilt limit, no wind-up in the grid meets
+            the limits (the message names the limit that rules most plans out), or none
+            reaches the margin.
+    """
+    ap = sc.approach
+    t1, t2, r, best = _plans(sc)
+    margin = r["vw"] / r["taut"]
+    if not np.any(best & (margin >= ap.wrap_margin)):
+        raise ConfigError(
+            f"approach.wrap_margin = {ap.wrap_margin}: the wind-up reaches at most "
+            f"{np.max(margin[best]):.3f} x the least taut-wrap speed at approach."
+            f"contact_angle_rad = {ap.contact_angle_rad}; expected a margin it can reach"
+        )
+    k = int(np.argmin(np.where(best & (margin >= ap.wrap_margin), margin, np.inf)))
     d1, d2 = float(t1[k]), float(t2[k])
-    rc = sc.branch.radius_m + sc.tether.radius_m
     return WindupPlan(
-        accel_mps2=float(accel),
+        accel_mps2=float(ap.swing_accel_mps2),
         durations_s=(d1, d2, d2 - d1),
         start_y_m=float(r["start"][k]),
-        end_y_m=-rc,
-        height_m=float(height),
+        end_y_m=float(r["end"][k]),
+        height_m=float(contact_aim(sc)[1]),
         contact_time_s=float(r["t"][k]),
         weight_speed_mps=float(r["vw"][k]),
         taut_speed_mps=float(r["taut"][k]),
@@ -303,7 +422,7 @@ def plan_windup(sc: Scenario) -> WindupPlan:
 def scaled_windup(plan: WindupPlan, time_scale: float, accel_scale: float) -> WindupPlan:
     """The same wind-up flown faster or slower and harder or softer (a perturbed run of the
     twin's Monte Carlo): durations times ``time_scale``, acceleration times
-    ``accel_scale``, still ending at rest above the near side (its start moves). The
+    ``accel_scale``, still ending at rest where the plan ends (its start moves). The
     predicted contact fields stay those of ``plan``."""
     t1, t2, t3 = (d * time_scale for d in plan.durations_s)
     a = plan.accel_mps2 * accel_scale

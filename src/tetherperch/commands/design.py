@@ -41,7 +41,7 @@ def produce(sc: Scenario, out: Path | None) -> DesignSummary:
 
 def _figures(sc: Scenario, out: Path) -> None:
     from tetherperch.physics.tether import optimal_contact_angle, reachable_region
-    from tetherperch.physics.wrapping import wrap_time_grid
+    from tetherperch.physics.wrapping import taut_wrap_speed, wrap_time_grid
     from tetherperch.report.design_figures import plot_reachable_region, plot_wrap_time
 
     g, a = sc.world.gravity_mps2, sc.approach
@@ -54,7 +54,7 @@ def _figures(sc: Scenario, out: Path) -> None:
         sc.tether.friction_coefficient,
         g,
         contact_fraction=a.contact_fraction,
-        speed_factor=a.contact_speed_factor,
+        taut_margin=a.wrap_margin,
     )
     plot_reachable_region(region, out / FIG_REGION)
     # Fig. 5: the scenario's tether on each branch, at its swing speed and best contact angle.
@@ -62,21 +62,30 @@ def _figures(sc: Scenario, out: Path) -> None:
         sc.tether.length_m, _DIAMETERS_M, g, contact_fraction=a.contact_fraction
     )
     l1 = (1.0 - a.contact_fraction) * sc.tether.length_m
+    # the least taut-wrap speed binds at the first top, so one turn's bound holds for all
+    taut = np.array(
+        [
+            taut_wrap_speed(0.5 * d, l1, 1, th, g) if np.isfinite(th) else np.nan
+            for d, th in zip(_DIAMETERS_M, opt.contact_angle_rad, strict=True)
+        ]
+    )
+    ok = np.isfinite(taut)  # a branch too thick for the tether to reach over: no wrap
     times = wrap_time_grid(
         0.5 * _DIAMETERS_M,
         _WRAPS,
         l1,
-        (a.contact_speed_factor * opt.contact_speed_mps)[:, None],
-        contact_angle_rad=opt.contact_angle_rad[:, None],
+        np.where(ok, a.wrap_margin * taut, 1.0)[:, None],
+        contact_angle_rad=np.where(ok, opt.contact_angle_rad, 0.0)[:, None],
         gravity_mps2=g,
     )
+    times = np.where(ok[:, None], times, np.inf)
     plot_wrap_time(
         _DIAMETERS_M,
         _WRAPS,
         times,
         out / FIG_WRAP_TIME,
         title=f"Fig. 5: wait from first contact to n wraps ({sc.tether.length_m:g} m tether, "
-        f"{a.contact_speed_factor:g} x Eq. 1 speed)",
+        f"{a.wrap_margin:g} x the least taut-wrap speed)",
         reference=(sc.branch.diameter_m, PAPER_WRAP_TIME_S, "paper §V-A: ~1.6 s, 3 wraps"),
     )
 
@@ -107,18 +116,19 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
                 f"{s.holding_margin:.1f}x" + ("" if s.holds else "  SLIPS"),
             ),
             (
-                "contact angle (Eq. 1 optimum)",
+                "contact angle (least weight energy, Eq. 1)",
                 f"{s.contact_angle_rad:.3f} rad  (paper: pi/2 = 1.571)",
             ),
             (
                 "contact speed (Eq. 1)",
-                f"{s.contact_speed_mps:.2f} m/s  (at pi/2: {s.paper_contact_speed_mps:.2f} m/s)",
+                f"{s.contact_speed_mps:.2f} m/s  (least speed, at theta = "
+                f"{s.min_speed_contact_angle_rad:.2f}: {s.min_speed_contact_speed_mps:.2f} m/s)",
             ),
             ("least speed for a taut wrap", f"{s.taut_contact_speed_mps:.2f} m/s"),
             (
                 "swing speed used",
                 f"{s.contact_speed_used_mps:.2f} m/s "
-                f"({sc.approach.contact_speed_factor:g} x Eq. 1)",
+                f"({sc.approach.wrap_margin:g} x the least taut-wrap speed)",
             ),
             ("wrap time, n wraps", f"{_fmt_time(s.wrap_time_s)}  (paper: about 1.6 s)"),
             ("free tether after wrapping", f"{s.drone_side_length_m:.2f} m"),

@@ -7,9 +7,11 @@ SAC policy), ``policy:PATH`` (a policy .zip or a train output folder), ``both`` 
 and policy side by side, with ratios policy / baseline, and Fig. 7 a vs b). Every controller
 is scored with the curriculum's final reward weights (``learn.final_weight_r1/r2``), so
 returns compare; ``--randomize`` evaluates under the training randomisation ranges.
-``--twin RUNS`` also flies each controller's flip in the MuJoCo twin from a wound start
-(twin/perch.py: flip, disarm, 3 s hang; the approach and wrap are not in the twin yet) and
-reports how often it perches and why it fails.
+``--twin RUNS`` also flies RUNS seeded whole missions in the MuJoCo twin with each
+controller's flip (approach, wrap, way round, flip, disarm, hang; figure-of-eight swing),
+flies each flip again in the MDP from the state the twin's drone had when its flip began
+(twin/agreement.py), and reports how often the twin perches, why it fails, and how far the
+two models agree seed by seed.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ TRAJECTORY = "flip_trajectory.csv"
 COMPARISON = "flip_fig7_baseline_vs_policy.png"
 MAX_EPISODES = 100_000  # one batch lives in memory
 MAX_TWIN_RUNS = 10_000
+TWIN_SWING = "figure8"  # simulate's default swing (§V-E)
 MAX_JOBS = 64
 RATIO_KEYS = ("success_rate", "mean_return", "mean_time_to_disarm_s", "mean_energy_j")
 
@@ -58,8 +61,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=0,
         metavar="RUNS",
-        help="also fly RUNS seeded flips in the MuJoCo twin from a wound start: flip, disarm, "
-        "hang (needs the twin extra; about 2 s of one core per run)",
+        help="also fly RUNS seeded whole missions in the MuJoCo twin and their flips again in "
+        "the MDP from the twin's flip starts; report both and their agreement (needs the "
+        "twin extra; about 5 s of one core per run)",
     )
     p.add_argument("--jobs", type=int, default=1, help="processes for the --twin runs (default: 1)")
 
@@ -85,24 +89,36 @@ def _check_twin(runs: int, jobs: int, sc: Scenario) -> None:
                 f"--twin = {runs}: needs mujoco; expected the twin extra "
                 "(pip install 'tetherperch[twin]')"
             )
-        from tetherperch.twin.perch import wrapped_rope_nodes
+        from tetherperch.approach import plan_approach
 
-        try:
-            wrapped_rope_nodes(sc)
-        except ValueError as exc:
-            raise UserError(f"--twin: {exc}") from None
+        plan_approach(sc, TWIN_SWING)  # a design the approach cannot fly: ConfigError
 
 
 def twin_summaries(
     sc: Scenario, controller: str, runs: int, seed: int, jobs: int
 ) -> dict[str, dict[str, Any]]:
-    """The twin's perch-phase summary per controller name (twin/perch.py ``summarize``)."""
-    from tetherperch.twin.perch import perch_batch, summarize
+    """Per controller name: the twin's flips of ``runs`` whole missions (perched share of
+    the flips, outcomes, mean time to disarm since the flip began) and their agreement with
+    the MDP flown from the same starts (twin/agreement.py)."""
+    from tetherperch.twin.agreement import flip_agreement
 
-    seeds = list(range(seed, seed + runs))
-    return {
-        n: summarize(perch_batch(sc, seeds, controller=n, jobs=jobs)) for n in _names(controller)
-    }
+    seeds = range(seed, seed + runs)
+    out = {}
+    for n in _names(controller):
+        a = flip_agreement(sc, seeds, controller=n, swing=TWIN_SWING, jobs=jobs)
+        counts: dict[str, int] = {}
+        for p in a.pairs:
+            counts[p.twin] = counts.get(p.twin, 0) + 1
+        disarmed = [p.twin_disarm_s for p in a.pairs if math.isfinite(p.twin_disarm_s)]
+        out[n] = {
+            "runs": runs,
+            "flips": a.flips,
+            "success_rate": counts.get("perched", 0) / a.flips if a.flips else math.nan,
+            "outcomes": counts,
+            "mean_disarm_time_s": sum(disarmed) / len(disarmed) if disarmed else math.nan,
+            "agreement": a.to_dict(),
+        }
+    return out
 
 
 def _check(controller: str, episodes: int, seed: int, sc: Scenario) -> None:
@@ -226,11 +242,16 @@ def _twin_rows(summary: dict[str, Any] | None) -> list[tuple[str, str]]:
     if not summary:
         return []
     counts = ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items() if v)
+    a = summary["agreement"]
     return [
-        (f"twin: perched of {summary['runs']} (flip + hang)", f"{summary['success_rate']:.0%}"),
-        ("twin: outcomes", counts),
+        (
+            f"twin: perched of {summary['flips']} flips ({summary['runs']} missions)",
+            _fmt(summary["success_rate"], ".0%", ""),
+        ),
+        ("twin: outcomes", counts or "-"),
         ("twin: mean time to disarm", _fmt(summary["mean_disarm_time_s"], ".2f", "s")),
-        ("twin: real-time factor", f"{summary['real_time_factor']:.2f}"),
+        ("MDP vs twin: same end", _fmt(a["agreement"], ".1%", "")),
+        ("MDP vs twin: time to disarm", _fmt(a["disarm_ratio"], ".3f", "x")),
     ]
 
 

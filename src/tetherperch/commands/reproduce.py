@@ -2,7 +2,7 @@
 
 Runs design (Eq. 1-2, Fig. 3, 5), energy (§III-C, Fig. 10), the flip with the baseline and
 the shipped policy (§V-B, Fig. 7), draws the reward weights and history of the shipped run
-(Fig. 4, 6), flies whole missions in the twin (needs mujoco: approach, figure-of-eight
+(Fig. 4, 6), flies whole missions in the twin (needs mujoco: approach, in-plane
 wind-up and wrap, the baseline flip, disarm, hang; Fig. 8, 9 of the first, the 16/21 of all),
 and writes ``report.md`` (and ``report.json``): each claim of the paper, its number, ours, the
 command that gives ours and, where they differ, why. The twin's missions go in background
@@ -46,7 +46,7 @@ MAX_MISSIONS = 100
 DEFAULT_MISSIONS = 2
 MISSION_CONTROLLER = "baseline"  # the controller that perches on the paper preset (docs/twin.md)
 MISSION_STEP = "twin mission ("  # the label of a step that waits for a mission (demo counts)
-MISSION_SWING = "figure8"  # §V-E's swing (`simulate`'s default)
+MISSION_SWING = "inplane"  # the paper's 16 of 21 were flown in-plane (§V-C, §VI)
 
 Step = Callable[[str], None]
 
@@ -63,7 +63,7 @@ def add_report_arguments(p: argparse.ArgumentParser, missions: int = DEFAULT_MIS
         type=int,
         default=missions,
         metavar="K",
-        help="whole twin missions (figure-of-eight, baseline flip), seeds 0..K-1, about 5 s "
+        help="whole twin missions (in-plane, baseline flip), seeds 0..K-1, about 5 s "
         f"each, one per core; 0: none (default: {missions})",
     )
 
@@ -230,7 +230,7 @@ def produce(
         sc: the Scenario.
         out: an existing folder.
         episodes, seed: the flip batch per controller.
-        missions: whole twin missions, seeds 0..K-1 (figure-of-eight, baseline flip).
+        missions: whole twin missions, seeds 0..K-1 (in-plane, baseline flip).
         options: the Scenario options of the run, for the commands in the table.
         skip_twin: the result of :func:`check` (None: check here).
         running: the missions, already started by :func:`start_missions` (None: start them
@@ -305,7 +305,7 @@ def produce(
         flip,
         twin,
         radius_m=sc.branch.radius_m,
-        speed_factor=sc.approach.contact_speed_factor,
+        wrap_margin=sc.approach.wrap_margin,
         commands=commands,
         shipped_scenario=not options,
     )
@@ -360,7 +360,7 @@ def _figures(
             "wait from first contact to n wraps vs branch diameter",
             FIG_WRAP_TIME,
             "tetherperch design --out",
-            f"with gravity at {sc.approach.contact_speed_factor:g}x the Eq. 1 speed; the "
+            f"with gravity at {sc.approach.wrap_margin:g}x the least taut-wrap speed; the "
             "paper's curve is numerical too, its model not given",
         ),
         FigureEntry(

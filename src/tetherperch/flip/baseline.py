@@ -2,14 +2,15 @@
 
 How the rate was picked (``sweep_roll_rate``; the full table is in docs/flip.md): on the
 paper preset, sensor noise and start scatter on, 200 seeded episodes (seeds 0-199) per rate,
-rates 1.0 to 3.2 rad/s in steps of 0.1. Below 1.2 rad/s the swing overtakes the roll and the
-tether sweeps into a rotor disc (``propeller_tether``). From 1.2 to 2.0 rad/s, and above
-2.7 rad/s, nothing fails but the drone reaches the bottom with too much swing: the thrust
-(fixed, low) cannot slow it below the disarm speed near the final point before t_max. From
-2.1 to 2.6 rad/s at least 99 % of the episodes disarm. The default 2.35 rad/s
-(``flip.baseline_roll_rate_rad_s``) is the middle of that band: a 1.34 s roll to pi, disarmed
-after 1.24 s, 87 J. The baseline is open loop: it ignores the observation, so sensor noise
-does not change it; only the start scatter does.
+rates 1.0 to 3.0 rad/s, from the start the twin's approaches leave (the rope leaving the
+branch clockwise from its bottom, 0.878 m long with 5 mm of slack, docs/flip.md). At
+1.0-1.1 rad/s the swing overtakes the roll and the tether sweeps into a rotor disc
+(``propeller_tether``); from 1.2 to 1.95 rad/s, and above 2.3 rad/s, nothing fails but the
+drone reaches the bottom swinging too much to slow below the disarm speed near the final
+point before t_max. From 2.0 to 2.3 rad/s at least 99 % of the episodes disarm; the
+default 2.15 rad/s (``flip.baseline_roll_rate_rad_s``) is the middle of that band. The
+baseline is open loop: it ignores the observation, so sensor noise does not change it; only
+the start scatter does.
 """
 
 from __future__ import annotations

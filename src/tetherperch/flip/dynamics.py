@@ -2,17 +2,21 @@
 
 The drone is a point mass with a commanded roll; the tether is a massless, inextensible,
 pull-only rope from the attachment point (``attach_offset_m`` below the CoM along body z) to
-the branch, a cylinder of radius r on the x axis. The rope is wound on the branch
-counter-clockwise as seen in the y-z plane (it comes over the top of the branch towards the
-drone on the -y side, as the swing of §III-A leaves it), so the free straight part leaves
-the branch at a tangent point whose angle psi moves as the drone swings: the rope winds on
-when psi grows and unwinds when it falls. With no slip on the branch the sum
+the branch, a cylinder of radius r on the x axis. The approach winds the rope on the branch
+counter-clockwise as seen from +x (the weight swings forward under the branch, up its +y side
+and over the top), so the drone's end of the rope leaves the branch in the CLOCKWISE tangent
+direction: A = r e_r(psi) + l e_cw(psi), e_r = (cos psi, sin psi), e_cw = (sin psi, -cos psi).
+At the flip start the rope runs level from the bottom of the branch (psi = 3 pi / 2) to the
+drone on the -y side; as the drone swings down under the branch psi grows to 2 pi and the
+rope unwinds (the free length grows by r pi / 2); the drone comes to rest hanging from the
++y side of the branch. With no slip on the branch the difference
 
-    G(A) = l + r psi,   l = sqrt(|A|^2 - r^2) (free length),  psi = theta_A - acos(r/|A|)
+    G(A) = l - r psi,   l = sqrt(|A|^2 - r^2) (free length),  psi = theta_A + acos(r/|A|)
 
 is fixed for a taut rope (``rope_budget_m``); the rope is slack while G(A) is below it. G is
-a distance function (|grad G| = 1, grad G = the unit vector from the tangent point to A),
-which makes the constraint projection exact in one step.
+a distance function (|grad G| = 1, grad G = (l A - r A_perp) / |A|^2 with A_perp = (-A_z, A_y),
+the unit vector from the tangent point to A), which makes the constraint projection exact in
+one step.
 
 Integration: velocity Verlet with a RATTLE-type projection of the unilateral constraint, so
 that a free swing with thrust and drag off keeps its energy (bounded error, no drift); the
@@ -46,12 +50,19 @@ __all__ = [
     "roll_response",
     "rope",
     "rope_geometry",
+    "start_free_length_m",
     "step",
 ]
 
 # The roll set-point stays within this range: a flip from 0 to pi with half a turn of margin.
 _SETPOINT_MIN_RAD = -0.5 * math.pi
 _SETPOINT_MAX_RAD = 1.5 * math.pi
+
+
+def start_free_length_m(sc: Scenario) -> float:
+    """L_free of ``sc``: the straight rope from the branch's bottom to the tether point at the
+    flip start, ``flip.start_distance_fraction`` x ``tether.length_m`` [m]."""
+    return sc.flip.start_distance_fraction * sc.tether.length_m
 
 
 @dataclass(frozen=True)
@@ -73,9 +84,13 @@ class FlipParams:
     rotor_height_m: float  # rotor discs above the CoM along body z
     capstan_limit_n: float  # m_w g exp(mu 2 pi n)
     tether_length_m: float
-    start_distance_m: float  # the flip starts at (-start_distance, 0)
+    # L_free, the start's straight free length: the tether point starts at (-L_free, -r), level
+    # with the branch's bottom, where the rope leaves it (flip.start_distance_fraction x
+    # tether.length_m). The one number that places the start (see initial_state).
+    start_distance_m: float
     start_position_jitter_m: float
     start_velocity_jitter_mps: float
+    start_slack_m: float  # rope on the drone's side beyond taut at the start
     control_dt_s: float
     substeps: int
     n_steps: int  # control steps in t_max
@@ -95,19 +110,25 @@ class FlipParams:
         """Collect the flip's numbers from ``sc``.
 
         Raises:
-            ConfigError: the start distance plus the wound rope is longer than the tether.
+            ConfigError: the start's free length plus the quarter turn the flip unwinds
+                leaves less than one turn of the tether to lie on the branch.
         """
         d, t, f = sc.drone, sc.tether, sc.flip
         g = sc.world.gravity_mps2
         r = sc.branch.radius_m
-        start = f.start_distance_fraction * t.length_m
-        wound = 2.0 * math.pi * t.wraps * r
-        if start + wound > t.length_m:
+        start = start_free_length_m(sc)
+        unwound = 0.5 * math.pi * r  # the flip unwinds psi from 3 pi / 2 to 2 pi
+        # the turns the rest of the tether can lie in on the branch, at most tether.wraps:
+        # the twin's approach leaves 2.8 of the paper preset's 3 (docs/flip.md)
+        left = (t.length_m - start - unwound) / (2.0 * math.pi * r)
+        if left < 1.0:
             raise ConfigError(
                 f"flip.start_distance_fraction = {f.start_distance_fraction!r}: expected the "
-                f"start distance ({start:.3g} m) plus the {t.wraps} wraps ({wound:.3g} m) <= "
-                f"tether.length_m = {t.length_m:g} m"
+                f"start's free length ({start:.3g} m) plus the quarter turn the flip unwinds "
+                f"({unwound:.3g} m) to leave at least one turn of tether.length_m = "
+                f"{t.length_m:g} m on the branch ({left:.2f} left)"
             )
+        turns = min(float(t.wraps), left)
         dt = 1.0 / f.control_rate_hz / f.physics_substeps
         return cls(
             mass_kg=d.mass_kg,
@@ -125,11 +146,12 @@ class FlipParams:
             rotor_height_m=d.rotor_plane_height_m,
             capstan_limit_n=t.weight_mass_kg
             * g
-            * float(capstan_ratio(t.friction_coefficient, t.wraps)),  # Euler-Eytelwein
+            * float(capstan_ratio(t.friction_coefficient, turns)),  # Euler-Eytelwein
             tether_length_m=t.length_m,
             start_distance_m=start,
             start_position_jitter_m=f.start_position_jitter_m,
             start_velocity_jitter_mps=f.start_velocity_jitter_mps,
+            start_slack_m=f.start_slack_m,
             control_dt_s=1.0 / f.control_rate_hz,
             substeps=f.physics_substeps,
             n_steps=max(1, round(f.t_max_s * f.control_rate_hz)),
@@ -151,9 +173,9 @@ class FlipState:
     roll_rate_rad_s: np.ndarray  # (N,) over the last sub-step
     roll_setpoint_rad: np.ndarray  # (N,) the attitude loop's input (its lag state is roll)
     thrust_n: np.ndarray  # (N,) collective thrust, per episode; 0 once disarmed
-    rope_budget_m: np.ndarray  # (N,) free length + r psi, fixed while the rope holds
+    rope_budget_m: np.ndarray  # (N,) free length - r psi, fixed while the rope holds
     attach_angle_rad: np.ndarray  # (N,) polar angle of the attachment point, unwrapped
-    free_length_m: np.ndarray  # (N,) rope beyond the tangent point: budget - r psi
+    free_length_m: np.ndarray  # (N,) rope beyond the tangent point: budget + r psi
     tension_n: np.ndarray  # (N,) mean tension over the last control step
     time_s: np.ndarray  # (N,)
     disarmed: np.ndarray  # (N,) bool, thrust cut after success
@@ -170,32 +192,38 @@ def rope(ay, az, hint, r: float):
     line = np.sqrt(d2 - r * r)
     raw = np.arctan2(az, ay)
     theta = raw + (2.0 * math.pi) * np.rint((hint - raw) * (0.5 / math.pi))
-    psi = theta - np.arctan2(line, r)  # acos(r / |A|)
-    return line + r * psi, psi, line, (line * ay - r * az) / d2, (line * az + r * ay) / d2, theta
+    psi = theta + np.arctan2(line, r)  # acos(r / |A|)
+    return line - r * psi, psi, line, (line * ay + r * az) / d2, (line * az - r * ay) / d2, theta
+
+
+def _tangent_angle_into(ay, az, theta, r, r2, d2, line, psi) -> None:
+    """The tangent angle psi of ``rope`` in place: updates theta (the unwrapped polar angle
+    of A) and writes d2 = |A|^2, line = l and psi; ``psi`` is also the scratch buffer."""
+    np.multiply(ay, ay, out=d2)
+    d2 += np.multiply(az, az, out=psi)
+    np.maximum(d2, r2 * (1.0 + 1e-12), out=d2)
+    np.subtract(d2, r2, out=line)
+    np.sqrt(line, out=line)
+    np.arctan2(az, ay, out=psi)  # raw polar angle, unwrapped next to theta
+    np.subtract(theta, psi, out=theta)
+    theta *= 0.5 / math.pi
+    np.rint(theta, out=theta)
+    theta *= 2.0 * math.pi
+    theta += psi
+    np.arctan2(line, r, out=psi)  # acos(r / |A|)
+    psi += theta
 
 
 def _rope_into(ay, az, theta, r, r2, d2, raw, g, psi, gy, gz) -> None:
-    """_rope in place: updates theta (unwrapped polar angle of A) and writes g, psi, grad."""
-    np.multiply(ay, ay, out=d2)
-    d2 += np.multiply(az, az, out=raw)
-    np.maximum(d2, r2 * (1.0 + 1e-12), out=d2)
-    np.subtract(d2, r2, out=g)
-    np.sqrt(g, out=g)  # g holds the straight length l for now
-    np.arctan2(az, ay, out=raw)
-    np.subtract(theta, raw, out=psi)
-    psi *= 0.5 / math.pi
-    np.rint(psi, out=psi)
-    psi *= 2.0 * math.pi
-    np.add(raw, psi, out=theta)
-    np.arctan2(g, r, out=psi)  # acos(r / |A|)
-    np.subtract(theta, psi, out=psi)
-    np.multiply(g, ay, out=gy)  # grad = (l A + r (-A_z, A_y)) / |A|^2
-    gy -= np.multiply(az, r, out=raw)
+    """rope in place: updates theta (unwrapped polar angle of A) and writes g, psi, grad."""
+    _tangent_angle_into(ay, az, theta, r, r2, d2, g, psi)  # g holds the straight length l
+    np.multiply(g, ay, out=gy)  # grad = (l A - r (-A_z, A_y)) / |A|^2
+    gy += np.multiply(az, r, out=raw)
     gy /= d2
     np.multiply(g, az, out=gz)
-    gz += np.multiply(ay, r, out=raw)
+    gz -= np.multiply(ay, r, out=raw)
     gz /= d2
-    g += np.multiply(psi, r, out=raw)
+    g -= np.multiply(psi, r, out=raw)
 
 
 def rope_geometry(attach_m: np.ndarray, angle_hint_rad: np.ndarray, r: float):
@@ -206,10 +234,12 @@ def rope_geometry(attach_m: np.ndarray, angle_hint_rad: np.ndarray, r: float):
         angle_hint_rad: a previous polar angle of each point (N,), to unwrap the new one.
         r: branch radius [m].
 
+    The rope leaves the branch clockwise (module docstring): A = r e_r(psi) + l e_cw(psi).
+
     Returns:
-        (g, psi, line, grad, theta): g = l + r psi (N,), tangent angle psi (N,), straight
-        length l (N,), unit gradient of g = direction tangent point -> A (N, 2), and the
-        unwrapped polar angle theta of A (N,).
+        (g, psi, line, grad, theta): g = l - r psi (N,), tangent angle psi (N,), straight
+        length l (N,), unit gradient of g = direction tangent point -> A, e_cw(psi) (N, 2),
+        and the unwrapped polar angle theta of A (N,).
     """
     g, psi, line, gy, gz, theta = rope(attach_m[:, 0], attach_m[:, 1], angle_hint_rad, r)
     return g, psi, line, np.stack([gy, gz], axis=1), theta
@@ -231,6 +261,10 @@ def make_state(
     roll_setpoint_rad=None,
 ) -> FlipState:
     """A consistent state from a CoM position, with the rope ``slack_m`` longer than taut.
+
+    The attachment's polar angle is taken in [0, 2 pi), so a tether point beside the branch
+    on the -y side, level with its bottom, has psi = 3 pi / 2, and one hanging from the +y
+    side has psi = 2 pi (what :func:`rest_position` assumes).
 
     Args:
         params: the flip's numbers.
@@ -273,7 +307,7 @@ def make_state(
         thrust_n=thrust,
         rope_budget_m=budget,
         attach_angle_rad=theta,
-        free_length_m=budget - params.branch_radius_m * psi,
+        free_length_m=budget + params.branch_radius_m * psi,
         tension_n=np.zeros(n),
         time_s=np.zeros(n),
         disarmed=np.zeros(n, dtype=bool),
@@ -283,30 +317,44 @@ def make_state(
 def initial_state(
     params: FlipParams, normals: np.ndarray, start_distance_m=None, thrust_n=None
 ) -> FlipState:
-    """Start states: upright at rest at (-start distance, 0), rope taut, plus jitter.
+    """Start states: upright at rest, the rope ``start_slack_m`` longer than taut, plus jitter.
+
+    The tether point (``attach_offset_m`` below the CoM) sits level with the branch's bottom
+    (z = -r), L_free beside it on the -y side: (-L_free, -r), the rope running level from the
+    tangent point at the bottom (psi = 3 pi / 2); the CoM is at (-L_free, -r + offset). The
+    position and velocity jitter are added to that (the slack counted from the jittered
+    point).
 
     Args:
         params: the flip's numbers.
         normals: standard normal draws (N, 4): position (y, z) and velocity (y, z) jitter.
-        start_distance_m: per-env start distance (N,) (randomisation); default the params'.
+        start_distance_m: per-env L_free (N,) (randomisation); default
+            ``params.start_distance_m``.
         thrust_n: per-env thrust (N,) (randomisation); default the params'.
     """
     n = normals.shape[0]
-    start = params.start_distance_m if start_distance_m is None else start_distance_m
-    pos = np.column_stack([np.broadcast_to(-np.asarray(start, dtype=float), (n,)), np.zeros(n)])
+    free = params.start_distance_m if start_distance_m is None else start_distance_m
+    pos = np.column_stack(
+        [
+            np.broadcast_to(-np.asarray(free, dtype=float), (n,)),
+            np.full(n, params.attach_offset_m - params.branch_radius_m),
+        ]
+    )
     pos = pos + params.start_position_jitter_m * normals[:, 0:2]
     vel = params.start_velocity_jitter_mps * normals[:, 2:4]
-    return make_state(params, pos, vel, thrust_n=thrust_n)
+    return make_state(params, pos, vel, thrust_n=thrust_n, slack_m=params.start_slack_m)
 
 
 def rest_position(params: FlipParams, rope_budget_m: np.ndarray) -> np.ndarray:
     """Where the CoM hangs at rest, upside down, thrust off: the flip's final point (N, 2).
 
-    The rope then leaves the branch at its -y side (psi = pi), straight down.
+    The rope then leaves the branch at its +y side (psi = 2 pi, a quarter turn on from the
+    start's 3 pi / 2: the flip unwinds r pi / 2), straight down: free length
+    budget + 2 pi r, tether point (r, -free), the CoM ``attach_offset_m`` below it.
     """
     r = params.branch_radius_m
-    free = rope_budget_m - r * math.pi
-    return np.column_stack([np.full_like(free, -r), -free - params.attach_offset_m])
+    free = np.asarray(rope_budget_m, dtype=float) + r * (2.0 * math.pi)
+    return np.column_stack([np.full_like(free, r), -free - params.attach_offset_m])
 
 
 def mechanical_energy_j(params: FlipParams, state: FlipState) -> np.ndarray:
@@ -350,12 +398,24 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
     c, s = body_axes(roll)
     py, pz = state.pos_m[:, 0].copy(), state.pos_m[:, 1].copy()
     vy, vz = state.vel_mps[:, 0].copy(), state.vel_mps[:, 1].copy()
-    theta = state.attach_angle_rad
     budget = state.rope_budget_m
     thrust_acc = state.thrust_n / p.mass_kg
     max_droll = p.max_roll_rate_rad_s * dt
-    # Gradient at the current point, for the first projection (RATTLE uses the old one).
-    _, psi, _, ny, nz, theta = rope(py + off * s, pz - off * c, theta, r)
+    # The sub-steps work in place on preallocated buffers (a third faster at 4096 envs
+    # than fresh temporaries); each block names the formula it evaluates.
+    n = state.n
+    buf = np.empty((21, n))
+    droll, d2, cd, sd, t1, t2, kv, ay, az, qy, qz, lsq, gy, gz, ny, nz, psi, raw, g, mu, vn = buf
+    theta = state.attach_angle_rad.copy()
+    impulse = np.zeros(n)  # constraint velocity change summed over the sub-steps
+    gain, r2 = p.roll_lag_gain, r * r
+    # Gradient at the current point A = p + off (s, -c), for the first projection (RATTLE
+    # uses the old one).
+    np.multiply(s, off, out=t1)
+    t1 += py
+    np.multiply(c, -off, out=t2)
+    t2 += pz
+    _rope_into(t1, t2, theta, r, r2, lsq, raw, g, psi, ny, nz)
     # Armed: the policy moves the set-point. Disarmed: the body swings to hang below its
     # attachment point (body z along the rope, away from the branch), through the same lag.
     sp = np.where(
@@ -363,15 +423,6 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
         math.pi + np.arctan2(ny, -nz),
         next_setpoint(state.roll_setpoint_rad, roll_step_rad),
     )
-    # The sub-steps work in place on preallocated buffers (a third faster at 4096 envs
-    # than fresh temporaries); each block names the formula it evaluates.
-    n = state.n
-    buf = np.empty((14, n))
-    droll, d2, cd, sd, t1, t2, kv, ay, az, qy, qz, lsq, gy, gz = buf
-    ny, nz = ny.copy(), nz.copy()
-    theta, psi, raw, g, mu, vn = theta.copy(), psi.copy(), *np.empty((4, n))
-    impulse = np.zeros(n)  # constraint velocity change summed over the sub-steps
-    gain, r2 = p.roll_lag_gain, r * r
     for _ in range(p.substeps):
         # Attitude loop: droll = clip((sp - roll) gain, +-max), a rate-limited first-order lag.
         np.subtract(sp, roll, out=droll)
@@ -414,7 +465,7 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
         qy += py
         np.multiply(vz, dt, out=qz)
         qz += pz
-        # Rope at the attachment point A = q + off (s, -c): g = l + r psi and its gradient.
+        # Rope at the attachment point A = q + off (s, -c): g = l - r psi and its gradient.
         np.multiply(s, off, out=t1)
         t1 += qy
         np.multiply(c, -off, out=t2)
@@ -453,6 +504,13 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
         vz -= np.multiply(vn, nz, out=t1)
         impulse += mu
         impulse += vn
+    # The tangent angle at the final (projected) point, so that the free length budget + r psi
+    # is the state's own (the loop's psi is the unprojected point's).
+    np.multiply(s, off, out=t1)
+    t1 += py
+    np.multiply(c, -off, out=t2)
+    t2 += pz
+    _tangent_angle_into(t1, t2, theta, r, r2, lsq, raw, psi)
     return replace(
         state,
         pos_m=np.column_stack([py, pz]),
@@ -461,7 +519,7 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
         roll_rate_rad_s=droll / dt,
         roll_setpoint_rad=sp,
         attach_angle_rad=theta,
-        free_length_m=budget - r * psi,
+        free_length_m=budget + r * psi,
         tension_n=p.mass_kg * impulse / p.control_dt_s,
         time_s=state.time_s + p.control_dt_s,
     )

@@ -194,6 +194,18 @@ class FlipCore:
         self.failure[idx] = 0
         return self.observe(idx)
 
+    def place(self, state: FlipState) -> np.ndarray:
+        """Start every env from ``state`` (N envs) instead of the drawn start, after
+        :meth:`reset` (e.g. the flip starts the twin's approaches recorded); its rest point
+        follows from its rope. Returns the observations (N, 5)."""
+        if state.n != self.n:
+            raise ValueError(f"place: {state.n} states for {self.n} envs")
+        self.state = state
+        self.target = rest_position(self.params, state.rope_budget_m)
+        self.d_target = _norm(state.pos_m - self.target)
+        self.d_branch = _norm(state.pos_m)
+        return self.observe()
+
     def _redraw(self, idx: np.ndarray, u: np.ndarray) -> None:
         """New per-episode parameters for the envs ``idx`` from uniforms ``u`` (len(idx), k)."""
         new = draw_domain(self.scenario, u)

@@ -19,6 +19,7 @@ import numpy as np
 
 from tetherperch.config import Scenario
 from tetherperch.flip.checks import FAILURE_CAUSES
+from tetherperch.flip.dynamics import FlipState
 from tetherperch.flip.env import FlipCore
 
 __all__ = [
@@ -141,6 +142,7 @@ def run_episodes(
     keys: np.ndarray,
     record: int | None = 0,
     randomize: bool = False,
+    start: FlipState | None = None,
 ) -> EpisodeBatch:
     """Run one episode per seed in ``keys`` (N,), all in one batch.
 
@@ -150,10 +152,13 @@ def run_episodes(
         keys: the seed of each episode.
         record: index of the episode to record as a trajectory (None: none).
         randomize: draw each episode's physics from the training ranges (``sc.learn``).
+        start: (N) start states instead of the drawn ones (``FlipCore.place``).
     """
     n = len(keys)
     core = FlipCore(sc, n, randomize)
     obs = core.reset(seeds=[int(k) for k in keys])
+    if start is not None:
+        obs = core.place(start)
     if hasattr(controller, "reset"):
         controller.reset(n)
     zeros = np.zeros(n)

@@ -36,12 +36,16 @@ class DesignSummary:
     wraps_to_hold: int  # fewest wraps whose capstan ratio holds the drone on the weight
     holding_margin: float  # weight g exp(mu 2 pi n) / (drone g) at n wraps; > 1 holds
     holds: bool  # holding_margin >= 1
-    contact_angle_rad: float  # theta minimising the Eq. 1 speed (this model: 0)
+    contact_angle_rad: float  # theta minimising the weight's energy at contact (pi/2)
     contact_speed_mps: float  # Eq. 1 speed at contact_angle_rad
+    contact_energy_j_kg: float  # the weight's energy per kg there (v^2/2 + g z, Eq. 1 speed)
+    min_speed_contact_angle_rad: float  # theta minimising the Eq. 1 speed instead (0)
+    min_speed_contact_speed_mps: float  # Eq. 1 speed there
+    min_speed_contact_energy_j_kg: float  # the weight's energy per kg there
     paper_contact_angle_rad: float  # pi/2, §III-A
     paper_contact_speed_mps: float  # Eq. 1 speed at pi/2
     taut_contact_speed_mps: float  # least speed keeping the tether taut over n wraps
-    contact_speed_used_mps: float  # approach.contact_speed_factor x contact_speed_mps
+    contact_speed_used_mps: float  # approach.wrap_margin x taut_contact_speed_mps
     wrap_time_s: float  # gravity, at contact_speed_used_mps, contact_angle_rad; inf: no wrap
     wrap_time_taut_s: float  # gravity, at taut_contact_speed_mps, contact_angle_rad
     wrap_time_eq1_speed_s: float  # gravity, at contact_speed_mps: inf (slack before the top)
@@ -88,6 +92,9 @@ def design_summary(sc: Scenario) -> DesignSummary:
     need = float(tether.min_tether_length(d, n))
     margin = float(tether.holding_margin(load, hold, mu, n))
     opt = tether.optimal_contact_angle(length, d, g, contact_fraction=frac)
+    fast = tether.optimal_contact_angle(
+        length, d, g, contact_fraction=frac, objective=tether.ContactObjective.SPEED
+    )
     theta = float(opt.contact_angle_rad)
     geo = tether.contact_geometry(theta if math.isfinite(theta) else 0.0, length, d, frac)
     paper = tether.contact_geometry(PAPER_CONTACT_ANGLE_RAD, length, d, frac)
@@ -101,7 +108,7 @@ def design_summary(sc: Scenario) -> DesignSummary:
     lf = l1 - 2.0 * math.pi * n * r
     taut, t_taut = _taut_wrap(r, l1, n, theta, g)
     paper_taut, paper_t_taut = _taut_wrap(r, l1, n, PAPER_CONTACT_ANGLE_RAD, g)
-    used = speed * sc.approach.contact_speed_factor
+    used = taut * sc.approach.wrap_margin
     t_eq1 = t_used = t_free = t_free_paper = math.inf
     if lf > 0.0 and math.isfinite(speed):
         t_eq1, t_used = (
@@ -120,6 +127,10 @@ def design_summary(sc: Scenario) -> DesignSummary:
         holds=bool(margin >= 1.0),
         contact_angle_rad=theta,
         contact_speed_mps=speed,
+        contact_energy_j_kg=_f(opt.contact_energy_j_kg),
+        min_speed_contact_angle_rad=_f(fast.contact_angle_rad),
+        min_speed_contact_speed_mps=_f(fast.contact_speed_mps),
+        min_speed_contact_energy_j_kg=_f(fast.contact_energy_j_kg),
         paper_contact_angle_rad=PAPER_CONTACT_ANGLE_RAD,
         paper_contact_speed_mps=paper_speed,
         taut_contact_speed_mps=taut,

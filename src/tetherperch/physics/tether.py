@@ -18,6 +18,7 @@ vertical y-z plane with the branch axis at the origin and the drone coming from 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -28,9 +29,11 @@ from tetherperch.physics.wrapping import _array
 
 __all__ = [
     "ContactGeometry",
+    "ContactObjective",
     "ContactOptimum",
     "ReachableRegion",
     "capstan_ratio",
+    "contact_energy_j_kg",
     "contact_geometry",
     "contact_height",
     "contact_speed",
@@ -188,12 +191,24 @@ def contact_geometry(
     )
 
 
+class ContactObjective(StrEnum):
+    """What the contact angle minimises (§III-A)."""
+
+    #: the weight's energy at first contact, kinetic plus potential about the branch axis,
+    #: at the Eq. 1 speed: "the energy of the tether with the sensor weight" (the paper's)
+    ENERGY = "energy"
+    #: the Eq. 1 contact speed itself
+    SPEED = "speed"
+
+
 @dataclass(frozen=True)
 class ContactOptimum:
-    """The contact angle that minimises the Eq. 1 contact speed, and what it gives."""
+    """The contact angle that minimises an objective of Eq. 1, and what it gives."""
 
+    objective: ContactObjective
     contact_angle_rad: np.ndarray  # theta* in [0, pi/2]; nan if no angle gets over the top
     contact_speed_mps: np.ndarray  # Eq. 1 speed at theta*
+    contact_energy_j_kg: np.ndarray  # the weight's energy per kg at theta*, Eq. 1 speed
     l1_m: np.ndarray  # L1 at theta*
     l2_m: np.ndarray  # L2 at theta*
 
@@ -205,27 +220,48 @@ def _eq1_speed(theta, length, d, frac, g):
     ) + np.where(np.isnan(geo.l2_m), np.nan, 0.0)
 
 
+def contact_energy_j_kg(theta, length, d, frac, g, speed_mps=None) -> np.ndarray:
+    """The weight's energy per kg at first contact: v^2 / 2 + g z_w, z about the branch axis
+    (Fig. 3: z_w = -(d/2 cos theta + L1 sin theta)); v the Eq. 1 speed unless given. At the
+    Eq. 1 speed it equals g sqrt(L2^2 + (d/2)^2), the height over the top (Eq. 1 is this
+    energy balance, docs/geometry.md)."""
+    geo = contact_geometry(theta, length, d, frac)
+    v = _eq1_speed(theta, length, d, frac, g) if speed_mps is None else np.asarray(speed_mps)
+    return 0.5 * v**2 + g * geo.weight_z_m
+
+
+def _objective(kind, theta, length, d, frac, g):
+    if kind is ContactObjective.SPEED:
+        return _eq1_speed(theta, length, d, frac, g)
+    return contact_energy_j_kg(theta, length, d, frac, g)
+
+
 def optimal_contact_angle(
     tether_length_m: ArrayLike,
     diameter_m: ArrayLike,
     gravity_mps2: float = STANDARD_GRAVITY_MPS2,
     *,
     contact_fraction: ArrayLike = DEFAULT_CONTACT_FRACTION,
+    objective: ContactObjective | str = ContactObjective.ENERGY,
     n_grid: int = 257,
 ) -> ContactOptimum:
-    """The theta on [0, pi/2] that minimises the contact speed of Eq. 1 (§III-A).
+    """The theta on [0, pi/2] that minimises ``objective`` of Eq. 1 (§III-A).
 
     A dense grid of ``n_grid`` angles, then golden-section refinement in the bracket of the
-    best grid point, vectorised over the broadcast inputs. The paper states the optimum is
-    pi/2; with the geometry of ``docs/geometry.md`` it is 0 for every design that can wrap
-    (the right side of Eq. 1 at fixed L1, L2 is concave in theta, so the optimum is at an
-    end, and theta = pi/2 costs L1 - d/2 more height than theta = 0).
+    best grid point, vectorised over the broadcast inputs.
+
+    - ``energy`` (default, the paper's objective): the weight's energy at contact is
+      g sqrt(L2^2 + r^2), and L2 shrinks as theta grows (no slip from the contact to the
+      top), so the optimum is pi/2, as the paper states, for every design that wraps.
+    - ``speed``: the Eq. 1 speed alone is lowest at 0 (the right side at fixed L1, L2 is
+      concave in theta and theta = pi/2 costs L1 - d/2 more height, docs/geometry.md).
 
     Args:
         tether_length_m: tether length L [m].
         diameter_m: branch diameter d [m].
         gravity_mps2: g [m/s^2].
         contact_fraction: share of L on the drone's side of the contact point.
+        objective: a :class:`ContactObjective` or its value.
         n_grid: grid size, >= 3.
 
     Returns:
@@ -233,35 +269,46 @@ def optimal_contact_angle(
     """
     if n_grid < 3:
         raise ValueError(f"n_grid = {n_grid!r}: expected >= 3")
+    try:
+        kind = ContactObjective(objective)
+    except ValueError:
+        raise ValueError(
+            f"objective = {objective!r}: expected one of {', '.join(ContactObjective)}"
+        ) from None
     length = _array("tether_length_m", tether_length_m, strict=True)
     d = _array("diameter_m", diameter_m, strict=True)
     frac = _array("contact_fraction", contact_fraction, strict=True, high=1.0)
     g = float(_array("gravity_mps2", gravity_mps2, strict=True))
     length, d, frac = (a[..., None] for a in np.broadcast_arrays(length, d, frac))
+
+    def f(theta):
+        return np.nan_to_num(_objective(kind, theta, length, d, frac, g), nan=np.inf)
+
     grid = np.linspace(0.0, 0.5 * np.pi, n_grid)
-    speed = _eq1_speed(grid, length, d, frac, g)
-    filled = np.where(np.isnan(speed), np.inf, speed)
-    i = np.argmin(filled, axis=-1)[..., None]
+    i = np.argmin(f(grid), axis=-1)[..., None]
     step = grid[1] - grid[0]
     lo = np.maximum(grid[i] - step, 0.0)
     hi = np.minimum(grid[i] + step, 0.5 * np.pi)
     ratio = 0.5 * (np.sqrt(5.0) - 1.0)
     for _ in range(40):  # golden section on [lo, hi]
         a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
-        fa = np.nan_to_num(_eq1_speed(a, length, d, frac, g), nan=np.inf)
-        fb = np.nan_to_num(_eq1_speed(b, length, d, frac, g), nan=np.inf)
+        fa, fb = f(a), f(b)
         hi, lo = np.where(fa < fb, b, hi), np.where(fa < fb, lo, a)
     cands = np.concatenate([0.5 * (lo + hi), grid[i]], axis=-1)
-    cand_speed = np.nan_to_num(_eq1_speed(cands, length, d, frac, g), nan=np.inf)
-    j = np.argmin(cand_speed, axis=-1)[..., None]
+    value = f(cands)
+    j = np.argmin(value, axis=-1)[..., None]
     theta = np.take_along_axis(cands, j, axis=-1)
-    best = np.take_along_axis(cand_speed, j, axis=-1)
+    best = np.take_along_axis(value, j, axis=-1)
     theta = np.where(np.isfinite(best), theta, np.nan)[..., 0]
-    geo = contact_geometry(np.nan_to_num(theta), length[..., 0], d[..., 0], frac[..., 0])
     nan = np.isnan(theta)
+    th = np.nan_to_num(theta)
+    l0, d0, f0 = length[..., 0], d[..., 0], frac[..., 0]
+    geo = contact_geometry(th, l0, d0, f0)
     return ContactOptimum(
+        objective=kind,
         contact_angle_rad=theta,
-        contact_speed_mps=np.where(nan, np.nan, best[..., 0]),
+        contact_speed_mps=np.where(nan, np.nan, _eq1_speed(th, l0, d0, f0, g)),
+        contact_energy_j_kg=np.where(nan, np.nan, contact_energy_j_kg(th, l0, d0, f0, g)),
         l1_m=np.where(nan, np.nan, geo.l1_m),
         l2_m=np.where(nan, np.nan, geo.l2_m),
     )
@@ -369,14 +416,16 @@ def reachable_region(
     contact_fraction: float = DEFAULT_CONTACT_FRACTION,
     speed_factor: float = 1.0,
     contact_speed_mps: float | None = None,
+    taut_margin: float | None = None,
 ) -> ReachableRegion:
     """The reachable design region (§III-A, Fig. 5) on the grid diameters x lengths x wraps.
 
     Each design gets the Eq. 1 speed at its optimal contact angle; the wrap dynamics (with
-    gravity) then run at ``speed_factor`` times that speed, or at ``contact_speed_mps`` when
-    it is given (what the drone can deliver). At the Eq. 1 speed itself (factor 1) no wrap
-    completes: Eq. 1 leaves no speed at the top, and a taut tether over the top needs
-    v^2 >= g l there (``taut_speed_mps``; see ``docs/geometry.md``).
+    gravity) then run at ``speed_factor`` times that speed, at ``taut_margin`` times each
+    design's least taut-wrap speed when it is given (the approach's ``wrap_margin``), or at
+    ``contact_speed_mps`` when that is given (what the drone can deliver). At the Eq. 1
+    speed itself (factor 1) no wrap completes: Eq. 1 leaves no speed at the top, and a taut
+    tether over the top needs v^2 >= g l there (``taut_speed_mps``; see ``docs/geometry.md``).
 
     Args:
         diameters_m: branch diameters, shape (n_d,) [m].
@@ -389,6 +438,7 @@ def reachable_region(
         contact_fraction: share of L on the drone's side of the contact point.
         speed_factor: multiplies the Eq. 1 speed for the wrap dynamics.
         contact_speed_mps: a fixed contact speed instead [m/s].
+        taut_margin: the contact speed over each design's least taut-wrap speed instead.
 
     Returns:
         The :class:`ReachableRegion`.
@@ -412,18 +462,22 @@ def reachable_region(
     th = np.where(valid, theta, 0.0)
     rr = np.broadcast_to(0.5 * dd, shape)
     taut = np.where(valid, wrapping.taut_wrap_speed(rr, l1, nn, th, g), np.inf)
-    if contact_speed_mps is None:
+    if taut_margin is not None:
+        margin = float(_array("taut_margin", taut_margin, strict=True))
+        used = np.where(valid & np.isfinite(taut), margin * taut, np.nan)
+    elif contact_speed_mps is None:
         used = np.where(valid, factor * eq1, np.nan)
     else:
         used = np.full(shape, float(_array("contact_speed_mps", contact_speed_mps, strict=True)))
     time = np.full(shape, np.inf)
     n_full = np.broadcast_to(nn, shape)
-    time[valid] = wrapping.wrap_time_batch(
-        rr[valid],
-        l1[valid],
-        used[valid],
-        n_full[valid],
-        contact_angle_rad=th[valid],
+    run = valid & np.isfinite(used)  # no taut-wrap speed: the rope runs out, no wrap time
+    time[run] = wrapping.wrap_time_batch(
+        rr[run],
+        l1[run],
+        used[run],
+        n_full[run],
+        contact_angle_rad=th[run],
         gravity_mps2=g,
     )
     complete = np.isfinite(time)

@@ -177,9 +177,7 @@ def contact_angle_claim(d: DesignSummary, radius_m: float, command: str) -> Clai
     ok = math.isfinite(d.contact_angle_rad)
     same = ok and abs(d.contact_angle_rad - PAPER_CONTACT_ANGLE_RAD) <= ANGLE_TOL_RAD
     why = (
-        "Eq. 1 read as the weight's energy balance (docs/geometry.md) is concave in θ, so its "
-        f"minimum is an end of [0, π/2]; θ = 0 is cheaper since L1 = {d.l1_m:.3f} m > "
-        f"d/2 = {radius_m:.3f} m"
+        f"the weight's energy at contact is least at θ = {d.contact_angle_rad:.2f} rad here"
         if ok and not same
         else ""
     )
@@ -187,9 +185,11 @@ def contact_angle_claim(d: DesignSummary, radius_m: float, command: str) -> Clai
         key="contact_angle",
         claim="energy-optimal contact angle θ of Eq. 1 (§III-A)",
         paper=f"π/2 = {PAPER_CONTACT_ANGLE_RAD:.3f} rad",
-        ours=f"{_s(d.contact_angle_rad, '.3f', ' rad')} (Eq. 1 speed "
-        f"{_s(d.contact_speed_mps, '.2f', ' m/s')}; at π/2: "
-        f"{_s(d.paper_contact_speed_mps, '.2f', ' m/s')})",
+        ours=f"{_s(d.contact_angle_rad, '.3f', ' rad')}: the weight's energy at contact "
+        f"{_s(d.contact_energy_j_kg, '.2f', ' J/kg')} against "
+        f"{_s(d.min_speed_contact_energy_j_kg, '.2f', ' J/kg')} at the least Eq. 1 speed's "
+        f"θ = {_s(d.min_speed_contact_angle_rad, '.2f', ' rad')}; the twin's approach wraps "
+        "only near π/2 (docs/geometry.md)",
         command=command,
         keys=("contact_angle_rad",),
         status=AGREES if same else DIFFERS,
@@ -198,6 +198,8 @@ def contact_angle_claim(d: DesignSummary, radius_m: float, command: str) -> Clai
             "contact_angle_rad": d.contact_angle_rad,
             "contact_speed_mps": d.contact_speed_mps,
             "paper_contact_speed_mps": d.paper_contact_speed_mps,
+            "contact_energy_j_kg": d.contact_energy_j_kg,
+            "min_speed_contact_angle_rad": d.min_speed_contact_angle_rad,
             "l1_m": d.l1_m,
         },
     )
@@ -206,7 +208,7 @@ def contact_angle_claim(d: DesignSummary, radius_m: float, command: str) -> Clai
 def wrap_time_claim(
     d: DesignSummary,
     radius_m: float,
-    speed_factor: float,
+    wrap_margin: float,
     command: str,
     twin: TwinMissions | None = None,
 ) -> Claim:
@@ -221,7 +223,7 @@ def wrap_time_claim(
     else:
         why = (
             f"ours swings the weight under gravity at θ = {d.contact_angle_rad:.2f} rad and "
-            f"{speed_factor:g}x the Eq. 1 speed (taut over the top); the gravity-free time at "
+            f"{wrap_margin:g}x the least taut-wrap speed; the gravity-free time at "
             f"π/2 and its Eq. 1 speed is {_s(free, '.2f', ' s')} (docs/geometry.md)"
         )
     same_branch = abs(radius_m - PAPER_BRANCH_RADIUS_M) < 1e-9 and d.wraps == PAPER_WRAPS
@@ -237,6 +239,14 @@ def wrap_time_claim(
         "contact_speed_used_mps": d.contact_speed_used_mps,
         "wraps": d.wraps,
     }
+    if twin is not None and twin.seeds and status != AGREES:
+        measured = twin.mean_wrap_time_s
+        near = math.isfinite(measured) and _close(measured, PAPER_WRAP_TIME_S) == AGREES
+        why += (
+            f"; the twin's missions measure {_s(measured, '.2f', ' s')}"
+            + (" (within 10 % of the paper's)" if near else "")
+            + f" on the weight's side the approach flies ({twin.mean_wraps:.2f} turns)"
+        )
     if twin is not None and twin.seeds:
         n = len(twin.seeds)
         ours += (
@@ -440,7 +450,7 @@ def build_claims(
     missions: TwinMissions,
     *,
     radius_m: float,
-    speed_factor: float,
+    wrap_margin: float,
     commands: Commands,
     shipped_scenario: bool = True,
 ) -> tuple[Claim, ...]:
@@ -450,7 +460,7 @@ def build_claims(
     """
     return (
         contact_angle_claim(design, radius_m, commands.design),
-        wrap_time_claim(design, radius_m, speed_factor, commands.design, missions),
+        wrap_time_claim(design, radius_m, wrap_margin, commands.design, missions),
         reward_claim(
             flip["baseline"], flip["policy"], commands.flip, shipped_scenario=shipped_scenario
         ),

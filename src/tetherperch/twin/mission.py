@@ -35,6 +35,7 @@ from tetherperch.approach import ApproachPlan, plan_approach
 from tetherperch.approach.windup import plan_windup, scaled_windup
 from tetherperch.config import Scenario
 from tetherperch.physics.design import design_summary
+from tetherperch.twin.approach_record import FlipStart, flip_start
 from tetherperch.twin.batch import map_seeds
 from tetherperch.twin.control import control_params
 from tetherperch.twin.model import TwinModel, build_model
@@ -58,6 +59,7 @@ __all__ = [
     "MISSION_OUTCOMES",
     "PHASES",
     "MissionRun",
+    "MissionStart",
     "MissionTrack",
     "draw_perturbation",
     "mission_batch",
@@ -66,6 +68,7 @@ __all__ = [
     "mission_seed",
     "monte_carlo",
     "plan_replay",
+    "prepare_mission",
     "replay_plan",
     "summarize_missions",
 ]
@@ -93,6 +96,8 @@ class MissionRun:
     sim_s: float  # simulated time
     wall_s: float  # wall time of the run
     series: Series  # samples at flip.control_rate_hz and the animation's frames
+    start: FlipStart | None = None  # the drone and its rope at the flip start; None: none
+    flip_disarm_s: float = math.nan  # the disarm, since the flip started
 
     @property
     def real_time_factor(self) -> float:
@@ -170,20 +175,23 @@ def _perturbed_track(sc: Scenario, swing: str, p: Perturbation) -> MissionTrack:
 
 def flip_leg(sc: Scenario, at_m: np.ndarray, planned_m: np.ndarray, t0_s: float) -> Track:
     """The way round the branch to the flip start, planned from where the drone is when the
-    wrap hover ends: its distance from the branch axis is then the taut length of its side of
-    the tether, which the fixed plan cannot know (the whip of the wrap pulls the drone down by
-    a varying amount, winding more of its side on). The flip start keeps that distance, level
-    with the branch's bottom (§III-B's start, at the rope the drone has), so the flip starts
-    on a taut tether as in the flip MDP; a flight computer can apply the same rule from the
-    motion capture. Then it holds ``approach.hold_s``. Sampled at ``control.rate_hz``."""
+    wrap hover ends (the whip of the wrap pulls the drone's side of the tether longer by a
+    varying amount, which the fixed plan cannot know). Its rope is taken as taut there and
+    leaving the branch clockwise (flip/dynamics.py): the flip MDP's rope budget
+    l - rc psi of the tether point is kept, and the flip starts with the tether point level
+    with the branch's bottom, where psi = 3 pi / 2, at the free length that budget leaves
+    (§III-B's start, at the rope the drone has), so the flip starts on a taut tether as in
+    the MDP; a flight computer can apply the same rule from the motion capture. Then it
+    holds ``approach.hold_s``. Sampled at ``control.rate_hz``."""
     from tetherperch.approach.trajectory import Quintic, round_the_branch, sample_segments
+    from tetherperch.flip.dynamics import rope_geometry
 
     off = np.array([0.0, 0.0, sc.drone.attach_offset_m])
     rc = sc.branch.radius_m + sc.tether.radius_m
-    side = float(np.linalg.norm((at_m - off)[1:]))
-    # the tether point beside the branch, level with its bottom: the side plus the quarter
-    # turn that unwinds as the leaving point moves from the near side to the bottom
-    reach = math.sqrt(max((side + 0.5 * math.pi * rc) ** 2 - rc**2, 0.0))
+    a = (np.asarray(at_m, dtype=float) - off)[1:]
+    hint = np.array([math.atan2(a[1], a[0]) % (2.0 * math.pi)])
+    budget = float(rope_geometry(a[None, :], hint, rc)[0][0])
+    reach = budget + 1.5 * math.pi * rc  # the free length with the rope leaving the bottom
     flip = np.array([planned_m[0], -reach, -rc]) + off
     arc = round_the_branch(t0_s, sc.approach.to_flip_s, at_m, flip)
     end = arc[-1].t0_s + arc[-1].duration_s
@@ -249,6 +257,8 @@ class _Tally:
     drone_side_m: float = math.nan
     disarm_time_s: float = math.nan
     flip_energy_j: float = 0.0
+    start: FlipStart | None = None
+    flip_disarm_s: float = math.nan
 
 
 def _fly(f: Flight, mt: MissionTrack, command, replay: bool, tally: _Tally) -> Outcome:
@@ -271,16 +281,47 @@ def _fly(f: Flight, mt: MissionTrack, command, replay: bool, tally: _Tally) -> O
         outcome, t_flip = fly_to_flip(f, leg), leg.end_s
     if outcome is not None:
         return outcome
-    # the rope on the drone's side is measured, not known: the disarm test asks for the
-    # drone hanging under the branch (phases.fly_flip, target None)
+    # the disarm test: the MDP's rest point for the rope the drone has (phases.rest_target)
     tally.drone_side_m = sim.drone_side_m()
+    tally.start = flip_start(f)
     probe = SlipProbe(sim)
-    flip = fly_flip(f, command, None, probe, spare_wrap_m(sc, app.wound_turns))
+    flip = fly_flip(f, command, probe, spare_wrap_m(sc, app.wound_turns))
     tally.flip_energy_j = flip.energy_j
+    tally.flip_disarm_s = flip.disarm_time_s
     tally.disarm_time_s = t_flip + flip.disarm_time_s
     if flip.outcome is not None:
         return flip.outcome
     return hang(f, probe, flip.roll_setpoint_rad).outcome
+
+
+def _flight(
+    sc: Scenario, mt: MissionTrack, pert: Perturbation, seed: int, frame_rate_hz: float, tm=None
+) -> Flight:
+    """A fresh twin placed at the track's start, with the run's recorder and noise."""
+    from tetherperch.twin.sim import TwinSim
+
+    sim = TwinSim(sc, tm or _model(sc))
+    sim.place(mt.pos_m[0])
+    rec = Recorder(frame_rate_hz)
+    return Flight(sim, sc, control_params(sc), rec, np.random.default_rng(seed), pert)
+
+
+@dataclass(frozen=True)
+class MissionStart:
+    """A perturbed mission ready to fly: its twin, what the drone is sent, its plan."""
+
+    flight: Flight
+    track: MissionTrack
+    plan: ApproachPlan
+
+
+def prepare_mission(sc: Scenario, swing: str, seed: int) -> MissionStart:
+    """Mission ``seed``'s twin, perturbed as :func:`mission_run` perturbs it, not flown yet
+    (twin/approach_record.py flies its first phases)."""
+    plan = _nominal_plan(sc, swing)
+    pert = draw_perturbation(sc, seed, plan)
+    mt = _perturbed_track(sc, swing, pert)
+    return MissionStart(_flight(sc, mt, pert, seed, 0.0), mt, plan)
 
 
 def mission_run(
@@ -310,8 +351,6 @@ def mission_run(
             (``controller`` unused), no perturbation.
         frames: keep the animation's frames (``FRAME_RATE_HZ``).
     """
-    from tetherperch.twin.sim import TwinSim
-
     t_wall = time.perf_counter()
     command = controller
     if replay is not None:
@@ -320,11 +359,8 @@ def mission_run(
     else:
         pert = draw_perturbation(sc, seed, _nominal_plan(sc, swing)) if perturb else Perturbation()
         mt = _perturbed_track(sc, swing, pert)
-    tm = tm or _model(sc)
-    sim = TwinSim(sc, tm)
-    sim.place(mt.pos_m[0])
-    rec = Recorder(FRAME_RATE_HZ if frames else 0.0)
-    f = Flight(sim, sc, control_params(sc), rec, np.random.default_rng(seed), pert)
+    f = _flight(sc, mt, pert, seed, FRAME_RATE_HZ if frames else 0.0, tm)
+    sim, rec, tm = f.sim, f.rec, f.sim.tm
     tally = _Tally()
     outcome = _fly(f, mt, command, replay is not None, tally)
     return MissionRun(
@@ -343,6 +379,8 @@ def mission_run(
         sim_s=sim.time_s,
         wall_s=time.perf_counter() - t_wall,
         series=rec.series(tm.model.nq, len(tm.segment_bodies) + 1),
+        start=tally.start,
+        flip_disarm_s=tally.flip_disarm_s,
     )
 
 
@@ -370,11 +408,33 @@ def mission_row(r: MissionRun) -> dict:
         "contact_time_s": r.contact_time_s,
         "drone_side_m": r.drone_side_m,
         "disarm_time_s": r.disarm_time_s,
+        "flip_disarm_s": r.flip_disarm_s,
         "flip_energy_j": r.flip_energy_j,
         "max_penetration_m": r.max_penetration_m,
         "sim_s": r.sim_s,
         "wall_s": r.wall_s,
+        **_start_columns(r.start),
     }
+
+
+#: The flip start's columns of a mission row (nan where the run ended before it).
+START_COLUMNS = (
+    "start_y_m",
+    "start_z_m",
+    "start_vy_mps",
+    "start_vz_mps",
+    "start_roll_rad",
+    "start_leave_angle_rad",
+    "start_winding",
+    "start_slack_m",
+)
+
+
+def _start_columns(s: FlipStart | None) -> dict[str, float]:
+    if s is None:
+        return dict.fromkeys(START_COLUMNS, math.nan)
+    values = (*s.pos_m, *s.vel_mps, s.roll_rad, s.leave_angle_rad, float(s.winding), s.slack_m)
+    return dict(zip(START_COLUMNS, values, strict=True))
 
 
 def mission_seed(

@@ -5,10 +5,10 @@ The tether starts wrapped on the branch as the wrap phase leaves it (§III-A,
 the bottom of the branch, winds counter-clockwise seen from +x (the weight's sense of
 rotation when it swung under and over the branch) on a helix whose turns lie side by side
 along x, and leaves the branch's -y side with the weight hanging below. The drone holds its
-position at the flip start (-L_free, 0) (DESIGN.md) for a moment, then flies the flip and
-the hang of twin/phases.py with the controller under test and the missions' disarm test
-(the drone under the branch's -y side, roll near pi, slow; docs/twin.md says why not the
-flip MDP's rest point). Outcomes: :data:`~tetherperch.twin.outcome.PERCH_OUTCOMES`.
+position at the flip MDP's start (the tether point level with the branch's bottom, L_free
+beside it) for a moment, then flies the flip and the hang of twin/phases.py with the
+controller under test and the MDP's disarm test (near the MDP's rest point for the rope the
+drone has, roll near pi, slow). Outcomes: :data:`~tetherperch.twin.outcome.PERCH_OUTCOMES`.
 """
 
 from __future__ import annotations
@@ -100,7 +100,7 @@ def perch_run(
     flip, t_flip = None, sim.time_s
     if outcome is None:
         probe = SlipProbe(sim)
-        flip = fly_flip(f, controller, None, probe, spare_wrap_m(sc, phi / (2 * math.pi)))
+        flip = fly_flip(f, controller, probe, spare_wrap_m(sc, phi / (2 * math.pi)))
         outcome = flip.outcome
         if outcome is None:
             outcome = hang(f, probe, flip.roll_setpoint_rad).outcome

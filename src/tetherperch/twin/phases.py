@@ -27,7 +27,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tetherperch.config import Scenario
-from tetherperch.flip.dynamics import inverted_and_slow, next_setpoint
+from tetherperch.flip.dynamics import (
+    inverted_and_slow,
+    make_state,
+    next_setpoint,
+    rest_position,
+)
 from tetherperch.twin import rope
 from tetherperch.twin.control import ControlParams, attitude_thrusts, position_thrusts, roll_rot
 from tetherperch.twin.outcome import Outcome
@@ -47,6 +52,7 @@ __all__ = [
     "fly_flip",
     "fly_to_flip",
     "hang",
+    "rest_target",
 ]
 
 #: Capsules this close to the branch surface count as its wrapped part when telling the
@@ -368,16 +374,20 @@ def _observation(f: Flight, core, roll: float) -> np.ndarray:
     return np.clip(obs, core.obs_low, core.obs_high).astype(np.float32)
 
 
-def _arrived(f: Flight, core, target: np.ndarray | None, roll: float) -> bool:
-    """The MDP's disarm test: near the rest point (or, with ``target`` None, under the
-    branch's -y side), roll near pi, slow."""
-    fl = f.sc.flip
+def rest_target(f: Flight, core) -> np.ndarray:
+    """(2,) the flip MDP's rest point (y, z) for the rope the drone has now: the MDP's rope
+    budget of its tether point (:func:`~tetherperch.flip.dynamics.make_state`), hung from the
+    branch's +y side (:func:`~tetherperch.flip.dynamics.rest_position`)."""
+    pos, _, rot, _ = f.sim.drone()
+    state = make_state(core.params, [[pos[1], pos[2]]], roll_rad=[roll_rad(rot)])
+    return rest_position(core.params, state.rope_budget_m)[0]
+
+
+def _arrived(f: Flight, core, target: np.ndarray, roll: float) -> bool:
+    """The MDP's disarm test (§III-B): near its rest point, roll near pi, slow."""
     pos, vel, _, _ = f.sim.drone()
-    if target is not None:
-        near = math.hypot(pos[1] - target[0], pos[2] - target[1]) < fl.success_position_tolerance_m
-    else:
-        under = abs(pos[1] + f.sc.branch.radius_m) < fl.success_position_tolerance_m
-        near = under and pos[2] < -0.5 * fl.start_distance_fraction * f.sc.tether.length_m
+    tol = f.sc.flip.success_position_tolerance_m
+    near = math.hypot(pos[1] - target[0], pos[2] - target[1]) < tol
     speed = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
     return near and bool(inverted_and_slow(core.params, roll, speed))
 
@@ -385,21 +395,17 @@ def _arrived(f: Flight, core, target: np.ndarray | None, roll: float) -> bool:
 def fly_flip(
     f: Flight,
     command: Callable[[np.ndarray], float] | FlipSchedule,
-    target: np.ndarray | None,
     probe: SlipProbe,
     slide_limit_m: float,
 ) -> FlipResult:
-    """Flip from the drone held at the flip start until the disarm test.
+    """Flip from the drone held at the flip start until the disarm test: the MDP's, against
+    the rest point of the rope the drone has at the start (:func:`rest_target`).
 
     Args:
         f: the run's flight.
         command: the controller (``obs (1, 5) -> action (1, 1)`` in [-1, 1]; its ``reset``
             is called), or a :class:`FlipSchedule` flown open loop that disarms when its
             rows end (the replay of a flight plan's flip rows).
-        target: (2,) the hanging rest point (y, z) the disarm test measures against; None:
-            the rope on the drone's side is not known (a flown wrap), and the test asks for
-            the drone under the branch's -y side: within the MDP's position tolerance of
-            y = -r and more than L_free / 2 below the axis.
         probe: measures the wound rope's slide.
         slide_limit_m: how far it may slide during the flip before it is a slip: the first
             pull of the swing under settles the turns by a few centimetres, and a wrap holds
@@ -412,6 +418,7 @@ def fly_flip(
     sim, fl = f.sim, f.sc.flip
     f.set_timestep(f.sc.twin.timestep_s)
     core = FlipCore(f.sc, 1)
+    target = rest_target(f, core)
     schedule = command if isinstance(command, FlipSchedule) else None
     if schedule is None and hasattr(command, "reset"):
         command.reset(1)

@@ -95,7 +95,7 @@ def penetration_m(centres: np.ndarray, branch_radius_m: float, branch_length_m: 
     return float(np.max(np.where(inside_x, branch_radius_m - dist, -np.inf)))
 
 
-def wrapped_rope_nodes(sc: Scenario, turns_extra: int | None = None) -> tuple[np.ndarray, float]:
+def wrapped_rope_nodes(sc: Scenario) -> tuple[np.ndarray, float]:
     """Node positions of the rope wrapped on the branch, (N + 1, 3), and the wrap angle.
 
     Node 0 is the tether point of a drone upright at the flip start; node N the weight's
@@ -104,16 +104,17 @@ def wrapped_rope_nodes(sc: Scenario, turns_extra: int | None = None) -> tuple[np
     R = sqrt((r_c + c)^2 + (l_max / 2)^2) (r_c: branch plus rope radius, c a 1 mm clearance,
     l_max its longest capsule), so that each straight capsule's middle, the point nearest
     the axis, lies at least c outside the branch. The helix turns from the bottom of the
-    branch through 3 pi / 2 (to the -y side, where the rope leaves straight down) plus
-    ``turns_extra`` full turns (default: as many as leave at least the last capsule, with
-    the weight at its end, hanging). Its pitch keeps neighbouring turns two rope diameters
-    apart.
+    branch counter-clockwise as far as the rope goes while its end stays in the lower
+    quarter on the -y side (polar angle pi to 3 pi / 2 in its last turn), so that the
+    capsules left over and the weight hang straight down clear of the branch: at least
+    3 pi / 2, as much rope wound as the flip start leaves. Its pitch keeps neighbouring turns
+    two rope diameters apart.
 
     Returns:
         (nodes (N + 1, 3) [m], wrapped angle phi [rad]).
 
     Raises:
-        ValueError: the tether is too short to wind 3 pi / 2 and hang the weight.
+        ValueError: the tether is too short to wind 3 pi / 2.
     """
     from tetherperch.twin.model import segment_lengths_m
 
@@ -125,28 +126,28 @@ def wrapped_rope_nodes(sc: Scenario, turns_extra: int | None = None) -> tuple[np
     k0 = int(np.argmin(np.abs(arc - free_want)))  # the node at the bottom of the branch
     free = float(arc[k0])
     rc = sc.branch.radius_m + t.radius_m + _CLEARANCE_M
-    wound = lengths[k0 : n - 1]  # the last capsule hangs the weight
+    wound = lengths[k0:]  # may all lie on the helix, the weight's capsule too
     big_r = math.hypot(rc, 0.5 * float(wound.max())) if wound.size else rc
     chord = 2.0 * np.arcsin(0.5 * wound / big_r)  # angle each capsule spans on the helix
     turned = np.cumsum(chord)
-    if turns_extra is None:
-        turns_extra = (
-            math.floor((turned[-1] - 1.5 * math.pi) / (2.0 * math.pi)) if wound.size else -1
-        )
-    phi_total = 1.5 * math.pi + 2.0 * math.pi * turns_extra
-    if turns_extra < 0 or not wound.size or turned[-1] < phi_total - 1e-9:
-        need = free + 1.5 * math.pi * big_r + lengths[-1]
+    # the end in [pi, 3 pi / 2) of the last turn the rope reaches (angles from +y)
+    end_max = -0.5 * math.pi + (float(turned[-1]) if wound.size else 0.0)
+    lo = math.pi + 2.0 * math.pi * math.floor((end_max - math.pi) / (2.0 * math.pi))
+    end = min(end_max, lo + 0.5 * math.pi)
+    if not wound.size or lo < math.pi - 1e-9:
+        need = free + 1.5 * math.pi * big_r
         raise ValueError(
-            f"tether.length_m = {t.length_m!r}: too short to wind the start wrap and hang "
-            f"the weight (needs about {need:.3f} m)"
+            f"tether.length_m = {t.length_m!r}: too short to wind the start wrap "
+            f"(needs about {need:.3f} m)"
         )
     pitch = 4.0 * t.radius_m + 2.0 * _CLEARANCE_M  # x advance per turn
     # level run to the bottom of the helix, ending at y = 0
     nodes = [np.array([0.0, arc[i] - free, -big_r]) for i in range(k0 + 1)]
-    # the helix, capsule by capsule, while it stays within phi_total
+    # the helix, capsule by capsule, while it stays within the end (its chords are shorter
+    # than the quarter turn of the window, so the last node lies in it)
     psi = -0.5 * math.pi
     for c in chord:
-        if psi + c > -0.5 * math.pi + phi_total + 1e-9:
+        if psi + c > end + 1e-9:
             break
         psi += c
         x = pitch * (psi + 0.5 * math.pi) / (2.0 * math.pi)
