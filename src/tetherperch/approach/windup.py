@@ -217,13 +217,8 @@ def _search(
     found = crossed & ~early
     # the drone is at the aimed point: its side is straight from the contact point (Fig. 3)
     out["l1"] = np.where(crossed, length - side, np.nan)
-    d1 = -0.5 * accel * t1**2
-    v1 = -accel * t1
-    d2 = v1 * t2 + 0.5 * accel * t2**2
-    v2 = v1 + accel * t2
-    d3 = v2 * t3 - 0.5 * accel * t3**2
     start = offset
-    end_y = offset + d1 + d2 + d3
+    end_y = offset + _line(e2, t1, t2, accel)[0]  # at rest there
     # the least taut-wrap speed for each contact (one scalar ODE bound per contact), over
     # tether.wraps turns or as many whole turns as the weight's side holds, if fewer
     # (one ODE each: only for plans near the limits, the rest can neither win nor seed)
