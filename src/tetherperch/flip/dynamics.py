@@ -214,6 +214,14 @@ def _tangent_angle_into(ay, az, theta, r, r2, d2, line, psi) -> None:
     psi += theta
 
 
+def _attach_into(py, pz, s, c, off, ay, az) -> None:
+    """The attachment point A = p + off (s, -c) (body z is (-s, c)) into ``ay``, ``az``."""
+    np.multiply(s, off, out=ay)
+    ay += py
+    np.multiply(c, -off, out=az)
+    az += pz
+
+
 def _rope_into(ay, az, theta, r, r2, d2, raw, g, psi, gy, gz) -> None:
     """rope in place: updates theta (unwrapped polar angle of A) and writes g, psi, grad."""
     _tangent_angle_into(ay, az, theta, r, r2, d2, g, psi)  # g holds the straight length l
@@ -411,10 +419,7 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
     gain, r2 = p.roll_lag_gain, r * r
     # Gradient at the current point A = p + off (s, -c), for the first projection (RATTLE
     # uses the old one).
-    np.multiply(s, off, out=t1)
-    t1 += py
-    np.multiply(c, -off, out=t2)
-    t2 += pz
+    _attach_into(py, pz, s, c, off, t1, t2)
     _rope_into(t1, t2, theta, r, r2, lsq, raw, g, psi, ny, nz)
     # Armed: the policy moves the set-point. Disarmed: the body swings to hang below its
     # attachment point (body z along the rope, away from the branch), through the same lag.
@@ -466,10 +471,7 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
         np.multiply(vz, dt, out=qz)
         qz += pz
         # Rope at the attachment point A = q + off (s, -c): g = l - r psi and its gradient.
-        np.multiply(s, off, out=t1)
-        t1 += qy
-        np.multiply(c, -off, out=t2)
-        t2 += qz
+        _attach_into(qy, qz, s, c, off, t1, t2)
         _rope_into(t1, t2, theta, r, r2, lsq, raw, g, psi, gy, gz)
         # Unilateral rope, position: q -= mu n_old, mu = max(g - budget, 0) / (grad . n_old).
         g -= budget
@@ -506,10 +508,7 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
         impulse += vn
     # The tangent angle at the final (projected) point, so that the free length budget + r psi
     # is the state's own (the loop's psi is the unprojected point's).
-    np.multiply(s, off, out=t1)
-    t1 += py
-    np.multiply(c, -off, out=t2)
-    t2 += pz
+    _attach_into(py, pz, s, c, off, t1, t2)
     _tangent_angle_into(t1, t2, theta, r, r2, lsq, raw, psi)
     return replace(
         state,
