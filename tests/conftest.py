@@ -24,7 +24,7 @@ SHORT_MISSION = (
     "twin.hang_s=1.0",
     "approach.hold_s=0.3",
     "approach.wrap_wait_factor=1.0",
-    "approach.to_flip_s=1.5",
+    "approach.to_flip_s=1.6",  # 1.5 s asks 0.621 rad of tilt, past drone.max_tilt_rad
 )
 SHORT_MISSION_ARGS: tuple[str, ...] = tuple(x for kv in SHORT_MISSION for x in ("--set", kv))
 
@@ -104,3 +104,73 @@ def run_cli_in_process(*args: str, cwd: Path | None = None, timeout: float = 300
 def cli():
     """The CLI runner: ``main`` in this interpreter (:func:`run_cli_in_process`)."""
     return run_cli_in_process
+
+
+# ---------------------------------------------------------------------------- atomic writes
+
+#: Files that are not written whole by design (docs/security.md): the advisory lock, the
+#: sweep's fsynced append log, TensorBoard's event files.
+APPEND_ONLY = (".tetherperch.lock", "results.csv", "events.out.tfevents")
+
+_AUDIT: list[tuple[str, tuple]] | None = None
+
+
+def _absolute(path):
+    """A path as absolute at the moment of the event (a command may run in another cwd)."""
+    return os.path.abspath(os.fsdecode(path)) if isinstance(path, str | bytes) else path
+
+
+def _audit(event: str, args: tuple) -> None:
+    if _AUDIT is not None and event == "open":  # (path, mode, flags)
+        _AUDIT.append((event, (_absolute(args[0]), *args[1:])))
+    elif _AUDIT is not None and event == "os.rename":  # (src, dst, src_dir_fd, dst_dir_fd)
+        _AUDIT.append((event, (_absolute(args[0]), _absolute(args[1]), *args[2:])))
+
+
+sys.addaudithook(_audit)  # inert unless a test records (there is no removing a hook)
+
+
+def _writes(mode, flags) -> bool:
+    if isinstance(mode, str):
+        return any(c in mode for c in "wax+")
+    return bool(flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT | os.O_TRUNC | os.O_APPEND))
+
+
+@dataclass
+class WriteAudit:
+    """What a test's in-process CLI runs opened for writing and renamed, from the audit
+    hooks of ``open`` and ``os.replace`` (C writers - torch.onnx, safetensors - show only as
+    the rename that puts their file in place)."""
+
+    events: list
+
+    def check(self, out: Path) -> list[Path]:
+        """Assert that every file under ``out`` went to a temporary name first and was put in
+        place by a rename (of itself or of a folder above it), that nothing opened a final
+        name for writing, and that no temporary file is left. Returns the files checked."""
+        out = Path(out).resolve()
+        placed = {Path(os.fsdecode(a[1])).resolve() for e, a in self.events if e == "os.rename"}
+        for e, a in self.events:
+            if e != "open" or not isinstance(a[0], str):
+                continue
+            p = Path(a[0]).resolve()
+            if out in p.parents and _writes(a[1], a[2]) and not p.name.startswith("."):
+                assert any(x in p.name for x in APPEND_ONLY), f"{p} opened for writing in place"
+        files = [p for p in out.rglob("*") if p.is_file()]
+        for p in files:
+            assert ".tmp" not in p.name, f"{p}: a temporary file left behind"
+            if any(x in p.name for x in APPEND_ONLY):
+                continue
+            assert {p, *p.parents} & placed, f"{p} was not renamed into place"
+        return files
+
+
+@pytest.fixture()
+def write_audit():
+    """Record the file writes of this test's in-process CLI runs (:class:`WriteAudit`)."""
+    global _AUDIT
+    _AUDIT = []
+    try:
+        yield WriteAudit(_AUDIT)
+    finally:
+        _AUDIT = None

@@ -98,7 +98,9 @@ def test_energy_json_keys_and_values(cli, tmp_path) -> None:
         "break_even_perch_share",
     ):
         assert isinstance(d[key], float)
-    assert 0.10 <= d["flight_time_loss"] <= 0.14
+    # the kit's own mass, (0.15 kg + 1.6 m x 6 g/m) / 1.2 kg = 13.3 %: P ~ m^1.5
+    assert d["added_mass_fraction"] == pytest.approx(0.1596 / 1.2)
+    assert d["flight_time_loss"] == pytest.approx(1 - (1 + 0.1596 / 1.2) ** -1.5)
     assert d["flight_time_kit_s"] < d["flight_time_free_s"]
     assert (tmp_path / "energy_operating_time.png").stat().st_size > 10_000
 
@@ -108,6 +110,8 @@ def test_energy_added_mass_fraction(cli) -> None:
     assert none["flight_time_loss"] == pytest.approx(0.0, abs=1e-12)
     twice = cli("energy", "--json", "--added-mass-fraction", "0.16").json()
     assert twice["flight_time_loss"] > cli("energy", "--json").json()["flight_time_loss"]
+    paper = cli("energy", "--json", "--added-mass-fraction", "0.08").json()
+    assert paper["flight_time_loss"] == pytest.approx(1 - 1.08**-1.5)  # §III-C's 8 %: 10.9 %
     for bad in ("-0.1", "nan", "inf"):
         _assert_one_line_error(cli("energy", "--added-mass-fraction", bad), "--added-mass-fraction")
     run = cli("energy", "--added-mass-fraction", "lots")

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 
+import pytest
 
-def test_demo_writes_every_stage(cli, tmp_path) -> None:
+
+def test_demo_writes_every_stage(cli, tmp_path, write_audit) -> None:
     """The twin mission is left out here (--missions 0, 40-140 s; the suite flies whole
     missions in tests/test_twin_mission.py and tests/test_twin_replay.py), and the summary's
     mission lines are checked on stand-in rows below. No --out: the default folder in the
@@ -13,6 +15,7 @@ def test_demo_writes_every_stage(cli, tmp_path) -> None:
     out = tmp_path / "tetherperch-out"
     run = cli("demo", "--episodes", "20", "--missions", "0", cwd=tmp_path)
     assert run.code == 0, run.stderr
+    write_audit.check(out)  # every file to a temporary name, then renamed (docs/security.md)
     assert str(out.resolve()) in run.stdout  # the path of its outputs
     # ends with the report's path
     assert run.stdout.splitlines()[-1] == f"report: {(out / 'report.md').resolve()}"
@@ -27,7 +30,8 @@ def test_demo_writes_every_stage(cli, tmp_path) -> None:
     for key, stage in summary.items():
         assert json.loads((out / f"{key}.json").read_text()) == stage
     assert summary["design"]["wraps_to_hold"] == 2
-    assert 0.10 <= summary["energy"]["flight_time_loss"] <= 0.14
+    # the kit's own 13.3 % (docs/assumptions.md): 1 - 1.133^-1.5
+    assert summary["energy"]["flight_time_loss"] == pytest.approx(1 - (1 + 0.1596 / 1.2) ** -1.5)
     for name in ("baseline", "policy"):
         assert summary["flip"][name]["episodes"] == 20
         assert summary["flip"][name]["reward_weights"] == [0.2, 0.8]  # scored alike
@@ -36,10 +40,16 @@ def test_demo_writes_every_stage(cli, tmp_path) -> None:
     # the report reuses the stages' results: its numbers are theirs
     claims = {c["key"]: c for c in summary["report"]["claims"]}
     assert claims["wrap_time"]["values"]["wrap_time_s"] == summary["design"]["wrap_time_s"]
-    assert (
-        claims["break_even"]["values"]["break_even_perch_share"]
-        == (summary["energy"]["break_even_perch_share"])
+    # §III-C's claims are checked at the paper's own 8 % (docs/assumptions.md), the energy
+    # stage flies the kit's 13.3 %: the report's break-even is energy's at 0.08
+    from tetherperch.config import load_scenario
+    from tetherperch.physics.energy import energy_budget
+
+    paper = energy_budget(load_scenario(), 0.08)
+    assert claims["break_even"]["values"]["break_even_perch_share"] == pytest.approx(
+        paper.break_even_perch_share, rel=1e-12
     )
+    assert summary["energy"]["break_even_perch_share"] > paper.break_even_perch_share
     ratio = summary["flip"]["policy"]["mean_return"] / summary["flip"]["baseline"]["mean_return"]
     assert claims["reward_ratio"]["values"]["mean_return_ratio"] == ratio
     md = (out / "report.md").read_text()

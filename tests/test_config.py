@@ -156,7 +156,7 @@ def test_malformed_and_missing_files(tmp_path) -> None:
 def test_drone_mass_accepted_iff_finite_and_positive(x: float) -> None:
     sc = Scenario()
     candidate = Scenario(drone=type(sc.drone)(mass_kg=x))
-    ok = math.isfinite(x) and x > 0
+    ok = math.isfinite(x) and 0 < x <= 100.0  # drone.mass_kg's bounds
     if ok:
         assert validate(candidate).drone.mass_kg == x
     else:

@@ -9,6 +9,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
+from tetherperch.config import ConfigError
 from tetherperch.physics import wrapping
 from tetherperch.physics.design import DesignSummary, design_summary
 from tetherperch.physics.tether import reachable_region
@@ -97,8 +98,11 @@ def test_to_dict_is_json(paper):
 def test_summary_follows_the_scenario(paper):
     heavy = design_summary(paper.with_values(drone={"mass_kg": 20.0}))
     assert heavy.wraps_to_hold > design_summary(paper).wraps_to_hold
-    slick = design_summary(paper.with_values(tether={"friction_coefficient": 0.0}))
-    assert slick.wraps_to_hold == -1 and not slick.holds
+    # Barely any friction: ln 8 / (2 pi 1e-7) = 3.3e6 wraps, past MAX_WRAPS_TO_HOLD (1e6).
+    assert design_summary(paper.with_values(tether={"friction_coefficient": 1e-6})).wraps_to_hold
+    assert design_summary(
+        paper.with_values(tether={"friction_coefficient": 1e-6})
+    ).wraps_to_hold == math.ceil(math.log(8.0) / (2.0 * math.pi * 1e-6))
     long = design_summary(paper.with_values(tether={"length_m": 2.4}))
     assert long.l1_m == pytest.approx(1.2) and long.free_length_after_wraps_m > 0.5
 
@@ -121,3 +125,16 @@ def test_figures_write_pngs(tmp_path):
     _png(plot_fig3_geometry(tmp_path / "sub" / "fig3.png"))
     with pytest.raises(ValueError, match="times"):
         plot_wrap_time(d, n, t.T, tmp_path / "bad.png")
+
+
+@pytest.mark.parametrize("mu", [0.0, 1e-300, 1e-7])
+def test_no_number_of_wraps_holds_is_an_error_not_a_number(paper, mu):
+    # mu = 0 reported -1 and mu = 1e-300 int64's minimum (issue 18): no integer is the answer.
+    sc = paper.with_values(tether={"friction_coefficient": mu})
+    with pytest.raises(ConfigError, match=r"tether\.friction_coefficient = .*no number of wraps"):
+        design_summary(sc)
+
+
+def test_no_friction_is_fine_when_the_weight_outweighs_the_drone(paper):
+    sc = paper.with_values(tether={"friction_coefficient": 0.0}, drone={"mass_kg": 0.12})
+    assert design_summary(sc).wraps_to_hold == 1

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tetherperch.config import Scenario
+from tetherperch.errors import UserError
 from tetherperch.physics.energy import (
     break_even_perch_share,
     electrical_power_w,
@@ -49,7 +50,7 @@ def test_usable_energy_of_4s_1500mah(paper: Scenario) -> None:
 
 
 def test_paper_claims_flight_time_loss_and_break_even(paper: Scenario) -> None:
-    b = energy_budget(paper)
+    b = energy_budget(paper, paper.energy.added_mass_fraction)  # §III-C's 8 %
     assert b.added_mass_fraction == 0.08
     assert 0.10 <= b.flight_time_loss <= 0.14  # paper: about 12 %
     assert 0.10 <= b.break_even_perch_share <= 0.14  # paper: at least 12 %
@@ -86,3 +87,35 @@ def test_operating_time_without_kit_is_flight_time(paper: Scenario) -> None:
     assert float(operating_time_s(paper, 0.0, 0.0, perches=0)) == pytest.approx(
         float(flight_time_s(paper))
     )
+
+
+def test_added_mass_is_the_kit_by_default(paper: Scenario) -> None:
+    # (0.15 kg weight + 1.6 m x 6 g/m of rope) / 1.2 kg = 13.3 %, not §III-C's 8 %
+    b = energy_budget(paper)
+    assert b.added_mass_fraction == pytest.approx(0.1596 / 1.2)
+    assert b.added_mass_kg == pytest.approx(0.1596)
+    assert b.flight_time_loss == pytest.approx(1 - (1 + 0.1596 / 1.2) ** -1.5)
+
+
+def test_a_heavier_weight_costs_flight_time(paper: Scenario) -> None:
+    # a heavier weight used to leave the budget unchanged (a fixed 8 %)
+    heavy = paper.with_values(tether={"weight_mass_max_kg": 1.0, "weight_mass_kg": 1.0})
+    b = energy_budget(heavy)
+    assert b.added_mass_kg == pytest.approx(1.0096)
+    assert b.flight_time_kit_s < energy_budget(paper).flight_time_kit_s
+    # the override still wins over the kit; 5 kg on 32 N of thrust cannot fly at all
+    with pytest.raises(UserError, match="cannot lift"):
+        energy_budget(heavy.with_values(tether={"weight_mass_max_kg": 5.0, "weight_mass_kg": 5.0}))
+    assert energy_budget(heavy, 0.08).flight_time_loss == pytest.approx(1 - 1.08**-1.5)
+
+
+def test_a_drone_that_cannot_hover_is_refused(paper: Scenario) -> None:
+    # 4 x 0.5 N = 2 N of thrust for 1.36 kg x 9.81 = 13.3 N: no flight time exists
+    weak = paper.with_values(drone={"max_thrust_per_rotor_n": 0.5})
+    with pytest.raises(UserError, match=r"drone\.max_thrust_per_rotor_n = 0\.5: full thrust 2 N"):
+        energy_budget(weak)
+    # 4 x 3.3 N = 13.2 N lifts the bare drone (11.8 N) but not with the kit (13.3 N)
+    marginal = paper.with_values(drone={"max_thrust_per_rotor_n": 3.3})
+    with pytest.raises(UserError, match=r"13\.3 N"):
+        energy_budget(marginal)
+    assert energy_budget(marginal, 0.0).flight_time_loss == pytest.approx(0.0)

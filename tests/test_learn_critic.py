@@ -108,14 +108,16 @@ def test_actor_reads_the_observation_only_and_the_critic_all(asym_model) -> None
 def test_asymmetric_policy_trains_loads_and_exports(tmp_path) -> None:
     from test_learn_train import TINY
     from tetherperch.learn.export import export_onnx, onnx_actions
-    from tetherperch.learn.policy import PolicyController, load_sac
+    from tetherperch.learn.policy import PolicyController, load_actor
     from tetherperch.learn.train import train
 
     sc = load_scenario("paper", sets=[*TINY, "learn.critic_state=1"])
     res = train(sc, tmp_path / "run", timesteps=600, seed=1, progress=False, tensorboard=False)
-    model = load_sac(res.best_path)
-    assert model.observation_space.shape == (5 + len(CRITIC_NAMES),)
+    actor = load_actor(res.best_path)  # trained on (5 + 13,), it flies on the 5
+    assert actor.meta.hidden_units == (16, 16) and actor.obs_dim == 5
     ctrl = PolicyController.load(res.best_path)
     obs = np.random.default_rng(2).uniform(-1, 1, (32, 5)).astype(np.float32)
-    path = export_onnx(model.policy.actor, tmp_path / "a.onnx")
+    longer = np.hstack([obs, np.ones((32, len(CRITIC_NAMES)), dtype=np.float32)])
+    assert np.array_equal(ctrl(obs), ctrl(longer))
+    path = export_onnx(actor, tmp_path / "a.onnx")
     assert np.max(np.abs(onnx_actions(path, obs) - ctrl(obs))) <= 1e-5

@@ -85,14 +85,13 @@ def test_flip_both_json(cli, tmp_path) -> None:
 
 def test_onnx_matches_torch(tmp_path) -> None:
     from tetherperch.learn.export import export_onnx, onnx_actions
-    from tetherperch.learn.policy import PolicyController, load_sac
+    from tetherperch.learn.policy import PolicyController, load_actor
 
-    model = load_sac(None)
-    path = export_onnx(model.policy.actor, tmp_path / "flip.onnx")
+    actor = load_actor(None)
+    path = export_onnx(actor, tmp_path / "flip.onnx")
     rng = np.random.default_rng(1)
-    obs = rng.uniform(model.observation_space.low[:5], model.observation_space.high[:5], (512, 5))
-    obs = obs.astype(np.float32)
-    torch_a = PolicyController(model.policy.actor)(obs)
+    obs = rng.uniform(actor.meta.obs_low, actor.meta.obs_high, (512, 5)).astype(np.float32)
+    torch_a = PolicyController(actor)(obs)
     onnx_a = onnx_actions(path, obs)
     assert onnx_a.shape == (512, 1)
     assert np.max(np.abs(onnx_a - torch_a)) <= 1e-5
@@ -102,10 +101,10 @@ def test_bad_policy_paths(cli, tmp_path) -> None:
     from tetherperch.learn.policy import PolicyController
 
     with pytest.raises(UserError, match="no such file"):
-        PolicyController.load(tmp_path / "missing.zip")
+        PolicyController.load(tmp_path / "missing.safetensors")
     junk = tmp_path / "junk.zip"
     junk.write_bytes(b"not a zip at all")
-    with pytest.raises(UserError, match="cannot load"):
+    with pytest.raises(UserError, match="unpickles code when opened, so it is not read"):
         PolicyController.load(junk)
     r = cli("flip", "--controller", f"policy:{junk}", "--episodes", "2")
     assert r.code == 2 and "Traceback" not in r.stderr

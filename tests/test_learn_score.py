@@ -67,7 +67,7 @@ def test_nan_counts_as_missed() -> None:
 
 
 class _FakeModel:
-    """What EvalCallback reads of a SAC model: an actor, a logger, save()."""
+    """What EvalCallback reads of a SAC model: an actor, a logger; save() counts the keeps."""
 
     def __init__(self) -> None:
         from stable_baselines3.common.logger import configure
@@ -99,10 +99,11 @@ def _callback(monkeypatch, small, large, confirm_episodes=500):
     monkeypatch.setattr(
         "tetherperch.learn.policy.PolicyController.from_model", lambda model: "policy"
     )
+    model = _FakeModel()
     cb = callbacks.EvalCallback(
-        None, REF, 5000, 64, "unused.zip", confirm_episodes=confirm_episodes
+        None, REF, 5000, 64, lambda: model.save(None), confirm_episodes=confirm_episodes
     )
-    cb.model = _FakeModel()
+    cb.model = model
     return cb, calls
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from tetherperch.config import Scenario, load_scenario
@@ -27,17 +28,17 @@ def tiny() -> Scenario:
     return load_scenario("paper", sets=TINY)
 
 
-def test_train_writes_outputs_and_resumes(tiny: Scenario, tmp_path) -> None:
-    from stable_baselines3 import SAC
-
+def test_train_writes_outputs_and_resumes(tiny: Scenario, tmp_path, write_audit) -> None:
+    from tetherperch.learn.policy import PolicyController
     from tetherperch.learn.train import read_state, train
 
     out = tmp_path / "run"
     res = train(tiny, out, timesteps=800, seed=3, progress=False, tensorboard=True)
     assert res.timesteps == 800 and not res.interrupted
+    write_audit.check(out)  # policies, checkpoint, figures: written whole, then renamed
     for name in (
-        "best_model.zip",
-        "final_model.zip",
+        "best_policy.safetensors",
+        "final_policy.safetensors",
         "training.json",
         "fig4_reward_weights.png",
         "fig6_reward_vs_baseline.png",
@@ -46,7 +47,14 @@ def test_train_writes_outputs_and_resumes(tiny: Scenario, tmp_path) -> None:
     assert any((out / "tb").rglob("events.out.tfevents.*"))
     st = read_state(out)
     assert st["num_timesteps"] == 800 and st["seed"] == 3
-    assert SAC.load(out / "checkpoint" / "model.zip", device="cpu").num_timesteps == 800
+    assert sorted(p.name for p in (out / "checkpoint").iterdir()) == [
+        "optimizers.safetensors",
+        "policy.safetensors",
+        "replay_buffer.npz",
+        "state.json",
+    ]
+    assert not list(out.rglob("*.pkl")) and not list(out.rglob("*.zip"))  # nothing pickled
+    assert PolicyController.load(out)(np.zeros((3, 5))).shape == (3, 1)  # the folder's best
     assert [h["timesteps"] for h in st["history"]] == [400, 800]
     log = res.weights_log
     assert log[0][1:] == (1.0, 0.0) and log[-1][1:] == pytest.approx((0.2, 0.8))
@@ -84,13 +92,15 @@ def test_ctrl_c_saves_a_checkpoint_that_resumes(tiny: Scenario, tmp_path) -> Non
 def test_resume_errors(tiny: Scenario, tmp_path) -> None:
     from tetherperch.learn.train import read_state
 
-    with pytest.raises(UserError, match=r"--resume .*no checkpoint"):
+    with pytest.raises(UserError, match=r"--resume .*no complete checkpoint"):
         read_state(tmp_path / "nope")
     bad = tmp_path / "bad" / "checkpoint"
     bad.mkdir(parents=True)
-    (bad / "model.zip").write_text("x")
     (bad / "state.json").write_text("{not json")
-    with pytest.raises(UserError, match="corrupt"):
+    with pytest.raises(UserError, match="no complete checkpoint"):
+        read_state(tmp_path / "bad")
+    (bad / "model.zip").write_text("x")  # the old, pickled format: never opened
+    with pytest.raises(UserError, match="old format"):
         read_state(tmp_path / "bad")
 
 
@@ -100,7 +110,7 @@ def test_resume_errors(tiny: Scenario, tmp_path) -> None:
         (["--timesteps", "0"], "--timesteps 0: expected a positive integer"),
         (["--timesteps", "-5"], "--timesteps -5"),
         (["--timesteps", "abc"], "--timesteps"),
-        (["--resume", "/nonexistent/run"], "--resume '/nonexistent/run': no checkpoint"),
+        (["--resume", "/nonexistent/run"], "--resume '/nonexistent/run': no complete checkpoint"),
     ],
 )
 def test_train_bad_input(cli, tmp_path, args, needle) -> None:

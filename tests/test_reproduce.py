@@ -84,7 +84,8 @@ def test_numbers_equal_design_and_energy_json(reproduced, claims) -> None:
     _, out = reproduced
     md = (out / "report.md").read_text()
     d = run_cli("design", "--json").json()
-    e = run_cli("energy", "--json").json()
+    # the paper's claims are checked at its 8 % (energy.added_mass_fraction), not the kit
+    e = run_cli("energy", "--json", "--added-mass-fraction", "0.08").json()
     for key in ("contact_angle_rad", "contact_speed_mps", "paper_contact_speed_mps"):
         assert claims["contact_angle"]["values"][key] == d[key]
     for key in ("wrap_time_s", "paper_wrap_time_gravity_free_s", "contact_speed_used_mps"):

@@ -161,6 +161,19 @@ BAD_FILES = [
     ("[base.set]\ndrone.colour = 1\n[stages.design]\n", "drone.colour: unknown key"),
     ("[stages.design]\nx = 1\n", "stages.design.x: unknown key"),
     ("this is = not toml\n", "malformed TOML"),
+    # issue 18: numbers too large for a float, seeds outside numpy's range
+    (f"[grid]\ntether.length_m = [{'9' * 400}]\n[stages.design]\n", "400-digit integer"),
+    (f"[base.set]\ndrone.mass_kg = {'9' * 400}\n[stages.design]\n", "400-digit integer"),
+    (
+        f"[grid]\ntether.length_m = {{min = 1, max = {'9' * 400}, num = 2}}\n[stages.design]\n",
+        "400-digit integer",
+    ),
+    (f"[sweep]\nseeds = [{2**64}]\n[stages.design]\n", f"sweep.seeds = {2**64}"),
+    (f"[sweep]\nseeds = [{2**32}]\n[stages.design]\n", "an integer in [0, 4294967295]"),
+    (
+        f"[random]\ncount = 2\nseed = {2**63}\ntether.length_m = [1.4, 1.6]\n[stages.design]\n",
+        "random.seed",
+    ),
 ]
 
 
@@ -499,3 +512,88 @@ def test_table_cells_round_trip(tmp_path) -> None:
     assert rows[0]["reason"] == "x, y" and rows[0]["c"] is None
     assert rows[1]["c"] is True and rows[1]["d"] == 2.5
     assert json.loads(rows[1]["extra"]) == {"new_metric": 7}
+
+
+# ---------------------------------------------------------------------------- issue 18
+
+
+def test_cli_refuses_a_sweep_above_max_trials(capsys, tmp_path) -> None:
+    # 1000 x 1000 grid points: 10^6 trials, refused before any work with the count named
+    grid = "[grid]\ntether.length_m = {min = 1.4, max = 2.0, num = 1000}\n"
+    grid += "branch.radius_m = {min = 0.02, max = 0.03, num = 1000}\n[stages.design]\n"
+    out = tmp_path / "out"
+    args = ["sweep", str(write(tmp_path, grid)), "--out", str(out), "--no-progress"]
+    _main_error(capsys, args, "1000000 trials (points x seeds): expected at most --max-trials")
+    _main_error(capsys, [*args, "--max-trials", "0"], "--max-trials = 0")
+    assert not out.exists()
+
+
+DESIGN_ONLY = """
+[sweep]
+name = "rows"
+seeds = [0, 1]
+[grid]
+tether.length_m = [1.5, 1.6]
+[stages.design]
+"""
+
+
+@pytest.fixture
+def finished(tmp_path):
+    """A finished design-only sweep (4 trials, under a second) and its table's lines."""
+    spec = spec_of(tmp_path, DESIGN_ONLY)
+    out = tmp_path / "out"
+    run_sweep(spec, out, jobs=1, figures=False)
+    lines = (out / "results.csv").read_text().splitlines(keepends=True)
+    return spec, out, lines
+
+
+def _edit_cell(line: str, header: str, column: str, value: str) -> str:
+    cells = next(csv.reader([line]))
+    cells[next(csv.reader([header])).index(column)] = value
+    return ",".join(cells) + "\n"
+
+
+@pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (lambda h, rows: [_edit_cell(rows[0], h, "trial", "abc"), *rows[1:]], "trial = 'abc'"),
+        (lambda h, rows: [*rows, rows[1]], "trial 1 again (first on line 3)"),
+        (lambda h, rows: [*rows, _edit_cell(rows[0], h, "trial", "99")], "trial = 99"),
+        (lambda h, rows: [_edit_cell(rows[0], h, "seed", "7"), *rows[1:]], "seed = 7"),
+        (
+            lambda h, rows: [_edit_cell(rows[0], h, "tether.length_m", "2.5"), *rows[1:]],
+            "tether.length_m = 2.5",
+        ),
+        (lambda h, rows: [_edit_cell(rows[0], h, "wall_s", "fast"), *rows[1:]], "wall_s = 'fast'"),
+        (lambda h, rows: [_edit_cell(rows[0], h, "status", "meh"), *rows[1:]], "status = 'meh'"),
+    ],
+    ids=[
+        "unparseable-trial",
+        "duplicate",
+        "unknown-id",
+        "foreign-seed",
+        "foreign-value",
+        "unparseable-cell",
+        "unknown-status",
+    ],
+)
+def test_resume_refuses_a_table_it_cannot_trust(finished, edit, needle) -> None:
+    spec, out, lines = finished
+    table = out / "results.csv"
+    table.write_text("".join([lines[0], *edit(lines[0], lines[1:])]))
+    before = table.read_bytes()
+    with pytest.raises(UserError) as err:
+        run_sweep(spec, out, jobs=1, figures=False, resume=True)
+    msg = str(err.value)
+    assert msg.startswith("--resume: ") and needle in msg and "\n" not in msg
+    assert table.read_bytes() == before  # nothing rewritten
+
+
+def test_resume_of_a_sound_table_runs_only_the_missing_trials(finished) -> None:
+    spec, out, lines = finished
+    (out / "results.csv").write_text("".join(lines[:3]))  # trials 0 and 1 kept
+    res = run_sweep(spec, out, jobs=1, figures=False, resume=True)
+    assert (res.skipped, res.ran, res.trials) == (2, 2, 4)
+    _, rows = read_table(out / "results.csv")
+    assert [r["trial"] for r in rows] == [0, 1, 2, 3]

@@ -17,6 +17,7 @@ from tetherperch.physics.tether import (
     contact_geometry,
     contact_height,
     contact_speed,
+    exact_wraps_to_hold,
     holding_margin,
     min_tether_length,
     optimal_contact_angle,
@@ -178,6 +179,15 @@ def test_wraps_to_hold_paper_and_zero_friction():
     assert wraps_to_hold(0.1, 0.2, 0.0) == 1  # the weight outweighs the load: one wrap
     with pytest.raises(ValueError, match="friction_coefficient"):
         wraps_to_hold(1.0, 0.5, 0.0)
+
+
+def test_wraps_to_hold_refuses_counts_no_integer_holds():
+    # mu = 1e-300 needs ln 2 / (2 pi 1e-300) = 1.1e299 wraps: it cast to int64's minimum.
+    assert exact_wraps_to_hold(1.0, 0.5, 1e-300) == pytest.approx(math.log(2) / (2e-300 * math.pi))
+    assert exact_wraps_to_hold(1.0, 0.5, 0.0) == math.inf
+    assert exact_wraps_to_hold(0.5, 1.0, 0.0) == 0.0
+    with pytest.raises(ValueError, match="no number of wraps up to 1e\\+06"):
+        wraps_to_hold(1.0, 0.5, 1e-300)
 
 
 @settings(max_examples=100, deadline=None)

@@ -121,7 +121,7 @@ def test_simulate_refuses_a_design_the_swing_cannot_wrap(cli) -> None:
     assert r.code == 2 and "no wind-up" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_one_mission_end_to_end(cli, tmp_path) -> None:
+def test_one_mission_end_to_end(cli, tmp_path, write_audit) -> None:
     """Approach, wrap, the way round, the flip with the baseline, disarm, hang: perched.
 
     Seed 1 of the paper preset with the figure-of-eight swing (the default), the holds, the
@@ -132,6 +132,7 @@ def test_one_mission_end_to_end(cli, tmp_path) -> None:
         *SHORT_MISSION_ARGS, timeout=900,
     )  # fmt: skip
     assert r.code == 0, r.stderr
+    write_audit.check(tmp_path)  # missions.csv, figures, animation: renamed when all are whole
     d = r.json()
     assert d["runs"] == 1 and set(d["outcomes"]) == set(MISSION_OUTCOMES)
     run = d["runs_detail"][0]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -10,10 +11,12 @@ import pytest
 from pyulog import ULog
 
 from tetherperch.report.ulog import (
+    MAX_LOG_BYTES,
     LogError,
     break_at_gaps,
     euler_from_quaternion,
     find_gaps,
+    message_stream_end,
     read_ulog,
     voltage_drop_v_per_min,
 )
@@ -131,3 +134,49 @@ def test_compare_log_bad_files(cli, tmp_path, bad) -> None:
 def test_compare_log_bad_gap_factor(cli) -> None:
     run = cli("compare-log", str(SMALL), "--gap-factor", "0.5")
     assert run.code == 2 and "--gap-factor" in run.stderr
+
+
+def test_whole_logs_are_complete() -> None:
+    for path in (SMALL, SAMPLE):
+        log = read_ulog(path)
+        assert log.integrity == "complete" and log.integrity_detail == ""
+        assert message_stream_end(path) == (path.stat().st_size, path.stat().st_size)
+
+
+def test_a_log_cut_inside_a_message_is_marked_truncated(tmp_path) -> None:
+    # cut at 460 kB the small log's battery fit gives -1.74 V/min (whole file: -0.29)
+    cut = tmp_path / "cut.ulg"
+    cut.write_bytes(SMALL.read_bytes()[:460_000])
+    log = read_ulog(cut)
+    assert log.integrity == "truncated" and "byte 460000" in log.integrity_detail
+    end, size = message_stream_end(cut)
+    assert size == 460_000 and end < size
+    # cut exactly where a message ends: ULog has no end marker, so it reads as complete
+    clean = tmp_path / "clean.ulg"
+    clean.write_bytes(SMALL.read_bytes()[:end])
+    assert read_ulog(clean).integrity == "complete"
+
+
+def test_compare_log_marks_a_truncated_log(cli, tmp_path) -> None:
+    cut = tmp_path / "cut.ulg"
+    cut.write_bytes(SMALL.read_bytes()[:460_000])
+    d = cli("compare-log", str(cut), "--json").json()
+    assert d["log_integrity"] == "truncated"
+    assert "voltage_drop_v_per_min" in d["affected"] and "log_position_fig8.png" in d["affected"]
+    whole = cli("compare-log", str(SMALL), "--json").json()
+    assert whole["log_integrity"] == "complete" and whole["affected"] == []
+    table = cli("compare-log", str(cut))
+    assert table.code == 0 and "TRUNCATED" in table.stdout
+
+
+def test_a_huge_sparse_log_is_refused_before_reading(cli, tmp_path) -> None:
+    huge = tmp_path / "huge.ulg"
+    with open(huge, "wb") as fh:
+        fh.write(SMALL.read_bytes()[:16])  # a valid ULog header
+        fh.truncate(20 * 1024**3)  # 20 GB, sparse: nothing is written
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    run = cli("compare-log", str(huge), "--out", str(out))
+    assert time.perf_counter() - t0 < 5.0
+    assert run.code == 2 and len(run.stderr.strip().splitlines()) == 1
+    assert f"at most {MAX_LOG_BYTES} bytes" in run.stderr and not out.exists()

@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "flip": "evaluate a flip controller on the planar flip-over MDP (§III-B)",
     "train": "learn the flip with SAC: the paper's reward curriculum, randomisation (§III-B)",
     "export-policy": "export the trained flip policy as ONNX for the flight computer",
+    "convert-policy": "your own stable-baselines3 SAC .zip as a weights-only .safetensors policy",
     "compare-log": "a flown PX4 ULog: position with gaps, angles, thrust, battery (Fig. 8-10)",
     "plan": "one flight plan: approach, flip, disarm; CSV/JSON in ENU and PX4 NED/FRD",
     "simulate": "the whole mission in the MuJoCo twin: swing, wrap, flip, disarm, hang",
@@ -80,14 +81,56 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _out_folder(args: argparse.Namespace) -> tuple[str, str | None]:
+    """(option, folder) of a command that holds its output folder's lock (:data:`LOCKED`);
+    folder None: the run writes nothing."""
+    if args.command == "train":
+        from tetherperch.commands.train import DEFAULT_OUT
+
+        return ("--resume", args.resume) if args.resume else ("--out", args.out or DEFAULT_OUT)
+    if args.command == "sweep":
+        from pathlib import Path
+
+        from tetherperch.commands.sweep import DEFAULT_OUT
+
+        return "--out", args.out or str(Path(DEFAULT_OUT) / Path(args.sweep_file).stem)
+    return "--out", args.out
+
+
+#: Commands that write runs into a folder: one process per folder (tetherperch.io.out_lock).
+LOCKED = frozenset({"train", "sweep", "simulate", "reproduce", "demo"})
+
+
+def _run(args: argparse.Namespace, scenario) -> int:
+    """The command's ``run``, holding its output folder's lock where it has one."""
+    from tetherperch.commands._output import check_seed
+
+    if args.command != "sweep" and isinstance(getattr(args, "seed", None), int):
+        check_seed(args.seed)
+    from tetherperch.io import out_lock, removed_if_failed
+
+    run = _module(args.command).run
+    option, folder = _out_folder(args) if args.command in LOCKED else ("--out", None)
+    if folder is None:
+        with removed_if_failed(getattr(args, "out", None)):  # an error leaves no empty folder
+            return int(run(args, scenario) or 0)
+    with out_lock(folder, option):
+        return int(run(args, scenario) or 0)
+
+
+def _one_line(text: str) -> str:
+    """``text`` with control characters (newlines, escape codes) shown as Python escapes."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tetherperch`` console script; returns the exit code."""
     args = build_parser().parse_args(argv)
     try:
         scenario = load_scenario(args.preset, args.config, args.sets)
-        return int(_module(args.command).run(args, scenario) or 0)
+        return _run(args, scenario)
     except (ConfigError, UserError) as exc:
-        sys.stderr.write(f"tetherperch {args.command}: error: {exc}\n")
+        sys.stderr.write(f"tetherperch {args.command}: error: {_one_line(str(exc))}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write(f"tetherperch {args.command}: interrupted\n")

@@ -45,6 +45,14 @@ class ConfigError(ValueError):
     """A user-caused configuration error; its message is one line for stderr."""
 
 
+#: Most environment steps of one training run (learn.timesteps; train's --timesteps).
+MAX_STEPS = 100_000_000
+#: Largest configuration file read (--config): a Scenario is a few kB of TOML.
+MAX_CONFIG_BYTES = 1 << 20
+#: Longest Scenario name (it titles every table).
+MAX_NAME_CHARS = 200
+
+
 def _p(
     default: float,
     *,
@@ -72,39 +80,49 @@ def _c(default: str, choices: tuple[str, ...]) -> Any:
 class WorldConfig:
     """The environment the drone flies in."""
 
-    gravity_mps2: float = _p(STANDARD_GRAVITY_MPS2, unit="m/s^2")
-    air_density_kg_m3: float = _p(1.225, unit="kg/m^3")  # ISA sea level
+    # Upper bounds (le/lt, every section): far beyond any drone that perches on a branch, so
+    # that no product of them overflows a float and every count, rate and duration that sets
+    # the work is bounded (docs/assumptions.md, "Upper bounds"). Here: 10 g, 8x sea-level air.
+    gravity_mps2: float = _p(STANDARD_GRAVITY_MPS2, unit="m/s^2", le=100.0)
+    air_density_kg_m3: float = _p(1.225, unit="kg/m^3", le=10.0)  # ISA sea level
 
 
 @dataclass(frozen=True)
 class DroneConfig:
     """The drone of Table I (paper §IV)."""
 
-    mass_kg: float = _p(1.2, unit="kg")  # Table I total take-off weight, without the kit
-    diagonal_m: float = _p(0.45, unit="m")  # Table I, motor-to-motor
-    rotor_count: int = _i(4, ge=2)
-    propeller_diameter_m: float = _p(0.2388, unit="m")  # 9450: 9.4 in
-    propeller_pitch_m: float = _p(0.127, unit="m")  # 9450: 5.0 in
-    motor_kv_rpm_per_v: float = _p(940.0, unit="rpm/V")  # DJI 2312E 940 KV
-    max_thrust_per_rotor_n: float = _p(8.0, unit="N")  # 2312E + 9450 on 4S: ~820 gf (DJI E305 data)
-    battery_cells: int = _i(4)  # 4S
-    battery_capacity_mah: float = _p(1500.0, unit="mAh")
-    cell_voltage_v: float = _p(3.7, unit="V")  # LiPo nominal
-    body_radius_m: float = _p(0.06, unit="m")  # central hub, for branch collisions
-    attach_offset_m: float = _p(0.05, ge=0.0, gt=None, unit="m")  # tether point below the CoM
-    inertia_xx_kg_m2: float = _p(0.011, unit="kg*m^2")  # roll axis (F450-class frame)
-    inertia_yy_kg_m2: float = _p(0.011, unit="kg*m^2")
-    inertia_zz_kg_m2: float = _p(0.021, unit="kg*m^2")
-    drag_coefficient_kg_m: float = _p(0.03, ge=0.0, gt=None, unit="kg/m")  # F = -c |v| v
-    attitude_time_constant_s: float = _p(0.05, unit="s")  # roll loop first-order lag
-    max_roll_rate_rad_s: float = _p(6.0, unit="rad/s")  # PX4 MC_ROLLRATE_MAX ~ 220 deg/s
+    # Bounds: heavy-lift multirotors stop near 100 kg, 5 m, 16 rotors (coaxial octo), 2 m
+    # props, 5 kN per rotor, 24S packs of up to 1000 Ah, 5 V a cell (LiPo-HV 4.35 V); 100
+    # rad/s is 3x an acro drone's roll rate; a 10 s attitude lag is no longer a multirotor.
+    mass_kg: float = _p(1.2, unit="kg", le=100.0)  # Table I total take-off weight, without the kit
+    diagonal_m: float = _p(0.45, unit="m", le=5.0)  # Table I, motor-to-motor
+    rotor_count: int = _i(4, ge=2, le=16)
+    propeller_diameter_m: float = _p(0.2388, unit="m", le=2.0)  # 9450: 9.4 in
+    propeller_pitch_m: float = _p(0.127, unit="m", le=2.0)  # 9450: 5.0 in
+    motor_kv_rpm_per_v: float = _p(940.0, unit="rpm/V", le=50_000.0)  # DJI 2312E 940 KV
+    max_thrust_per_rotor_n: float = _p(
+        8.0, unit="N", le=5_000.0
+    )  # 2312E + 9450 on 4S: ~820 gf (DJI E305 data)
+    battery_cells: int = _i(4, le=24)  # 4S
+    battery_capacity_mah: float = _p(1500.0, unit="mAh", le=1e6)
+    cell_voltage_v: float = _p(3.7, unit="V", le=5.0)  # LiPo nominal
+    body_radius_m: float = _p(0.06, unit="m", le=2.0)  # central hub, for branch collisions
+    attach_offset_m: float = _p(
+        0.05, ge=0.0, gt=None, unit="m", le=2.0
+    )  # tether point below the CoM
+    inertia_xx_kg_m2: float = _p(0.011, unit="kg*m^2", le=1_000.0)  # roll axis (F450-class frame)
+    inertia_yy_kg_m2: float = _p(0.011, unit="kg*m^2", le=1_000.0)
+    inertia_zz_kg_m2: float = _p(0.021, unit="kg*m^2", le=1_000.0)
+    drag_coefficient_kg_m: float = _p(0.03, ge=0.0, gt=None, unit="kg/m", le=100.0)  # F = -c |v| v
+    attitude_time_constant_s: float = _p(0.05, unit="s", le=10.0)  # roll loop first-order lag
+    max_roll_rate_rad_s: float = _p(6.0, unit="rad/s", le=100.0)  # PX4 MC_ROLLRATE_MAX ~ 220 deg/s
     max_tilt_rad: float = _p(0.6, le=math.pi / 2, unit="rad")  # free-flight tilt limit
     # Flip geometry (flip/dynamics.py). X frame (Pixhawk 4 quad-X default): each arm makes 45
     # deg with the roll axis, so in the roll (y-z) plane the rotor centres sit at
     # +-(diagonal/2) sin(45 deg) = +-0.159 m; the planar checks use that silhouette.
     arm_angle_rad: float = _p(math.pi / 4, le=math.pi / 2, unit="rad")
     # Propeller discs above the CoM along body z: F450 motor + prop adapter, ~3 cm.
-    rotor_plane_height_m: float = _p(0.03, ge=0.0, gt=None, unit="m")
+    rotor_plane_height_m: float = _p(0.03, ge=0.0, gt=None, unit="m", le=2.0)
 
     @property
     def max_thrust_n(self) -> float:
@@ -126,26 +144,31 @@ class DroneConfig:
 class TetherConfig:
     """The tether and the sensor weight at its end (paper §IV)."""
 
-    length_m: float = _p(1.6, unit="m")  # §IV
-    weight_mass_kg: float = _p(0.15, unit="kg")  # §IV: 100-200 g
-    weight_mass_min_kg: float = _p(0.10, unit="kg")
-    weight_mass_max_kg: float = _p(0.20, unit="kg")
-    wraps: int = _i(3)  # §V-A: three wraps
-    linear_density_kg_m: float = _p(0.006, ge=0.0, gt=None, unit="kg/m")  # 3 mm braided cord
-    radius_m: float = _p(0.0015, unit="m")
+    # Bounds: a tether a drone carries and swings (20 m; the design's wrap integration and
+    # the twin's capsules scale with it), 20 wraps (Eq. 2 then asks for up to 20 m on a 7 cm
+    # branch; exp(mu 2 pi n) stays finite), mu <= 2 (rubber on wood is ~1), 50 kg weights.
+    length_m: float = _p(1.6, unit="m", le=20.0)  # §IV
+    weight_mass_kg: float = _p(0.15, unit="kg", le=50.0)  # §IV: 100-200 g
+    weight_mass_min_kg: float = _p(0.10, unit="kg", le=50.0)
+    weight_mass_max_kg: float = _p(0.20, unit="kg", le=50.0)
+    wraps: int = _i(3, le=20)  # §V-A: three wraps
+    linear_density_kg_m: float = _p(
+        0.006, ge=0.0, gt=None, unit="kg/m", le=10.0
+    )  # 3 mm braided cord
+    radius_m: float = _p(0.0015, unit="m", le=0.1)
     # Tether on wood: paracord 550 on a pine roller measured 0.28-0.31 (capstan tilt test,
     # IGKT forum "Measurement of the coefficient of friction for the capstan equation",
     # 2021); synthetic ropes on dry surfaces 0.2-0.4 (W. E. Brown, "Friction coefficients of
     # synthetic ropes", NUC 1977). See docs/assumptions.md.
-    friction_coefficient: float = _p(0.3, ge=0.0, gt=None)
+    friction_coefficient: float = _p(0.3, ge=0.0, gt=None, le=2.0)
     # Bending of the twin's rope (twin/model.py: joint stiffness EI / segment length). A 3 mm
     # braided cord is limp: EI ~ 1e-5 N m^2 (a solid nylon rod of that size would be ~4e-4;
     # a braid's strands slide), so bending barely matters next to 1 N of tension.
-    bending_stiffness_n_m2: float = _p(1e-5, ge=0.0, gt=None, unit="N*m^2")
+    bending_stiffness_n_m2: float = _p(1e-5, ge=0.0, gt=None, unit="N*m^2", le=100.0)
     # Internal damping of bending; small, it only takes the chain's high-frequency kinks out.
-    bending_damping_n_m2_s: float = _p(2e-6, ge=0.0, gt=None, unit="N*m^2*s")
+    bending_damping_n_m2_s: float = _p(2e-6, ge=0.0, gt=None, unit="N*m^2*s", le=100.0)
     # Sensor weight as a sphere centred on the tether's end (twin); 150 g of brass is ~1.6 cm.
-    weight_radius_m: float = _p(0.02, unit="m")
+    weight_radius_m: float = _p(0.02, unit="m", le=1.0)
 
     @property
     def mass_kg(self) -> float:
@@ -162,7 +185,8 @@ class TetherConfig:
 class BranchConfig:
     """The branch: a fixed horizontal cylinder along the world x axis (paper §V-A)."""
 
-    radius_m: float = _p(0.036, unit="m")  # §V-A equivalent radius of the rectangular beam
+    # Bound: a branch 2 m thick is a trunk.
+    radius_m: float = _p(0.036, unit="m", le=1.0)  # §V-A equivalent radius of the rectangular beam
 
     @property
     def diameter_m(self) -> float:
@@ -174,15 +198,22 @@ class BranchConfig:
 class FlipConfig:
     """The flip-over MDP (paper §III-B, §V-B); see flip/ and docs/assumptions.md."""
 
-    t_max_s: float = _p(10.0, unit="s")  # §III-B: t_max = 10 s
-    control_rate_hz: float = _p(50.0, unit="Hz")  # policy rate (PX4 offboard set-points)
+    # Work bounds: an episode is t_max x control_rate_hz control steps of physics_substeps
+    # sub-steps each: <= 60 s x 1 kHz x 100 (the paper's 10 s x 50 Hz x 10 is 5000); a rate
+    # of 1e9 Hz asked for 74.5 GiB. Below 1 Hz a control step is longer than the flip.
+    t_max_s: float = _p(10.0, unit="s", le=60.0)  # §III-B: t_max = 10 s
+    control_rate_hz: float = _p(
+        50.0, gt=None, ge=1.0, le=1_000.0, unit="Hz"
+    )  # policy rate (PX4 offboard set-points)
     # Physics sub-steps per control step: 10 (2 ms) keeps a 10 s free swing within 0.01 %
     # of its energy (tests/test_flip_dynamics.py) and is half the cost of 20.
-    physics_substeps: int = _i(10)
+    physics_substeps: int = _i(10, le=100)
     # "Low thrust" (§III-B): 25 % of full thrust = 8 N, 68 % of the drone's weight.
     thrust_fraction: float = _p(0.25, ge=0.0, gt=None, le=1.0, unit="of max thrust")
-    max_roll_step_rad: float = _p(0.1, unit="rad")  # action 1.0 = this set-point change
-    position_noise_std_m: float = _p(0.01, ge=0.0, gt=None, unit="m")  # §III-B sensor noise
+    max_roll_step_rad: float = _p(0.1, unit="rad", le=math.pi)  # action 1.0 = this set-point change
+    position_noise_std_m: float = _p(
+        0.01, ge=0.0, gt=None, unit="m", le=10.0
+    )  # §III-B sensor noise
     # The flip starts with the tether point level with the branch's bottom, this share of
     # the tether beside it (§III-B/§V-B: "L/2 to the side"). Measured in the twin: 100
     # perturbed figure-of-eight missions (docs/flip.md) left the CoM at y = -0.879 m (std
@@ -190,24 +221,24 @@ class FlipConfig:
     # L/2; 0.549 L = 0.878 m.
     start_distance_fraction: float = _p(0.549, lt=1.0, unit="of tether length")
     # Where the drone holds its start point: Vicon-held position/velocity scatter.
-    start_position_jitter_m: float = _p(0.02, ge=0.0, gt=None, unit="m")
-    start_velocity_jitter_mps: float = _p(0.05, ge=0.0, gt=None, unit="m/s")
+    start_position_jitter_m: float = _p(0.02, ge=0.0, gt=None, unit="m", le=10.0)
+    start_velocity_jitter_mps: float = _p(0.05, ge=0.0, gt=None, unit="m/s", le=10.0)
     # Rope on the drone's side beyond taut at the start: the twin's drone holds the start on
     # a rope that sags, 5 mm (std 4 mm) in the same 100 missions (docs/flip.md).
-    start_slack_m: float = _p(0.005, ge=0.0, gt=None, unit="m")
+    start_slack_m: float = _p(0.005, ge=0.0, gt=None, unit="m", le=10.0)
     # t_I of R1, when the final point should be reached: the baseline disarms at 1.34 s.
-    t_i_s: float = _p(1.5, unit="s")
+    t_i_s: float = _p(1.5, unit="s", le=60.0)
     # Success (disarm) test: near the hanging rest point, roll near pi, slow.
-    success_position_tolerance_m: float = _p(0.15, unit="m")
-    success_roll_tolerance_rad: float = _p(0.35, unit="rad")  # 20 deg
-    disarm_speed_mps: float = _p(0.5, unit="m/s")
+    success_position_tolerance_m: float = _p(0.15, unit="m", le=10.0)
+    success_roll_tolerance_rad: float = _p(0.35, unit="rad", le=math.pi)  # 20 deg
+    disarm_speed_mps: float = _p(0.5, unit="m/s", le=100.0)
     # Picked by hand from a sweep (flip/baseline.py, docs/flip.md): >= 99 % success from
     # 2.0 to 2.3 rad/s on 200 seeded episodes (0.05 apart); 2.15 is the middle of that band.
-    baseline_roll_rate_rad_s: float = _p(2.15, unit="rad/s")
+    baseline_roll_rate_rad_s: float = _p(2.15, unit="rad/s", le=100.0)
     # Reward weights w1 R1 + w2 R2 at reset; training changes them at run time (Fig. 4:
     # training starts on R1 alone).
-    reward_weight_r1: float = _p(1.0, ge=0.0, gt=None)
-    reward_weight_r2: float = _p(0.0, ge=0.0, gt=None)
+    reward_weight_r1: float = _p(1.0, ge=0.0, gt=None, le=1e6)
+    reward_weight_r2: float = _p(0.0, ge=0.0, gt=None, le=1e6)
 
 
 @dataclass(frozen=True)
@@ -217,45 +248,50 @@ class LearnConfig:
     Fractions are of the run's total timesteps. See docs/learning.md, docs/assumptions.md.
     """
 
+    # Work bounds: MAX_STEPS steps (train's --timesteps bound), 256 envs, 4096 hidden units
+    # (3 nets of 2 layers: ~100 M weights), 10 M transitions in the buffer (~1.3 GB), batches
+    # of 16 k, 1000 updates a step, 100 k evaluation episodes (flip's --episodes bound).
     # Curriculum (§III-B, Fig. 4): R1 alone, then a linear move to ~20 % R1 / 80 % R2, then
     # exploration at the final weights. Every controller is scored with the final weights.
     # 0.1 / 0.4: on R1 alone the policy is best at 10-15 k steps, then loses the position (R1
     # pays for the roll only), so a longer imitation phase is spent undoing it (BENCHMARKS.md).
     imitation_end_fraction: float = _p(0.1, ge=0.0, gt=None, le=1.0)
     transition_end_fraction: float = _p(0.4, ge=0.0, gt=None, le=1.0)
-    final_weight_r1: float = _p(0.2, ge=0.0, gt=None)  # §III-B: "approximately 20 % R1"
-    final_weight_r2: float = _p(0.8, ge=0.0, gt=None)  # "and 80 % R2"
+    final_weight_r1: float = _p(0.2, ge=0.0, gt=None, le=1e6)  # §III-B: "approximately 20 % R1"
+    final_weight_r2: float = _p(0.8, ge=0.0, gt=None, le=1e6)  # "and 80 % R2"
     # Domain randomisation per episode (§V-E: vary rope length and thrust), on in training.
     randomize: int = _i(1, ge=0, le=1)
     free_length_spread: float = _p(0.2, ge=0.0, gt=None, lt=1.0)  # +-20 % free tether
     thrust_spread: float = _p(0.2, ge=0.0, gt=None, lt=1.0)  # +-20 %: battery state, Fig. 9
     mass_spread: float = _p(0.1, ge=0.0, gt=None, lt=1.0)  # +-10 %: 100-200 g sensors
-    position_noise_max_m: float = _p(0.02, ge=0.0, gt=None, unit="m")  # std up to 2 cm
-    attitude_lag_min_s: float = _p(0.02, unit="s")
-    attitude_lag_max_s: float = _p(0.10, unit="s")
+    position_noise_max_m: float = _p(0.02, ge=0.0, gt=None, unit="m", le=10.0)  # std up to 2 cm
+    attitude_lag_min_s: float = _p(0.02, unit="s", le=10.0)
+    attitude_lag_max_s: float = _p(0.10, unit="s", le=10.0)
     dropout_max_fraction: float = _p(0.10, ge=0.0, gt=None, lt=1.0)  # Fig. 8 mocap gaps
-    dropout_max_burst_s: float = _p(0.3, ge=0.0, gt=None, unit="s")
+    dropout_max_burst_s: float = _p(0.3, ge=0.0, gt=None, unit="s", le=60.0)
     # SAC (stable-baselines3). Sized for 2 CPU cores: updates, not the env, set wall time.
-    timesteps: int = _i(120_000)  # ~5 min alone on this machine at 1 update per 4 steps
-    n_envs: int = _i(16)
-    hidden_units: int = _i(64)  # two hidden layers, actor and critics
-    learning_rate: float = _p(1e-3)
+    timesteps: int = _i(
+        120_000, le=MAX_STEPS
+    )  # ~5 min alone on this machine at 1 update per 4 steps
+    n_envs: int = _i(16, le=256)
+    hidden_units: int = _i(64, le=4096)  # two hidden layers, actor and critics
+    learning_rate: float = _p(1e-3, le=1.0)
     # The rate falls linearly from learning_rate at transition_end_fraction to this at the end
     # of the run (learn/schedule.py); equal to learning_rate: constant.
-    learning_rate_final: float = _p(1e-3)
-    batch_size: int = _i(256)
-    buffer_size: int = _i(200_000)
-    learning_starts: int = _i(2_000, ge=0)
+    learning_rate_final: float = _p(1e-3, le=1.0)
+    batch_size: int = _i(256, le=16_384)
+    buffer_size: int = _i(200_000, le=10_000_000)
+    learning_starts: int = _i(2_000, ge=0, le=MAX_STEPS)
     gamma: float = _p(0.98, lt=1.0)
     tau: float = _p(0.01, le=1.0)
     # per vector step of n_envs transitions: 1 update per 4 (robust kept models, BENCHMARKS.md)
-    gradient_steps: int = _i(4)
-    reward_scale: float = _p(0.01)  # rewards of ~10-30 per step to ~0.1-0.3 for the critic
+    gradient_steps: int = _i(4, le=1_000)
+    reward_scale: float = _p(0.01, le=1e6)  # rewards of ~10-30 per step to ~0.1-0.3 for the critic
     # SAC's automatic entropy tuning: the coefficient's start value and the target entropy
     # (SB3's "auto" is 1.0 and -dim(action) = -1). -3: a less noisy policy; the kept models
     # disarm by 1.10 s far more often (BENCHMARKS.md).
-    ent_coef_init: float = _p(1.0)
-    target_entropy: float = _p(-3.0, gt=None)
+    ent_coef_init: float = _p(1.0, le=1e6)
+    target_entropy: float = _p(-3.0, gt=None, ge=-100.0, le=100.0)
     # Fold the disarmed tail into the disarm step (learn/buffer.py): after the disarm every
     # action is ignored, so the rewards of the hanging tail are the disarm's to claim.
     fold_disarmed_tail: int = _i(1, ge=0, le=1)
@@ -274,32 +310,35 @@ class LearnConfig:
     # ~600, a tenth of the baseline's return; 0.14 s of earlier disarm gains ~10. With it
     # the seed-0 model disarms in 100 % of 500 randomised flips (95 % without it and the
     # 0.1 / 0.4 curriculum, BENCHMARKS.md).
-    energy_weight: float = _p(1.0, ge=0.0, gt=None, unit="per J")
-    torch_threads: int = _i(1)
+    energy_weight: float = _p(1.0, ge=0.0, gt=None, unit="per J", le=1e6)
+    torch_threads: int = _i(1, le=256)
     # Evaluation during training (keep the best), checkpoints.
-    eval_interval: int = _i(5_000)  # SAC's evaluations swing: more chances to keep a good one
-    eval_episodes: int = _i(64)
+    eval_interval: int = _i(
+        5_000, le=MAX_STEPS
+    )  # SAC's evaluations swing: more chances to keep a good one
+    eval_episodes: int = _i(64, le=100_000)
     # A model that meets all five targets on those batches is evaluated again on this many
     # nominal and randomised episodes (other seeds) before it is kept: 64 of 64 randomised
     # flips is no proof of a 99 % success rate. 0: no confirmation.
-    confirm_episodes: int = _i(500, ge=0)
-    checkpoint_interval: int = _i(20_000)
+    confirm_episodes: int = _i(500, ge=0, le=100_000)
+    checkpoint_interval: int = _i(20_000, le=MAX_STEPS)
 
 
 @dataclass(frozen=True)
 class ApproachConfig:
     """The approach and swing that wrap the tether (paper §III-A, §V-C)."""
 
-    start_distance_m: float = _p(2.5, unit="m")  # §V-C: start 2.5 m from the target
+    # Bounds: an indoor or garden approach (100 m, 50 m/s, 10 g), holds of up to a minute.
+    start_distance_m: float = _p(2.5, unit="m", le=100.0)  # §V-C: start 2.5 m from the target
     # Share of the tether on the drone's side of the first contact point: 0.5 makes Eq. 2
     # exactly "the weight's half makes n wraps" and puts the drone L/2 beside the branch
     # after wrapping (§III-B, §V-B). docs/geometry.md.
     contact_fraction: float = _p(0.5, lt=1.0)
     # Set-point limits of approach/ (tilt: drone.max_tilt_rad, tilt ~ atan(a_h / (g + a_z))).
     # 6 m/s: above the design's 4.9 m/s contact speed, an indoor-arena top speed.
-    max_speed_mps: float = _p(6.0, unit="m/s")
+    max_speed_mps: float = _p(6.0, unit="m/s", le=50.0)
     # Total acceleration; the tilt limit (0.6 rad: 6.7 m/s^2 horizontal) binds first.
-    max_accel_mps2: float = _p(8.0, unit="m/s^2")
+    max_accel_mps2: float = _p(8.0, unit="m/s^2", le=100.0)
     # The wind-up and throw (approach/windup.py): the drone's acceleration along the swing
     # line (4 m/s^2: 0.39 rad of tilt, leaving the 0.6 rad limit room for the feedback and
     # the tether's pull), the least tether tension before contact (0.3 m g: a weight thrown
@@ -308,7 +347,7 @@ class ApproachConfig:
     # yanked the wrapped chain unstable, docs/twin.md) and how far the wind-up's start may
     # sit from start_distance_m (the drone first moves there slowly, over two swing periods,
     # so that the weight hangs still when the wind-up begins).
-    swing_accel_mps2: float = _p(4.0, unit="m/s^2")
+    swing_accel_mps2: float = _p(4.0, unit="m/s^2", le=100.0)
     # The tether point's height above the branch axis through the wind-up, as a share of the
     # tether: the tether first touches the branch this far along it (the drone side), the
     # weight keeps 1 - f. 0.65 puts the drone 1.04 m above the branch on the paper design;
@@ -327,52 +366,61 @@ class ApproachConfig:
     # figure-of-eight runs, at 3 pi/8 in 24, at pi/2 in 50; at pi/2 with margin 1.15 9 of
     # 30 runs fell short of speed, at 1.25 1 of 30, at 1.30 and 1.34 (its reach) none.
     contact_angle_rad: float = _p(0.5 * math.pi, ge=0.0, gt=None, le=0.5 * math.pi, unit="rad")
-    wrap_margin: float = _p(1.3, ge=1.0, gt=None)
-    swing_min_tension_g: float = _p(0.3, ge=0.0, gt=None, unit="of m g")
-    swing_max_contact_speed_mps: float = _p(2.0, ge=0.0, gt=None, unit="m/s")
-    swing_start_tolerance_m: float = _p(1.5, unit="m")
+    wrap_margin: float = _p(1.3, ge=1.0, gt=None, le=10.0)
+    swing_min_tension_g: float = _p(0.3, ge=0.0, gt=None, unit="of m g", le=10.0)
+    swing_max_contact_speed_mps: float = _p(2.0, ge=0.0, gt=None, unit="m/s", le=50.0)
+    swing_start_tolerance_m: float = _p(1.5, unit="m", le=100.0)
     # §V-E figure-of-eight: during the wind-up the drone also moves sideways (x) one period
     # of a sine of this amplitude, so that its path is a figure of eight seen from above and
     # the weight reaches the branch moving sideways: it passes beside the tether's drone side
     # instead of through it (the paper's in-plane self-strike, §V-C).
-    figure8_amplitude_m: float = _p(0.1, unit="m")
-    hold_s: float = _p(1.0, ge=0.0, gt=None, unit="s")  # hover before and at the flip start
+    figure8_amplitude_m: float = _p(0.1, unit="m", le=10.0)
+    hold_s: float = _p(
+        1.0, ge=0.0, gt=None, unit="s", le=60.0
+    )  # hover before and at the flip start
     # Hover above the branch while the weight wraps: this multiple of the Fig. 5 wrap time
     # (design_summary), then round the branch to the flip start in to_flip_s.
-    wrap_wait_factor: float = _p(1.25, ge=1.0, gt=None)
-    to_flip_s: float = _p(2.5, unit="s")
+    wrap_wait_factor: float = _p(1.25, ge=1.0, gt=None, le=10.0)
+    to_flip_s: float = _p(2.5, unit="s", le=60.0)
 
 
 @dataclass(frozen=True)
 class EnergyConfig:
     """The energy budget (paper §III-C, Fig. 10)."""
 
+    # Bounds: 10 kW of payload power, 1 GJ a perch (more than any battery holds: never pays).
     figure_of_merit: float = _p(0.65, le=1.0)  # small multirotor props: 0.5-0.7
     motor_esc_efficiency: float = _p(0.75, le=1.0)  # brushless motor x ESC at hover load
     depth_of_discharge: float = _p(0.8, le=1.0)  # usable share of the LiPo capacity
-    added_mass_fraction: float = _p(0.08, ge=0.0, gt=None)  # §III-C: "about 8 %"
-    perched_power_w: float = _p(2.0, ge=0.0, gt=None, unit="W")  # companion + sensor, disarmed
-    perch_manoeuvre_energy_j: float = _p(500.0, ge=0.0, gt=None, unit="J")  # extra per perch
-    avionics_power_w: float = _p(0.0, ge=0.0, gt=None, unit="W")  # added to hover power
+    added_mass_fraction: float = _p(0.08, ge=0.0, gt=None, lt=10.0)  # §III-C: "about 8 %"
+    perched_power_w: float = _p(
+        2.0, ge=0.0, gt=None, unit="W", le=1e4
+    )  # companion + sensor, disarmed
+    perch_manoeuvre_energy_j: float = _p(
+        500.0, ge=0.0, gt=None, unit="J", le=1e9
+    )  # extra per perch
+    avionics_power_w: float = _p(0.0, ge=0.0, gt=None, unit="W", le=1e4)  # added to hover power
 
 
 @dataclass(frozen=True)
 class TwinConfig:
     """The MuJoCo twin's model and numerics (twin/, docs/twin.md)."""
 
+    # Work bounds: a mission is ~20 s of steps of at least 10 us (2 M steps), 400 capsules
+    # (the serial chain costs N^2 a step), 1000 solver iterations, holds up to a minute.
     # How the rope is built (twin/model.py, docs/twin.md): "subchains", short ball-joint
     # chains of ``subchain_segments`` capsules joined end to end by connect equalities (each
     # chain's mass matrix is small and dense, the whole sparse), or "chain", one serial chain
     # nested under the drone (a dense mass matrix of 3 N + 6 dofs: about N^2 per step).
     rope_model: str = _c("subchains", ("subchains", "chain"))
-    subchain_segments: int = _i(6, ge=1)
+    subchain_segments: int = _i(6, ge=1, le=64)
     # Capsules of the rope, and the ratio of the first's length (at the drone) to the last's
     # (at the weight): a geometric series (twin/model.py). docs/twin.md: a wound polygon of
     # chords of length l uses about (1 + theta^2 / 12) more rope per turn than the circle
     # (theta = l / r); with 3.3 cm capsules throughout the weight had no rope left for the
     # third wrap of the Fig. 5 case, with the weight's end at 2 cm it has.
-    segments: int = _i(48, ge=4)
-    segment_taper: float = _p(2.0, ge=1.0, gt=None)
+    segments: int = _i(48, ge=4, le=400)
+    segment_taper: float = _p(2.0, ge=1.0, gt=None, le=100.0)
     # Steps (twin/phases.py, docs/twin.md): ``timestep_s`` for the wrap, the flip and the
     # first half of the hang (at 2 ms the flip went unstable in 3 of 5 missions, the drop into
     # the hang in 1 of 100); ``coarse_timestep_s`` while the rope swings free before it
@@ -382,12 +430,12 @@ class TwinConfig:
     # touch (the slap of the first contact: at 1 ms steps it sank capsule centres up to
     # 2 mm into the branch, at 2 ms up to 28 mm; the speculative contacts stay on to the end
     # of the wrap). Each must divide the control period.
-    timestep_s: float = _p(0.001, le=0.01, unit="s")
-    coarse_timestep_s: float = _p(0.002, le=0.01, unit="s")
-    impact_timestep_s: float = _p(0.0005, le=0.01, unit="s")
-    approach_reach_m: float = _p(0.1, unit="m")
-    impact_s: float = _p(0.3, ge=0.0, gt=None, unit="s")
-    solver_iterations: int = _i(50)
+    timestep_s: float = _p(0.001, gt=None, ge=1e-5, le=0.01, unit="s")
+    coarse_timestep_s: float = _p(0.002, gt=None, ge=1e-5, le=0.01, unit="s")
+    impact_timestep_s: float = _p(0.0005, gt=None, ge=1e-5, le=0.01, unit="s")
+    approach_reach_m: float = _p(0.1, unit="m", le=10.0)
+    impact_s: float = _p(0.3, ge=0.0, gt=None, unit="s", le=60.0)
+    solver_iterations: int = _i(50, le=1_000)
     # The solver while the rope swings free (no contact: the sub-chains' junctions alone):
     # PGS solves those 21 rows in 11 us, Newton in 85 us (docs/twin.md); every phase with
     # contacts uses Newton, which is faster and surer there.
@@ -396,49 +444,49 @@ class TwinConfig:
     # frictional rows 3x harder than the normal ones, so the rope creeps less round the
     # branch under load: the capstan's onset -6 % of exp(mu phi) (impratio 1: -18 %; 10:
     # -5 %, 3 % slower missions). The noslip post-pass (0: off) made missions 30 % slower.
-    noslip_iterations: int = _i(0, ge=0)
-    impratio: float = _p(3.0, ge=1.0, gt=None)
+    noslip_iterations: int = _i(0, ge=0, le=1_000)
+    impratio: float = _p(3.0, ge=1.0, gt=None, le=100.0)
     # Rotor inertia added to each ball joint: the 0.24 g capsules between a 150 g weight and a
     # 1.2 kg drone make the chain stiff; 1e-5 kg m^2 slows its fastest modes (the flown wrap
     # whips the weight round at 50 rad/s: with 1e-6 it went unstable at 0.5 ms) and is
     # < 1e-2 of the weight's inertia about any joint at >= 3 cm; it also brought the wrap
     # times within 1-3 % of the ODE (docs/twin.md).
-    rope_armature_kg_m2: float = _p(1e-5, ge=0.0, gt=None, unit="kg*m^2")
+    rope_armature_kg_m2: float = _p(1e-5, ge=0.0, gt=None, unit="kg*m^2", le=1.0)
     # Hard contacts: a 0.2 g capsule bent round the branch under T feels T / m ~ 1e5 m/s^2,
     # and MuJoCo's soft contact sinks by (1 - d) a / (d k): the defaults (0.02 s, d = 0.95)
     # let the rope sink 2 cm or pass through; d = 0.9999 and a time constant of two steps
     # (the least MuJoCo's soft contacts resolve; it scales with the step, twin/sim.py) keep
     # it within about 0.5 mm. A rope pressed or sliding into the branch sinks by about its
     # speed times the time constant (docs/twin.md).
-    contact_timeconst_s: float = _p(0.002, unit="s")
+    contact_timeconst_s: float = _p(0.002, unit="s", le=1.0)
     contact_dmax: float = _p(0.9999, lt=1.0)
-    branch_length_m: float = _p(1.2, unit="m")  # a straight piece of branch along x
+    branch_length_m: float = _p(1.2, unit="m", le=20.0)  # a straight piece of branch along x
     # Yaw reaction torque per newton of rotor thrust (9-10 in props: ~0.016 m).
-    rotor_torque_coefficient_m: float = _p(0.016, unit="m")
+    rotor_torque_coefficient_m: float = _p(0.016, unit="m", le=1.0)
     # Axial compliance of the tether (EA, N): 0 keeps the chain inextensible (every study and
     # test so far). > 0 adds a slide joint per capsule with stiffness EA / l and critical
     # damping, so a yank stretches the rope instead of meeting a rigid chain: a 7 m/s
     # fly-over ran stable with EA = 300 N and went unstable inextensible (docs/twin.md).
-    rope_axial_stiffness_n: float = _p(0.0, ge=0.0, gt=None, unit="N")
+    rope_axial_stiffness_n: float = _p(0.0, ge=0.0, gt=None, unit="N", le=1e7)
     # Armature on those slide joints: slows the axial mode sqrt(k / m) below what the step
     # resolves (it acts along the rope only); 0.5 g per capsule in the fly-over probe.
-    rope_axial_armature_kg: float = _p(5e-4, ge=0.0, gt=None, unit="kg")
+    rope_axial_armature_kg: float = _p(5e-4, ge=0.0, gt=None, unit="kg", le=10.0)
     # The perch (twin/perch.py): after the disarm the drone hangs this long, and the rope has
     # slipped if the weight rose or the drone dropped by more than the tolerance over its
     # second half (the first half lets the swing after the disarm settle).
-    hang_s: float = _p(3.0, unit="s")
-    slip_tolerance_m: float = _p(0.03, unit="m")
+    hang_s: float = _p(3.0, unit="s", le=60.0)
+    slip_tolerance_m: float = _p(0.03, unit="m", le=10.0)
     # The mission's Monte Carlo (twin/mission.py), per run, uniform within: the start
     # position off the §V-C point (horizontal), the wind-up's timing and acceleration (so its
     # contact speed) as fractions, a horizontal wind gust on the drone (force, duration: a
     # 1 N gust is 7 % of the drone's weight), and the motion-capture noise (std) on the
     # position the approach loop feeds back (a Vicon arena: millimetres).
-    perturb_start_m: float = _p(0.1, ge=0.0, gt=None, unit="m")
+    perturb_start_m: float = _p(0.1, ge=0.0, gt=None, unit="m", le=10.0)
     perturb_timing_spread: float = _p(0.03, ge=0.0, gt=None, lt=0.5)
     perturb_speed_spread: float = _p(0.05, ge=0.0, gt=None, lt=0.5)
-    perturb_gust_n: float = _p(1.0, ge=0.0, gt=None, unit="N")
-    perturb_gust_s: float = _p(0.5, unit="s")
-    perturb_position_noise_m: float = _p(0.005, ge=0.0, gt=None, unit="m")
+    perturb_gust_n: float = _p(1.0, ge=0.0, gt=None, unit="N", le=1_000.0)
+    perturb_gust_s: float = _p(0.5, unit="s", le=60.0)
+    perturb_position_noise_m: float = _p(0.005, ge=0.0, gt=None, unit="m", le=10.0)
 
 
 @dataclass(frozen=True)
@@ -450,21 +498,23 @@ class ControlConfig:
     (attitude), so they scale with the drone's mass and inertia (docs/control_approach.md).
     """
 
+    # Bounds: 1000 rad/s loops, damping ratios up to 100, a 10 kHz controller (the twin's
+    # step, >= 10 us, must divide its period).
     # A 1 m step asks w^2 = 6.25 m/s^2 at first, tan^-1(6.25 / 9.81) = 0.57 rad: just under
     # the 0.6 rad tilt limit; settles (2 %) in about 4 / (zeta w) = 1.8 s.
-    position_frequency_rad_s: float = _p(2.5, unit="rad/s")
-    position_damping_ratio: float = _p(0.9)
+    position_frequency_rad_s: float = _p(2.5, unit="rad/s", le=1_000.0)
+    position_damping_ratio: float = _p(0.9, le=100.0)
     # 8x the position loop (cascade separation); 1 / drone.attitude_time_constant_s (0.05 s),
     # the flip MDP's roll lag. A roll step of pi/2 saturates the rotors; the mixer keeps the
     # torque's direction.
-    attitude_frequency_rad_s: float = _p(20.0, unit="rad/s")
-    attitude_damping_ratio: float = _p(1.0)  # critical: no overshoot past the tilt limit
+    attitude_frequency_rad_s: float = _p(20.0, unit="rad/s", le=1_000.0)
+    attitude_damping_ratio: float = _p(1.0, le=100.0)  # critical: no overshoot past the tilt limit
     # Yaw torque comes from the rotor drag (twin.rotor_torque_coefficient_m): 16 mN m per N,
     # ~0.13 N m at hover spread, so yaw is slower.
-    yaw_frequency_rad_s: float = _p(6.0, unit="rad/s")
+    yaw_frequency_rad_s: float = _p(6.0, unit="rad/s", le=1_000.0)
     # Controller update rate in the twin (zero-order hold between updates); PX4's attitude
     # loop runs at 250-1000 Hz.
-    rate_hz: float = _p(500.0, unit="Hz")
+    rate_hz: float = _p(500.0, unit="Hz", le=10_000.0)
 
 
 _SECTIONS: dict[str, type] = {
@@ -518,10 +568,25 @@ def available_presets() -> list[str]:
 def _read_toml_text(text: str, source: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except ValueError as exc:  # TOMLDecodeError, or an integer beyond Python's 4300 digits
         raise ConfigError(
             f"{source}: malformed TOML ({exc}); expected a TOML file of [section] tables"
         ) from None
+
+
+def _show(value: Any) -> str:
+    """``repr(value)``, cut to 40 characters (a 400-digit number stays one short line)."""
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:37]}..."
+
+
+def _read_config(path: Path) -> str:
+    """The text of a --config file: a regular file of at most MAX_CONFIG_BYTES, UTF-8."""
+    from tetherperch.io import read_small_text
+
+    return read_small_text(
+        path, "--config", MAX_CONFIG_BYTES, "a TOML file of a Scenario (a few kB)", ConfigError
+    )
 
 
 def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any:
@@ -532,16 +597,22 @@ def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any
             raise ConfigError(f"{name} = {value!r} ({source}): expected a name")
         return value
     if isinstance(target, bool) or isinstance(value, bool):
-        raise ConfigError(f"{name} = {value!r} ({source}): expected a number")
+        raise ConfigError(f"{name} = {_show(value)} ({source}): expected a number")
     if isinstance(target, int):
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         if not isinstance(value, int):
-            raise ConfigError(f"{name} = {value!r} ({source}): expected an integer")
+            raise ConfigError(f"{name} = {_show(value)} ({source}): expected an integer")
         return value
     if isinstance(value, int | float):
-        return float(value)
-    raise ConfigError(f"{name} = {value!r} ({source}): expected a number")
+        try:
+            return float(value)
+        except OverflowError:  # an integer of hundreds of digits
+            raise ConfigError(
+                f"{name} = {_show(value)} ({source}): too large for a float; expected a "
+                "finite number"
+            ) from None
+    raise ConfigError(f"{name} = {_show(value)} ({source}): expected a number")
 
 
 def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
@@ -549,7 +620,12 @@ def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
     changes: dict[str, Any] = {}
     for section, values in data.items():
         if section == "name":
-            changes["name"] = str(values)
+            if not isinstance(values, str) or len(values) > MAX_NAME_CHARS:
+                raise ConfigError(
+                    f"name = {_show(values)} ({source}): expected a string of at most "
+                    f"{MAX_NAME_CHARS} characters"
+                )
+            changes["name"] = values
             continue
         if section not in _SECTIONS:
             raise ConfigError(
@@ -579,9 +655,9 @@ def _parse_set(item: str) -> dict[str, Any]:
     section, key = (s.strip() for s in lhs.split(".", 1))
     try:
         value = tomllib.loads(f"v = {rhs.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
+    except ValueError:  # TOMLDecodeError, or an integer beyond Python's 4300 digits
         if not _BARE_NAME.fullmatch(rhs.strip()):
-            raise ConfigError(f"--set {section}.{key}={rhs!r}: expected a number") from None
+            raise ConfigError(f"--set {section}.{key}={_show(rhs)}: expected a number") from None
         value = rhs.strip()  # a bare name, for the fields that take one (twin.rope_model=chain)
     return {section: {key: value}}
 
@@ -607,14 +683,8 @@ def load_scenario(
     )
     if config is not None:
         path = Path(config)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(
-                f"--config {str(path)!r}: cannot read ({exc.__class__.__name__}); "
-                f"expected a readable TOML file"
-            ) from None
-        sc = _apply(sc, _read_toml_text(text, str(path)), str(path))
+        text = _read_config(path)
+        sc = _apply(sc, _read_toml_text(text, repr(str(path))), repr(str(path)))
     for item in sets:
         sc = _apply(sc, _parse_set(item), "--set")
     return validate(sc)
@@ -632,7 +702,7 @@ def _check_field(section: str, f: dataclasses.Field, value: Any) -> None:
         if value not in md["choices"]:
             raise ConfigError(f"{name} = {value!r}: expected one of {', '.join(md['choices'])}")
         return
-    if not math.isfinite(value):
+    if not isinstance(value, int) and not math.isfinite(value):  # ints: exact, never inf
         raise ConfigError(f"{name} = {value!r}: expected a finite number")
     unit = f" {md['unit']}" if md.get("unit") else ""
     for key, ok, word in (
@@ -643,7 +713,7 @@ def _check_field(section: str, f: dataclasses.Field, value: Any) -> None:
     ):
         bound = md.get(key)
         if bound is not None and not ok(bound):
-            raise ConfigError(f"{name} = {value!r}: expected {word} {bound:g}{unit}")
+            raise ConfigError(f"{name} = {_show(value)}: expected {word} {bound:g}{unit}")
 
 
 def validate(sc: Scenario) -> Scenario:

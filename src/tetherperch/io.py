@@ -3,20 +3,214 @@
 from __future__ import annotations
 
 import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["write_text_atomic"]
+from tetherperch.errors import UserError
+
+__all__ = [
+    "LOCK_NAME",
+    "atomic_path",
+    "fsync_dir",
+    "make_folder",
+    "out_lock",
+    "read_small_text",
+    "removed_if_failed",
+    "save_figure",
+    "write_bytes_atomic",
+    "write_text_atomic",
+]
+
+
+def fsync_dir(folder: Path | str) -> None:
+    """Make a rename in ``folder`` durable (the directory entry itself is synced)."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+@contextmanager
+def atomic_path(path: Path | str) -> Iterator[Path]:
+    """A temporary name beside ``path`` to write by name (savefig, np.savez, an exporter);
+    on a clean exit it is fsynced and renamed onto ``path``, on an error removed.
+
+    A kill at any moment leaves the old file or the new one whole, never a part.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp{path.suffix}")
+    try:
+        yield tmp
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+        fsync_dir(path.parent)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def save_figure(fig, path: Path | str, dpi: int = 120, fmt: str | None = None) -> Path:
+    """Save a matplotlib figure atomically (:func:`atomic_path`); the format from the name."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=fmt or path.suffix.lstrip(".") or "png")
+    return path
+
+
+def read_small_text(
+    path: Path | str, option: str, max_bytes: int, expected: str, error: type = ValueError
+) -> str:
+    """The UTF-8 text of a regular file of at most ``max_bytes``, or ``error`` in one line.
+
+    Every small file a user hands in (a TOML, a plan, a state) goes through here: a device,
+    a FIFO or a folder is refused before it is opened (reading one could block or never
+    end), and at most ``max_bytes + 1`` bytes are read, so ``/dev/zero`` or a 20 GB sparse
+    file costs nothing.
+    """
+    path = Path(path)
+    shown = f"{option} {str(path)!r}"
+    try:
+        if not path.is_file():
+            what = "a folder" if path.is_dir() else "not a regular file"
+            what = what if path.exists() else "no such file"
+            raise error(f"{shown}: cannot read ({what}); expected {expected}")
+        with open(path, "rb") as fh:
+            data = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise error(
+            f"{shown}: cannot read ({exc.__class__.__name__}); expected {expected}"
+        ) from None
+    if len(data) > max_bytes:
+        raise error(f"{shown}: cannot read (larger than {max_bytes} bytes); expected {expected}")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{shown}: cannot read (not UTF-8 text); expected {expected}") from None
+
+
+def write_bytes_atomic(path: Path | str, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (:func:`atomic_path`)."""
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(data)
 
 
 def write_text_atomic(path: Path | str, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically: a kill leaves the old file or the new."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    write_bytes_atomic(path, text.encode("utf-8"))
+
+
+#: The advisory lock file of an output folder (:func:`out_lock`); it stays in the folder.
+LOCK_NAME = ".tetherperch.lock"
+
+
+def _missing_parents(folder: Path) -> list[Path]:
+    """``folder`` and its ancestors that do not exist yet, deepest first."""
+    missing = []
+    while not folder.exists() and folder != folder.parent:
+        missing.append(folder)
+        folder = folder.parent
+    return missing
+
+
+def _user_error(message: str) -> Exception:
+    return UserError(message)
+
+
+def make_folder(folder: Path | str, option: str = "--out") -> Path:
+    """Create an output folder (and its parents) and check that it takes a file.
+
+    Raises:
+        UserError: one line naming ``option`` and the folder: it is a file, it cannot be
+            created, or it exists but takes no file (``/proc/self``, a read-only mount).
+    """
+    folder = Path(folder)
+    shown = f"{option} {str(folder)!r}"
+    if folder.exists() and not folder.is_dir():
+        raise UserError(f"{shown}: is a file; expected a folder")
     try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        what = "cannot create" if not folder.is_dir() else "cannot write there"
+        raise UserError(f"{shown}: {what} ({exc.strerror}); expected a writable folder") from None
+    return folder
+
+
+def _lock_fd(folder: Path, shown: str) -> int:
+    """An open, exclusively flocked ``folder/LOCK_NAME`` (UserError when taken)."""
+    import fcntl
+
+    path = folder / LOCK_NAME
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise _user_error(
+            f"{shown}: cannot write there ({exc.strerror}); expected a writable folder"
+        ) from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        if os.fstat(fd).st_ino != os.stat(path).st_ino:  # unlinked by a run that just ended
+            raise BlockingIOError
+    except OSError:
+        os.close(fd)
+        raise _user_error(
+            f"{shown}: another tetherperch process is writing there (it holds {LOCK_NAME}); "
+            "expected a folder no other run is using (wait for it, or choose another)"
+        ) from None
+    return fd
+
+
+@contextmanager
+def out_lock(folder: Path | str, option: str = "--out") -> Iterator[Path]:
+    """Hold the advisory lock of an output folder: one tetherperch process per folder.
+
+    Creates ``folder`` (and its parents) when missing and takes a non-blocking
+    ``flock(LOCK_EX)`` on ``folder/LOCK_NAME``; the kernel drops it when the process ends,
+    kill -9 included. If the body fails and the folder was created here and holds nothing
+    but the lock file, the folder is removed again: a refused run leaves nothing behind.
+
+    Raises:
+        UserError: one line naming ``option`` and the folder: it is a file, it cannot be
+            created or written, or another process holds its lock.
+    """
+    folder = Path(folder)
+    shown = f"{option} {str(folder)!r}"
+    if folder.exists() and not folder.is_dir():
+        raise _user_error(f"{shown}: is a file; expected a folder")
+    with removed_if_failed(folder):
+        make_folder(folder, option)
+        fd = _lock_fd(folder, shown)
+        try:
+            yield folder
+        finally:
+            os.close(fd)  # releases the lock (after removed_if_failed unlinked the file)
+
+
+@contextmanager
+def removed_if_failed(folder: Path | str | None) -> Iterator[None]:
+    """Run the body; if it fails, remove ``folder`` and the parents it made when they were
+    made inside the body and hold nothing but a lock file: a refused run leaves nothing.
+
+    Best effort: a folder another process wrote into meanwhile stays.
+    """
+    created = _missing_parents(Path(folder)) if folder is not None else []
+    try:
+        yield
+    except BaseException:
+        _remove_created(created)
+        raise
+
+
+def _remove_created(created: list[Path]) -> None:
+    """Remove the folders in ``created`` (deepest first) that are empty but for the lock."""
+    try:
+        for d in created:
+            if d.is_dir() and {p.name for p in d.iterdir()} <= {LOCK_NAME}:
+                (d / LOCK_NAME).unlink(missing_ok=True)
+            d.rmdir()
+    except OSError:
+        pass

@@ -25,7 +25,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tetherperch.approach import ApproachPlan, plan_approach
-from tetherperch.config import Scenario
+from tetherperch.approach.trajectory import LIMIT_TOLERANCE
+from tetherperch.config import ConfigError, Scenario
 from tetherperch.errors import UserError
 from tetherperch.flip.dynamics import FlipParams
 from tetherperch.flip.evaluate import FlipTrajectory
@@ -36,6 +37,7 @@ from tetherperch.frames import (
     ned_to_enu,
     quaternion_from_roll,
 )
+from tetherperch.guards import require_hover
 
 __all__ = [
     "COLUMNS",
@@ -202,10 +204,6 @@ def flip_controller(name: str, sc: Scenario):
         return make_controller(name, sc)
     try:
         return make_controller(name, sc)
-    except (UserError, FileNotFoundError):
-        raise UserError(
-            "--controller policy: no trained flip policy is shipped yet; use --controller baseline"
-        ) from None
     except ImportError as exc:
         raise UserError(
             f"--controller policy: cannot load the policy (missing {exc.name or exc}); "
@@ -253,6 +251,7 @@ def plan_flight(sc: Scenario, controller: str = "baseline", swing: str = "figure
     Raises:
         UserError: unknown controller or no policy; ConfigError: an infeasible Scenario.
     """
+    require_hover(sc)  # a drone that cannot lift itself and the kit has no plan (issue 18)
     nominal = nominal_flip_scenario(sc)
     ctrl = flip_controller(controller, nominal)  # a bad name fails before any work
     ap = plan_approach(sc, swing)
@@ -290,6 +289,7 @@ def plan_flight(sc: Scenario, controller: str = "baseline", swing: str = "figure
     pos = np.vstack([ap.pos_m, pos_f])
     vel = np.vstack([ap.vel_mps, vel_f])
     thrust = np.concatenate([thrust_app_n, thrust_f_n]) / d.max_thrust_n
+    _require_setpoints(sc, time_s, phase, thrust, np.linalg.norm(vel, axis=1))
 
     tilt_app = np.arccos(np.clip(1.0 - 2.0 * (q_app[:, 1] ** 2 + q_app[:, 2] ** 2), -1.0, 1.0))
     limit = FlipParams.from_scenario(sc).capstan_limit_n  # the MDP's check, §III-A
@@ -316,7 +316,7 @@ def plan_flight(sc: Scenario, controller: str = "baseline", swing: str = "figure
         capstan_limit_n=limit,
         tension_margin=limit / peak_tension if peak_tension > 0 else float("inf"),
         flip_success=bool(success),
-        flip_failure=traj.failure,
+        flip_failure=traj.failure or ("" if success else "no disarm by flip.t_max_s"),
         joint_jump_m=float(np.linalg.norm(ap.pos_m[-1] - pos_f[0])),
     )
     return FlightPlan(
@@ -331,6 +331,35 @@ def plan_flight(sc: Scenario, controller: str = "baseline", swing: str = "figure
         thrust=thrust,
         summary=summary,
     )
+
+
+def _require_setpoints(
+    sc: Scenario, time_s: np.ndarray, phase: np.ndarray, thrust: np.ndarray, speed: np.ndarray
+) -> None:
+    """Refuse a plan with a thrust set-point outside [0, 1] of full thrust or a speed past
+    ``approach.max_speed_mps`` (the flip's fall included): a set-point PX4 cannot follow is
+    not clipped into one it can (the plan would then not be the one checked), it is an
+    error naming the binding limit (docs/assumptions.md, issue 18).
+
+    Raises:
+        ConfigError: naming drone.max_thrust_per_rotor_n or approach.max_speed_mps.
+    """
+    k = int(np.argmax(thrust))
+    if not np.all(np.isfinite(thrust)) or thrust[k] > 1.0 or thrust.min() < 0.0:
+        need = thrust[k] * sc.drone.max_thrust_n
+        raise ConfigError(
+            f"drone.max_thrust_per_rotor_n = {sc.drone.max_thrust_per_rotor_n:g}: the plan's "
+            f"{phase[k]} at {time_s[k]:.2f} s needs {need:.3g} N, {thrust[k]:.3g} of full "
+            f"thrust; expected set-points in [0, 1] (at least "
+            f"{need / sc.drone.rotor_count:.3g} N per rotor)"
+        )
+    k = int(np.argmax(speed))
+    limit = sc.approach.max_speed_mps
+    if speed[k] > limit * (1.0 + LIMIT_TOLERANCE):
+        raise ConfigError(
+            f"approach.max_speed_mps = {limit:g}: the plan's {phase[k]} at {time_s[k]:.2f} s "
+            f"moves at {speed[k]:.3g} m/s; expected at least {speed[k]:.3g} m/s"
+        )
 
 
 def _converted(plan: FlightPlan, frame: str, vec, quat) -> FlightPlan:

@@ -289,6 +289,7 @@ def plan_approach(
     # the CoM's distance from the axis (y, z) everywhere on the path.
     reach = 0.5 * sc.drone.diagonal_m + sc.drone.rotor_radius_m + sc.branch.radius_m
     clear = float(np.linalg.norm(out[0][:, 1:], axis=1).min())
+    _require_limits(sc, segs, t, out[1], out[2], tilt)
     return ApproachPlan(
         t_s=t,
         pos_m=out[0],
@@ -306,6 +307,36 @@ def plan_approach(
         brake_clears_branch=bool(clear > reach),
         windup=wu,
     )
+
+
+#: Sampled set-points may pass a limit by this share (the quintics are sized on 1001
+#: samples with 0.1 % slack; the control rate samples them again).
+LIMIT_TOLERANCE = 0.01
+
+
+def _require_limits(sc: Scenario, segs, t, vel, acc, tilt) -> None:
+    """Refuse a plan whose set-points pass approach.max_speed_mps, approach.max_accel_mps2
+    or drone.max_tilt_rad anywhere (the wind-up, the wait and the way round to the flip
+    have durations of their own): a limit is met or named, never printed past (issue 18).
+
+    Raises:
+        ConfigError: naming the limit, its value, the peak and the segment it is in.
+    """
+    ap = sc.approach
+    checks = (
+        ("approach.max_speed_mps", ap.max_speed_mps, np.linalg.norm(vel, axis=1), "m/s"),
+        ("approach.max_accel_mps2", ap.max_accel_mps2, np.linalg.norm(acc, axis=1), "m/s^2"),
+        ("drone.max_tilt_rad", sc.drone.max_tilt_rad, tilt, "rad"),
+    )
+    starts = np.array([s.t0_s for s in segs])
+    for name, limit, value, unit in checks:
+        k = int(np.argmax(value))
+        if value[k] > limit * (1.0 + LIMIT_TOLERANCE):
+            seg = segs[max(int(np.searchsorted(starts, t[k], side="right")) - 1, 0)].name
+            raise ConfigError(
+                f"{name} = {limit:g}: the approach's {seg} needs {value[k]:.3g} {unit}; "
+                f"expected a limit of at least {value[k]:.3g} {unit} or a slower {seg}"
+            )
 
 
 def _windup_binding(sc: Scenario, wu) -> str:

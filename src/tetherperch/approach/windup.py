@@ -238,6 +238,7 @@ def _search(
     out["start"] = start
     out["end"] = end_y
     out["tmin"] = tmin / g
+    out["vpeak"] = accel * np.maximum(t1, t3)  # the drone's peak: end of back or of forward
     out["hit"] = crossed.astype(float)  # reached the aimed inclination at all
     out["early"] = (crossed & early).astype(float)
     out["found"] = found & np.isfinite(out["taut"])
@@ -250,6 +251,7 @@ def _feasible(sc: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
         r["found"]
         & (r["tmin"] >= ap.swing_min_tension_g)
         & (r["vd"] <= ap.swing_max_contact_speed_mps)
+        & (r["vpeak"] <= ap.max_speed_mps)
         & (np.abs(r["start"] + ap.start_distance_m) <= ap.swing_start_tolerance_m)
         & (np.abs(r["theta"] - ap.contact_angle_rad) <= ANGLE_TOLERANCE_RAD)
         & _clear(sc, r)
@@ -272,6 +274,7 @@ def _soft_score(sc: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
     over = (
         np.maximum(ap.swing_min_tension_g - r["tmin"], 0.0)
         + np.maximum(r["vd"] - ap.swing_max_contact_speed_mps, 0.0) / ap.swing_max_contact_speed_mps
+        + np.maximum(r["vpeak"] - ap.max_speed_mps, 0.0) / ap.max_speed_mps
         + np.maximum(np.abs(r["start"] + ap.start_distance_m) - ap.swing_start_tolerance_m, 0.0)
         + np.maximum(np.abs(r["theta"] - ap.contact_angle_rad) - ANGLE_TOLERANCE_RAD, 0.0)
     )
@@ -307,6 +310,11 @@ def _plans(sc: Scenario) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray],
     ap, g = sc.approach, sc.world.gravity_mps2
     accel = ap.swing_accel_mps2
     tilt = math.atan2(accel, g)
+    if accel > ap.max_accel_mps2:
+        raise ConfigError(
+            f"approach.swing_accel_mps2 = {accel}: above approach.max_accel_mps2 = "
+            f"{ap.max_accel_mps2}; expected at most that"
+        )
     if tilt > sc.drone.max_tilt_rad:
         raise ConfigError(
             f"approach.swing_accel_mps2 = {accel}: tilts the drone {tilt:.2f} rad; expected "
@@ -341,6 +349,8 @@ def _plans(sc: Scenario) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray],
             f"drone faster than approach.swing_max_contact_speed_mps = "
             f"{ap.swing_max_contact_speed_mps} m/s at contact": r["vd"]
             > ap.swing_max_contact_speed_mps,
+            f"drone faster than approach.max_speed_mps = {ap.max_speed_mps} m/s": r["vpeak"]
+            > ap.max_speed_mps,
             f"start not within approach.swing_start_tolerance_m = "
             f"{ap.swing_start_tolerance_m} m of approach.start_distance_m": np.abs(
                 r["start"] + ap.start_distance_m

@@ -5,10 +5,13 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from tetherperch.errors import UserError
+from tetherperch.io import make_folder
 
 
 def _clean(value: Any) -> Any:
@@ -29,33 +32,75 @@ def print_json(obj: dict[str, Any]) -> None:
     sys.stdout.write(json.dumps(_clean(obj), indent=2, sort_keys=False) + "\n")
 
 
+def literal(text: Any) -> str:
+    """``text`` as rich prints it literally: markup escaped (``[/oops]`` stays as typed) and
+    control characters shown as Python escapes (``\\x1b``, ``\\n``), so a name from a file
+    cannot restyle, move or clear the terminal."""
+    from rich.markup import escape
+
+    shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+    return escape(shown)
+
+
 def print_table(title: str, rows: list[tuple[str, str]]) -> None:
-    """A two-column table for people (quantity, value with unit)."""
+    """A two-column table for people (quantity, value with unit), every text literal."""
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=title, show_header=True, header_style="bold")
+    table = Table(title=literal(title), show_header=True, header_style="bold")
     table.add_column("quantity")
     table.add_column("value", justify="right")
     for k, v in rows:
-        table.add_row(k, v)
+        table.add_row(literal(k), literal(v))
     Console().print(table)
 
 
 def out_dir(path: str | None) -> Path | None:
-    """Create the output folder of ``--out`` (None when not asked)."""
-    if path is None:
-        return None
-    p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise UserError(f"--out {path!r}: is a file; expected a folder")
+    """Create the output folder of ``--out`` (None when not asked; io.make_folder)."""
+    return None if path is None else make_folder(path, "--out")
+
+
+#: Seeds: numpy's int64. A command seeds episode, run or env i with ``seed + i`` and every
+#: count is bounded far below 2**62, so ``seed + i`` stays within int64.
+MAX_SEED = 2**62
+
+
+def check_seed(seed: int, option: str = "--seed") -> None:
+    """UserError unless ``0 <= seed <= MAX_SEED``."""
+    if not 0 <= seed <= MAX_SEED:
+        raise UserError(f"{option} = {seed}: expected an integer in [0, 2**62]")
+
+
+@contextmanager
+def vanish_on_error(progress: Any) -> Iterator[None]:
+    """Inside ``with Progress(...) as progress``: if the body fails, the bar leaves nothing
+    on stderr (rich prints a bar's last state where stderr is no terminal), so the error
+    stays the only line."""
     try:
-        p.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(
-            f"--out {path!r}: cannot create ({exc.strerror}); expected a writable folder"
-        ) from None
-    return p
+        yield
+    except BaseException:
+        progress.live.transient = True
+        raise
+
+
+@contextmanager
+def stage_progress() -> Iterator[Any]:
+    """A rich progress bar on stderr for a command of stages (demo, reproduce): label, bar,
+    done/total, elapsed; it leaves nothing if the body fails (:func:`vanish_on_error`)."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with (
+        Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total}"),
+            TimeElapsedColumn(),
+            console=Console(stderr=True),
+        ) as progress,
+        vanish_on_error(progress),
+    ):
+        yield progress
 
 
 def add_common_output(parser: Any, json_help: str = "print one JSON object on stdout") -> None:

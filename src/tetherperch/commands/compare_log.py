@@ -16,9 +16,13 @@ import numpy as np
 from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
+from tetherperch.guards import require_finite
 
 FIG_POSITION = "log_position_fig8.png"
 FIG_ATTITUDE = "log_attitude_thrust_fig9.png"
+#: Numbers that are finite in every readable log (the voltage drop is nan without a battery
+#: topic, the peaks nan where a topic has no valid sample: those say "none").
+FINITE_KEYS = ("topics_span_s", "position_span_s", "gap_total_s", "longest_gap_s")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -47,6 +51,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common_output(p)
 
 
+#: The numbers and figures a truncated or corrupt log leaves partial (``affected``).
+AFFECTED = (
+    "topics_span_s",
+    "position_samples",
+    "position_span_s",
+    "gaps",
+    "gap_total_s",
+    "longest_gap_s",
+    "max_abs_roll_rad",
+    "max_abs_pitch_rad",
+    "mean_thrust_normalised",
+    "max_thrust_normalised",
+    "voltage_drop_v_per_min",
+    "plan",
+    FIG_POSITION,
+    FIG_ATTITUDE,
+)
+
+
 def summarise(log) -> dict[str, Any]:
     """The numbers of a :class:`~tetherperch.report.ulog.FlightLog` (the ``--json`` keys)."""
     from tetherperch.report.ulog import voltage_drop_v_per_min
@@ -72,6 +95,10 @@ def summarise(log) -> dict[str, Any]:
         "max_thrust_normalised": float(np.nanmax(log.thrust_normalised)),
         "battery": log.battery_t_s is not None,
         "voltage_drop_v_per_min": drop,
+        # a cut-off or corrupt log: every number above covers only what survived
+        "log_integrity": log.integrity,
+        "log_integrity_detail": log.integrity_detail,
+        "affected": [] if log.integrity == "complete" else list(AFFECTED),
     }
 
 
@@ -89,8 +116,9 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         from tetherperch.report.compare import compare_to_plan, read_plan_track
 
         plan = compare_to_plan(log, read_plan_track(args.plan), args.plan_offset_s)
-    out = out_dir(args.out)
     summary = summarise(log)
+    require_finite({k: summary[k] for k in FINITE_KEYS}, f"compare-log {args.flight}", sc)
+    out = out_dir(args.out)
     if plan is not None:
         summary["plan"] = {
             "path": args.plan,
@@ -108,9 +136,17 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         print_json(summary)
         return 0
     drop = summary["voltage_drop_v_per_min"]
+    partial = "" if log.integrity == "complete" else f"  ({log.integrity.upper()} LOG: partial)"
     print_table(
         f"Flight log {summary['path']}",
         [
+            (
+                "log",
+                "complete"
+                if log.integrity == "complete"
+                else f"{log.integrity.upper()}: {log.integrity_detail}; the numbers below "
+                "cover only what survived",
+            ),
             ("span of the read topics", f"{summary['topics_span_s']:.1f} s"),
             (
                 "position samples",
@@ -138,7 +174,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             ),
             (
                 "battery voltage drop",
-                f"{drop:.3f} V/min"
+                f"{drop:.3f} V/min{partial}"
                 if summary["battery"] and math.isfinite(drop)
                 else "no battery_status in this log",
             ),

@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tetherperch.commands._output import _clean, out_dir
+from tetherperch.commands._output import _clean, out_dir, stage_progress
 from tetherperch.config import Scenario
+from tetherperch.io import write_text_atomic
 
 DEMO_MISSIONS = 1
 
@@ -51,10 +52,27 @@ class _Context:
     objects: dict[str, Any] = field(default_factory=dict)
 
 
+def _compute(sc: Scenario, args: argparse.Namespace, ctx: _Context) -> None:
+    """Every stage's numbers but the report's, before anything is written: a Scenario or
+    option that one stage refuses leaves no file of the stages before it."""
+    from tetherperch.commands.design import produce as design
+    from tetherperch.commands.energy import produce as energy
+    from tetherperch.commands.flip import produce as flip
+    from tetherperch.mission import plan_flight
+
+    ctx.label("checking every stage before writing: design, energy")
+    ctx.objects["design"] = design(sc, None)
+    ctx.objects["energy"] = energy(sc, None)
+    ctx.label("checking every stage before writing: flight plan")
+    ctx.objects["plan"] = plan_flight(sc, "policy")
+    ctx.label(f"checking every stage before writing: flip, {args.episodes} episodes x 2")
+    ctx.objects["flip"] = flip(sc, None, "both", args.episodes, args.seed)
+
+
 def _design(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
     from tetherperch.commands.design import produce
 
-    ctx.objects["design"] = produce(sc, out)
+    ctx.objects["design"] = produce(sc, out)  # the figures (the numbers again: cheap)
     return ctx.objects["design"].to_dict()
 
 
@@ -66,18 +84,17 @@ def _energy(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) ->
 
 
 def _flip(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
-    from tetherperch.commands.flip import produce
+    from tetherperch.commands.flip import write_figures
 
-    evs = produce(sc, out, "both", args.episodes, args.seed)
-    ctx.objects["flip"] = evs
+    evs = ctx.objects["flip"]
+    write_figures(evs, out, args.seed)
     return {name: ev.to_dict() for name, ev in evs.items()}
 
 
 def _plan(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
     from tetherperch.commands.plan import write_plan
-    from tetherperch.mission import plan_flight
 
-    plan = plan_flight(sc, "policy")
+    plan = ctx.objects["plan"]
     return {**plan.summary.to_dict(), "rows": int(plan.time_s.size), "paths": write_plan(plan, out)}
 
 
@@ -201,25 +218,13 @@ def _fig8_path(out: Path, report: dict[str, Any]) -> Path | None:
 
 def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Run every stage, writing ``NAME.json`` and figures into the output folder."""
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from tetherperch.commands._output import print_table
     from tetherperch.commands.reproduce import MISSION_STEP, REPORT_MD, check, start_missions
 
     twin_skip = check(sc, args.episodes, args.seed, args.missions)  # before any write
-    out = out_dir(args.out)
-    assert out is not None
-    console = Console(stderr=True)
     results: dict[str, dict[str, Any]] = {}
     t0 = time.perf_counter()
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(),
-        console=console,
-    ) as progress:
+    with stage_progress() as progress:
         # the report's twin missions count as steps: it advances one as each finishes
         n_missions = 0 if twin_skip else args.missions
         task = progress.add_task("demo", total=len(STAGES) + n_missions)
@@ -237,14 +242,19 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         # the report stage collects them
         ctx.missions = start_missions(sc, args.missions, twin_skip)
         try:
+            _compute(sc, args, ctx)  # every stage's numbers, before any file
+            out = out_dir(args.out)
+            assert out is not None
             for key, label, stage in STAGES:
                 progress.update(task, description=label)
                 results[key] = stage(sc, out, args, ctx)
-                (out / f"{key}.json").write_text(json.dumps(_clean(results[key]), indent=2) + "\n")
+                write_text_atomic(
+                    out / f"{key}.json", json.dumps(_clean(results[key]), indent=2) + "\n"
+                )
                 progress.advance(task)
         finally:
             ctx.missions.close()
-    (out / "summary.json").write_text(json.dumps(_clean(results), indent=2) + "\n")
+    write_text_atomic(out / "summary.json", json.dumps(_clean(results), indent=2) + "\n")
     print_table(
         f"tetherperch demo: {sc.name} preset ({time.perf_counter() - t0:.1f} s)",
         _summary_rows(results),

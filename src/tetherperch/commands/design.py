@@ -15,6 +15,7 @@ import numpy as np
 
 from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
 from tetherperch.config import Scenario
+from tetherperch.guards import numerics_checked_after, require_finite
 from tetherperch.physics.design import PAPER_WRAP_TIME_S, DesignSummary, design_summary
 
 FIG_REGION = "design_reachable_region.png"
@@ -26,6 +27,21 @@ _LENGTHS_M = np.linspace(0.5, 3.0, 101)
 _WRAPS = np.arange(1, 6)
 
 
+#: Fields of the summary where inf is the answer: the wraps never complete (the tether
+#: goes slack) and so no taut-wrap speed exists. Any other non-finite value is an error.
+NEVER_FIELDS = (
+    "taut_contact_speed_mps",
+    "contact_speed_used_mps",
+    "paper_taut_contact_speed_mps",
+    "wrap_time_s",
+    "wrap_time_taut_s",
+    "wrap_time_eq1_speed_s",
+    "wrap_time_gravity_free_s",
+    "paper_wrap_time_gravity_free_s",
+    "paper_angle_wrap_time_s",
+)
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``design``."""
     add_common_output(p)
@@ -33,7 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def produce(sc: Scenario, out: Path | None) -> DesignSummary:
     """The design summary, and its figures in ``out`` when given (shared with ``demo``)."""
-    summary = design_summary(sc)
+    with numerics_checked_after("design", sc):
+        summary = design_summary(sc)
+    require_finite(summary, "design", sc, allow_inf=NEVER_FIELDS)
     if out is not None:
         _figures(sc, out)
     return summary

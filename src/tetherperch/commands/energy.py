@@ -9,6 +9,7 @@ from pathlib import Path
 from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
+from tetherperch.guards import numerics_checked_after, require_finite
 from tetherperch.physics.energy import EnergyBudget, energy_budget
 
 
@@ -19,8 +20,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--added-mass-fraction",
         type=float,
         metavar="F",
-        help="mass the kit adds, as a share of the drone (default: energy."
-        "added_mass_fraction of the Scenario, paper 0.08)",
+        help="mass the kit adds, as a share of the drone (default: the Scenario's kit, "
+        "(tether.weight_mass_kg + tether rope) / drone.mass_kg; the paper's 0.08 is "
+        "energy.added_mass_fraction)",
     )
 
 
@@ -40,13 +42,17 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             ("hover power, free drone", f"{b.hover_power_w:.1f} W"),
             ("hover power, with kit", f"{b.hover_power_kit_w:.1f} W"),
             ("usable battery energy", f"{b.usable_energy_j / 3600:.1f} Wh"),
-            ("added mass", f"{b.added_mass_kg * 1000:.0f} g ({b.added_mass_fraction:.0%})"),
+            (
+                "added mass",
+                f"{b.added_mass_kg * 1000:.0f} g ({b.added_mass_fraction:.1%}"
+                + (", the kit)" if f is None else ", --added-mass-fraction)"),
+            ),
             ("flight time, free", f"{b.flight_time_free_s / 60:.2f} min"),
             ("flight time, with kit", f"{b.flight_time_kit_s / 60:.2f} min"),
-            ("flight time lost", f"{b.flight_time_loss:.1%}  (paper: about 12 %)"),
+            ("flight time lost", f"{b.flight_time_loss:.1%}  (paper: about 12 % for 8 % mass)"),
             (
                 "break-even perching share",
-                f"{b.break_even_perch_share:.1%}  (paper: at least 12 %)",
+                f"{b.break_even_perch_share:.1%}  (paper: at least 12 % for 8 % mass)",
             ),
         ],
     )
@@ -62,7 +68,9 @@ def produce(
     sc: Scenario, out: Path | None, added_mass_fraction: float | None = None
 ) -> EnergyBudget:
     """The budget, and its figure in ``out`` when given (shared with ``demo``)."""
-    b = energy_budget(sc, added_mass_fraction)
+    with numerics_checked_after("energy", sc):
+        b = energy_budget(sc, added_mass_fraction)
+    require_finite(b, "energy", sc, allow_inf=("break_even_perch_share",))
     if out is not None:
         from tetherperch.report.energy_figures import plot_operating_time
 

@@ -16,7 +16,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--policy",
         metavar="PATH",
-        help="policy .zip or train output folder (default: the shipped policy)",
+        help="policy .safetensors or train output folder (default: the shipped policy)",
     )
 
 
@@ -32,17 +32,17 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
 
     from tetherperch.flip.env import OBS_DIM
     from tetherperch.learn.export import export_onnx, onnx_actions
-    from tetherperch.learn.policy import PolicyController, load_sac
+    from tetherperch.learn.policy import PolicyController, load_actor, resolve_policy_path
 
-    model = load_sac(args.policy, option="--policy")
-    path = export_onnx(model.policy.actor, args.onnx)
+    if resolve_policy_path(args.policy, "--policy").suffix == ".onnx":
+        raise UserError(f"--policy {args.policy!r}: is ONNX already; expected a .safetensors")
+    actor = load_actor(args.policy, option="--policy")
+    path = export_onnx(actor, args.onnx)
     rng = np.random.default_rng(0)
-    # the actor's input: the observation's numbers (the critic's state, if any, follows them)
-    lo, hi = model.observation_space.low[:OBS_DIM], model.observation_space.high[:OBS_DIM]
+    # over the observation's bounds, as stored with the policy
+    lo, hi = np.array(actor.meta.obs_low), np.array(actor.meta.obs_high)
     obs = rng.uniform(lo, hi, size=(256, OBS_DIM)).astype(np.float32)
-    diff = float(
-        np.max(np.abs(onnx_actions(path, obs) - PolicyController(model.policy.actor)(obs)))
-    )
+    diff = float(np.max(np.abs(onnx_actions(path, obs) - PolicyController(actor)(obs))))
     info = {
         "onnx": str(path),
         "inputs": "obs (N, 5) float32",

@@ -3,10 +3,11 @@
 Runs N episodes in one batch and prints the success rate, mean return, time to disarm,
 energy, peak tension and failures by cause; ``--out DIR`` writes the Fig. 7-style plot of the
 first episode and its trajectory as CSV. Controllers: ``baseline``, ``policy`` (the shipped
-SAC policy), ``policy:PATH`` (a policy .zip or a train output folder), ``both`` (baseline
-and policy side by side, with ratios policy / baseline, and Fig. 7 a vs b). Every controller
-is scored with the curriculum's final reward weights (``learn.final_weight_r1/r2``), so
-returns compare; ``--randomize`` evaluates under the training randomisation ranges.
+SAC policy), ``policy:PATH`` (a ``.safetensors`` or ``.onnx`` policy, or a train output
+folder), ``both`` (baseline and policy side by side, with ratios policy / baseline, and
+Fig. 7 a vs b). Every controller is scored with the curriculum's final reward weights
+(``learn.final_weight_r1/r2``), so returns compare; ``--randomize`` evaluates under the
+training randomisation ranges.
 ``--twin RUNS`` also flies RUNS seeded whole missions in the MuJoCo twin with each
 controller's flip (approach, wrap, way round, flip, disarm, hang; figure-of-eight swing),
 flies each flip again in the MDP from the state the twin's drone had when its flip began
@@ -21,9 +22,16 @@ import math
 from pathlib import Path
 from typing import Any
 
-from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
+from tetherperch.commands._output import (
+    add_common_output,
+    literal,
+    out_dir,
+    print_json,
+    print_table,
+)
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
+from tetherperch.guards import numerics_checked_after, require_finite, require_hover
 
 FIGURE = "flip_trajectory.png"
 TRAJECTORY = "flip_trajectory.csv"
@@ -41,8 +49,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--controller",
         default="baseline",
-        help="baseline, policy (shipped), policy:PATH (.zip or train folder) or both "
-        "(default: baseline)",
+        help="baseline, policy (shipped), policy:PATH (.safetensors, .onnx or train folder) "
+        "or both (default: baseline)",
     )
     p.add_argument("--episodes", type=int, default=200, help="episodes in the batch (default: 200)")
     p.add_argument(
@@ -90,7 +98,9 @@ def _check_twin(runs: int, jobs: int, sc: Scenario) -> None:
                 "(pip install 'tetherperch[twin]')"
             )
         from tetherperch.approach import plan_approach
+        from tetherperch.twin.model import build_model
 
+        build_model(sc)  # the twin's own Scenario rules (ConfigError) before any file
         plan_approach(sc, TWIN_SWING)  # a design the approach cannot fly: ConfigError
 
 
@@ -121,6 +131,10 @@ def twin_summaries(
     return out
 
 
+#: Fields of an evaluation where nan means "none": no episode disarmed.
+UNDEFINED_FIELDS = ("mean_time_to_disarm_s",)
+
+
 def _check(controller: str, episodes: int, seed: int, sc: Scenario) -> None:
     """Raise UserError (or ConfigError) before anything runs or is written."""
     from tetherperch.flip.dynamics import FlipParams
@@ -137,6 +151,7 @@ def _check(controller: str, episodes: int, seed: int, sc: Scenario) -> None:
     if seed < 0:
         raise UserError(f"--seed = {seed}: expected an integer >= 0")
     FlipParams.from_scenario(sc)  # the flip's own cross-field rules (ConfigError)
+    require_hover(sc)  # the flip starts from a hover beside the branch (§III-B)
     if "baseline" in _names(controller):
         from tetherperch.flip.baseline import BaselineController
 
@@ -200,27 +215,37 @@ def produce(
     Returns:
         The FlipEvaluation of a single controller; for ``both`` a dict of the two.
     """
-    evs = evaluate(sc, controller, episodes, seed, randomize)
+    with numerics_checked_after("flip", sc):
+        evs = evaluate(sc, controller, episodes, seed, randomize)
+    for name, ev in evs.items():
+        require_finite(ev.to_dict(), f"flip ({name})", sc, allow_nan=UNDEFINED_FIELDS)
     if out is not None:
-        from tetherperch.report.flip_figures import plot_flip_comparison, plot_flip_trajectory
-
-        where = "randomised" if randomize else "nominal"
-        for name, ev in evs.items():
-            traj = ev.batch.trajectory
-            suffix = "" if len(evs) == 1 else f"_{name}"
-            traj.to_csv(out / TRAJECTORY.replace(".csv", f"{suffix}.csv"))
-            plot_flip_trajectory(
-                traj,
-                out / FIGURE.replace(".png", f"{suffix}.png"),
-                title=f"Flip, {name} controller (seed {seed}, {where}), cf. Fig. 7",
-            )
-        if len(evs) == 2:
-            plot_flip_comparison(
-                [evs["baseline"].batch.trajectory, evs["policy"].batch.trajectory],
-                [f"(a) baseline, seed {seed}", f"(b) learned policy, seed {seed}"],
-                out / COMPARISON,
-            )
+        write_figures(evs, out, seed, randomize)
     return evs if len(evs) > 1 else next(iter(evs.values()))
+
+
+def write_figures(evs: dict[str, Any], out: Path, seed: int, randomize: bool = False) -> None:
+    """The first episode's trajectory (CSV, figure) per controller, and Fig. 7 a vs b for
+    two; ``evs`` by controller name, as :func:`evaluate` returns them (demo writes them
+    after every stage has been computed)."""
+    from tetherperch.report.flip_figures import plot_flip_comparison, plot_flip_trajectory
+
+    where = "randomised" if randomize else "nominal"
+    for name, ev in evs.items():
+        traj = ev.batch.trajectory
+        suffix = "" if len(evs) == 1 else f"_{name}"
+        traj.to_csv(out / TRAJECTORY.replace(".csv", f"{suffix}.csv"))
+        plot_flip_trajectory(
+            traj,
+            out / FIGURE.replace(".png", f"{suffix}.png"),
+            title=f"Flip, {name} controller (seed {seed}, {where}), cf. Fig. 7",
+        )
+    if len(evs) == 2:
+        plot_flip_comparison(
+            [evs["baseline"].batch.trajectory, evs["policy"].batch.trajectory],
+            [f"(a) baseline, seed {seed}", f"(b) learned policy, seed {seed}"],
+            out / COMPARISON,
+        )
 
 
 def _fmt(x: float, spec: str, unit: str) -> str:
@@ -288,7 +313,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         from rich.console import Console
         from rich.table import Table
 
-        table = Table(title=f"Flip-over, baseline vs policy ({where}); {head}")
+        table = Table(title=literal(f"Flip-over, baseline vs policy ({where}); {head}"))
         for col in ("quantity", "baseline", "policy", "policy / baseline"):
             table.add_column(col, justify="left" if col == "quantity" else "right")
         rb, rp = _rows(evs["baseline"]), _rows(evs["policy"])

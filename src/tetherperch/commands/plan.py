@@ -28,6 +28,8 @@ from typing import Any
 from tetherperch.commands._output import _clean, add_common_output, out_dir, print_json, print_table
 from tetherperch.commands.simulate import add_swing_argument, check_swing, require_twin
 from tetherperch.config import Scenario
+from tetherperch.guards import numerics_checked_after, require_finite
+from tetherperch.io import atomic_path, write_text_atomic
 from tetherperch.mission import COLUMNS, PLAN_CONTROLLERS, FlightPlan, plan_flight, to_ned
 
 FILES = {
@@ -57,7 +59,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def write_csv(plan: FlightPlan, path: Path) -> Path:
     """The plan's rows under a header of :data:`~tetherperch.mission.COLUMNS`."""
     cols = plan.columns()
-    with open(path, "w", newline="") as fh:
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(COLUMNS)
         for i in range(plan.time_s.size):
@@ -78,7 +80,7 @@ def _frame_dict(plan: FlightPlan) -> dict[str, Any]:
 def write_json(enu: FlightPlan, ned: FlightPlan, path: Path) -> Path:
     """Summary plus both frames, column-oriented (one list per column)."""
     obj = {"summary": enu.summary.to_dict(), "enu": _frame_dict(enu), "ned": _frame_dict(ned)}
-    path.write_text(json.dumps(_clean(obj)) + "\n")
+    write_text_atomic(path, json.dumps(_clean(obj)) + "\n")
     return path
 
 
@@ -179,7 +181,9 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     check_swing(args.swing)
     if args.twin:
         require_twin("plan --twin")
-    plan = plan_flight(sc, args.controller, swing=args.swing)
+    with numerics_checked_after("plan", sc):
+        plan = plan_flight(sc, args.controller, swing=args.swing)
+    require_finite(plan, "plan", sc, allow_inf=("tension_margin",), allow_nan=("disarm_time_s",))
     out = out_dir(args.out)
     twin = None
     if args.twin:

@@ -20,9 +20,17 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from tetherperch.commands._output import _clean, out_dir, print_json
+from tetherperch.commands._output import (
+    _clean,
+    literal,
+    out_dir,
+    print_json,
+    stage_progress,
+)
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
+from tetherperch.io import write_text_atomic
+from tetherperch.physics.energy import energy_budget
 from tetherperch.report.reproduce import (
     Commands,
     FigureEntry,
@@ -292,16 +300,19 @@ def produce(
         twin = skipped_missions(MISSION_CONTROLLER, MISSION_SWING, skip_twin)
     figures = _figures(sc, out, design, fig4, fig6_note, first, twin)
     flip_cmd = f"tetherperch flip --controller both --episodes {episodes} --seed {seed}{options}"
+    # §III-C's claims are for its 8 % (energy.added_mass_fraction), not the kit's real mass.
+    paper_f = sc.energy.added_mass_fraction
+    paper_energy = energy_budget(sc, paper_f)
     commands = Commands(
         design=f"tetherperch design --json{options}",
-        energy=f"tetherperch energy --json{options}",
+        energy=f"tetherperch energy --json --added-mass-fraction {paper_f:g}{options}",
         flip=f"{flip_cmd} --json",
         missions=f"tetherperch simulate --runs {max(missions, 1)} --swing {MISSION_SWING} "
         f"--controller {MISSION_CONTROLLER} --json{options}",
     )
     claims = build_claims(
         design,
-        energy,
+        paper_energy,
         flip,
         twin,
         radius_m=sc.branch.radius_m,
@@ -331,8 +342,8 @@ def produce(
         missions=twin,
         notes=notes,
     )
-    (out / REPORT_JSON).write_text(json.dumps(_clean(report.to_dict()), indent=2) + "\n")
-    (out / REPORT_MD).write_text(report.markdown())
+    write_text_atomic(out / REPORT_JSON, json.dumps(_clean(report.to_dict()), indent=2) + "\n")
+    write_text_atomic(out / REPORT_MD, report.markdown())
     return report
 
 
@@ -440,26 +451,35 @@ def _mission_figures(
     )
 
 
+def _computed_first(
+    sc: Scenario, out_arg: str, episodes: int, seed: int
+) -> tuple[Path, dict[str, Any]]:
+    """Design, energy and the flip of both controllers computed before any file is written
+    (a stage that refuses the Scenario leaves nothing); then the output folder and their
+    figures. Returns the folder and the results, as :func:`produce` takes them."""
+    from tetherperch.commands.design import produce as produce_design
+    from tetherperch.commands.energy import produce as produce_energy
+    from tetherperch.commands.flip import produce as produce_flip
+    from tetherperch.commands.flip import write_figures
+
+    produce_design(sc, None)
+    produce_energy(sc, None)
+    flip = produce_flip(sc, None, "both", episodes, seed)
+    out = out_dir(out_arg)
+    assert out is not None
+    write_figures(flip, out, seed)
+    done = {"design": produce_design(sc, out), "energy": produce_energy(sc, out), "flip": flip}
+    return out, done
+
+
 def _progress_steps(missions: int, skip: str) -> int:
     return 5 + (0 if skip else missions)
 
 
 def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Regenerate the figures and write report.md; print its table's status and path."""
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     skip = check(sc, args.episodes, args.seed, args.missions)
-    out = out_dir(args.out)
-    assert out is not None
-    console = Console(stderr=True)
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(),
-        console=console,
-    ) as progress:
+    with stage_progress() as progress:
         task = progress.add_task("reproduce", total=_progress_steps(args.missions, skip))
         started = [False]
 
@@ -469,6 +489,13 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             started[0] = True
             progress.update(task, description=label)
 
+        running = start_missions(sc, args.missions, skip)  # in the background from the start
+        try:
+            progress.update(task, description="design, energy, flip: before writing anything")
+            out, done = _computed_first(sc, args.out, args.episodes, args.seed)
+        except BaseException:
+            running.close()
+            raise
         report = produce(
             sc,
             out,
@@ -477,7 +504,9 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             missions=args.missions,
             options=scenario_options(args),
             skip_twin=skip,
+            running=running,
             step=step,
+            **done,
         )
         progress.advance(task)
     if args.json:
@@ -491,11 +520,13 @@ def _print_summary(report: Report, out: Path) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"tetherperch reproduce: {report.scenario} ({report.wall_s:.1f} s)")
+    table = Table(
+        title=literal(f"tetherperch reproduce: {report.scenario} ({report.wall_s:.1f} s)")
+    )
     for col in ("claim", "paper", "ours", "status"):
         table.add_column(col)
     for c in report.claims:
-        table.add_row(c.claim, c.paper, c.ours, c.status)
+        table.add_row(*(literal(x) for x in (c.claim, c.paper, c.ours, c.status)))
     Console().print(table)
     made = [f.file for f in report.figures if f.file]
     print(f"figures: {len(made)} in {out}")

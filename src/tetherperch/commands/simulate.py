@@ -14,6 +14,7 @@ and, of the first run, ``fig8_mission_path.png``, ``fig9_mission_attitude.png`` 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import importlib.util
 import os
@@ -25,6 +26,8 @@ from tetherperch.approach.trajectory import SWINGS
 from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.errors import UserError
+from tetherperch.guards import require_hover
+from tetherperch.io import atomic_path
 
 MAX_RUNS = 10_000
 MAX_JOBS = 64
@@ -82,6 +85,7 @@ def _check(args: argparse.Namespace, sc: Scenario):
     if not 1 <= args.jobs <= MAX_JOBS:
         raise UserError(f"--jobs = {args.jobs}: expected an integer in [1, {MAX_JOBS}]")
     require_twin("simulate")
+    require_hover(sc)  # the mission flies the drone and the kit (§V-C)
     from tetherperch.approach import plan_approach
     from tetherperch.flip.evaluate import make_controller
 
@@ -123,6 +127,8 @@ class _Bar:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        if exc[0] is not None:  # an error: the bar leaves no line beside it on stderr
+            self.bar.live.transient = True
         self.bar.stop()
 
     def __call__(self, done: int, total: int) -> None:
@@ -137,8 +143,9 @@ def _write(out: Path, sc: Scenario, rows: list[dict], first) -> dict[str, str]:
         plot_mission_path,
     )
 
-    tmp = {k: out / f".{name}.tmp{Path(name).suffix}" for k, name in FILES.items()}
-    try:
+    # every file to a temporary name (io.atomic_path); all renamed only when all are whole
+    with contextlib.ExitStack() as stack:
+        tmp = {k: stack.enter_context(atomic_path(out / name)) for k, name in FILES.items()}
         with open(tmp["runs_csv"], "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))
             w.writeheader()
@@ -146,12 +153,6 @@ def _write(out: Path, sc: Scenario, rows: list[dict], first) -> dict[str, str]:
         plot_mission_path(first, tmp["fig8"], sc.branch.radius_m)
         plot_mission_attitude(first, tmp["fig9"], sc.drone.max_thrust_n)
         _, used = animate_mission(sc, first, tmp["animation"])
-    except BaseException:
-        for p in tmp.values():
-            p.unlink(missing_ok=True)
-        raise
-    for k, name in FILES.items():
-        os.replace(tmp[k], out / name)
     paths = {k: str(out / name) for k, name in FILES.items()}
     paths["animation_renderer"] = used
     return paths

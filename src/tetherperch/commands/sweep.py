@@ -17,8 +17,13 @@ from typing import Any
 
 from tetherperch.commands._output import print_json, print_table
 from tetherperch.config import Scenario
+from tetherperch.errors import UserError
+from tetherperch.sweep.spec import MAX_TRIALS
 
 DEFAULT_OUT = "tetherperch-out/sweep"
+#: Trials a sweep runs without --max-trials: 10^4 trials of the design and energy stages
+#: take minutes, of the flip stage hours on a few cores; a typo'd grid of 10^6 is refused.
+DEFAULT_MAX_TRIALS = 10_000
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -48,6 +53,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="write the table only")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
+    p.add_argument(
+        "--max-trials",
+        type=int,
+        default=DEFAULT_MAX_TRIALS,
+        metavar="N",
+        help=f"refuse a sweep of more trials than N (default: {DEFAULT_MAX_TRIALS}; "
+        f"at most {MAX_TRIALS})",
+    )
 
 
 class _Bar:
@@ -102,7 +115,16 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     from tetherperch.sweep import load_spec, run_sweep
     from tetherperch.sweep.results import read_table
 
+    if not 1 <= args.max_trials <= MAX_TRIALS:
+        raise UserError(
+            f"--max-trials = {args.max_trials}: expected an integer in [1, {MAX_TRIALS}]"
+        )
     spec = load_spec(args.sweep_file, args.preset, args.config, args.sets)
+    if spec.n_trials > args.max_trials:
+        raise UserError(
+            f"{args.sweep_file}: {spec.n_trials} trials (points x seeds): expected at most "
+            f"--max-trials = {args.max_trials} (raise it to run a sweep this large)"
+        )
     out = Path(args.out or Path(DEFAULT_OUT) / Path(args.sweep_file).stem)
     bar = None if args.no_progress else _Bar(spec.name)
     try:

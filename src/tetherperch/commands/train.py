@@ -72,9 +72,27 @@ def _check(args: argparse.Namespace) -> None:
         raise UserError(f"--out {args.out!r}: is a file; expected a folder")
 
 
+def _scenario(args: argparse.Namespace, sc: Scenario) -> Scenario:
+    """On --resume the run's own Scenario, with the --set values laid over it: train refuses
+    any that differ from the run's (and a --config or --preset that changes a field)."""
+    if args.resume is None:
+        return sc
+    from tetherperch.config import _parse_set
+    from tetherperch.learn.checkpoint import scenario_from_state
+    from tetherperch.learn.train import read_state
+
+    stored = scenario_from_state(read_state(args.resume))
+    if args.config or args.preset != "paper":
+        return sc  # train names the first field where it differs from the run's
+    for item in args.sets:
+        stored = stored.with_values(**_parse_set(item))
+    return stored
+
+
 def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Train; print where the policy is and how it scored."""
     _check(args)
+    sc = _scenario(args, sc)
     from tetherperch.learn.train import train
 
     out = args.resume or args.out or DEFAULT_OUT
@@ -89,7 +107,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     best = max(res.history, key=lambda r: r["score"]) if res.history else None
     info = {
         "out": str(res.out),
-        "best_model": str(res.best_path),
+        "best_policy": str(res.best_path),
         "timesteps": res.timesteps,
         "total_timesteps": res.total_timesteps,
         "seed": res.seed,
@@ -111,7 +129,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
                 f"{res.wall_s:.0f} s (env {res.env_s:.0f} s, updates "
                 f"{res.update_s:.0f} s, evaluation {res.eval_s:.0f} s)",
             ),
-            ("best model", str(res.best_path) if res.best_path.exists() else "none yet"),
+            ("best policy", str(res.best_path) if res.best_path.exists() else "none yet"),
         ]
         if best is not None:
             rows += [

@@ -111,8 +111,10 @@ class FlipTrajectory:
         )
 
     def to_csv(self, path: Path) -> Path:
-        """Write the trajectory as CSV with a header row."""
-        with open(path, "w", newline="") as fh:
+        """Write the trajectory as CSV with a header row (atomically)."""
+        from tetherperch.io import atomic_path
+
+        with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(self.COLUMNS)
             for row in self.rows():

@@ -122,6 +122,41 @@ class RelabelReplayBuffer(ReplayBuffer):
             self.valid[p, e] = True
             self._pending[finish] = -1
 
+    _ARRAYS = (
+        "observations", "next_observations", "actions", "rewards", "dones", "timeouts",
+        "r1", "r2", "energy", "tail1", "tail2", "valid", "_pending", "_discount",
+    )  # fmt: skip
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Everything the buffer holds, as plain arrays (a checkpoint's ``.npz``, no pickle)."""
+        out = {k: getattr(self, k) for k in self._ARRAYS}
+        out["pos"], out["full"] = np.array(self.pos), np.array(self.full)
+        out["weights"] = np.array(self.weights)
+        return out
+
+    def restore(self, arrays) -> None:
+        """Load :meth:`arrays` back; each array must have this buffer's shape and dtype.
+
+        Raises:
+            ValueError: a missing, extra, reshaped or retyped array (another run's buffer).
+        """
+        want = self.arrays()
+        if set(arrays.keys()) != set(want):
+            raise ValueError(f"arrays {sorted(arrays.keys())}, expected {sorted(want)}")
+        for k, ref in want.items():
+            a = arrays[k]
+            if a.shape != ref.shape or a.dtype != ref.dtype:
+                raise ValueError(f"{k} is {a.dtype} {a.shape}, expected {ref.dtype} {ref.shape}")
+            if a.dtype.kind == "f" and not np.isfinite(a).all():
+                raise ValueError(f"{k} holds NaN or inf")
+        pos = int(arrays["pos"])
+        if not 0 <= pos < self.buffer_size:
+            raise ValueError(f"pos {pos} outside the buffer's {self.buffer_size} rows")
+        for k in self._ARRAYS:
+            getattr(self, k)[...] = arrays[k]
+        self.pos, self.full = pos, bool(arrays["full"])
+        self.weights = tuple(float(w) for w in arrays["weights"])
+
     def forget_pending(self) -> None:
         """Drop the unfinished tails (after a resume, the envs start new episodes)."""
         self._pending[:] = -1

@@ -4,7 +4,7 @@
 - :class:`EvalCallback` evaluates the deterministic policy on fixed seeds, nominal and
   randomised, with the final weights; keeps the best model (SAC's evaluations swing), after a
   larger confirming evaluation when it meets all five targets; records the history of Fig. 6.
-- :class:`CheckpointCallback` saves model, replay buffer and run state at a fixed interval.
+- :class:`CheckpointCallback` saves a checkpoint (``learn.checkpoint``) at a fixed interval.
 """
 
 from __future__ import annotations
@@ -181,7 +181,7 @@ class EvalCallback(BaseCallback):
         reference: :func:`evaluate_pair` of the baseline on the same seeds.
         interval: timesteps between evaluations.
         episodes: episodes per batch.
-        best_path: where the best model goes (.zip).
+        save_best: writes the model as the best so far (``learn.train``: a policy file).
         history: earlier records (resume).
         on_eval: called with each record (progress messages).
         confirm_episodes: a model that would be the new best and meets all five targets is
@@ -197,7 +197,7 @@ class EvalCallback(BaseCallback):
         reference: dict[str, Any],
         interval: int,
         episodes: int,
-        best_path,
+        save_best: Callable[[], None],
         history: list[EvalRecord] | None = None,
         on_eval: Callable[[EvalRecord], None] | None = None,
         confirm_episodes: int = 0,
@@ -206,7 +206,7 @@ class EvalCallback(BaseCallback):
         self.sc, self.ref, self.interval, self.episodes = sc, reference, interval, episodes
         self.confirm_episodes = int(confirm_episodes)
         self._confirm_ref: dict[str, Any] | None = None  # the baseline on CONFIRM_SEED
-        self.best_path, self.on_eval = best_path, on_eval
+        self.save_best, self.on_eval = save_best, on_eval
         self.history: list[EvalRecord] = list(history or [])
         self.best = max((r.score for r in self.history), default=-np.inf)
         self._next = (self.history[-1].timesteps if self.history else 0) + interval
@@ -255,7 +255,7 @@ class EvalCallback(BaseCallback):
         self.logger.record("eval/return_ratio", s["return"] / ref["return"])
         if rec.score > self.best:
             self.best = rec.score
-            self.model.save(self.best_path, exclude=["train"])
+            self.save_best()
         if self.on_eval is not None:
             self.on_eval(rec)
         return rec

@@ -6,6 +6,8 @@ import platform
 from pathlib import Path
 from typing import Any
 
+from tetherperch.io import write_text_atomic
+
 __all__ = ["model_card"]
 
 _ROWS = (
@@ -31,9 +33,11 @@ def model_card(info: dict[str, Any], path: str | Path) -> Path:
     """Write the card (Markdown) from a ``benchmarks/train_flip.py --json`` report."""
     v = info["versions"]
     lines = [
-        "# Model card: tetherperch flip policy (`flip_sac.zip`)",
+        "# Model card: tetherperch flip policy (`flip_sac.safetensors`)",
         "",
-        "SAC actor (stable-baselines3) for the flip-over manoeuvre of the paper (§III-B):",
+        "SAC actor (trained with stable-baselines3, stored weights-only in safetensors with its",
+        "metadata, format `tetherperch-policy/1`, docs/security.md) for the flip-over manoeuvre of",
+        "the paper (§III-B):",
         "observation (y, z, roll, vy, vz) -> roll set-point change / flip.max_roll_step_rad.",
         "",
         "## How it was made",
@@ -78,5 +82,5 @@ def model_card(info: dict[str, Any], path: str | Path) -> Path:
     if info.get("notes"):
         lines += ["## Notes", "", *info["notes"], ""]
     path = Path(path)
-    path.write_text("\n".join(lines))
+    write_text_atomic(path, "\n".join(lines))
     return path

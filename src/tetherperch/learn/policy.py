@@ -2,11 +2,14 @@
 
 A controller is a callable ``obs (N, 5) -> action (N, 1)`` (``flip.evaluate``); this one runs
 the actor's deterministic action (the mean, squashed by tanh) on the batch in one forward pass.
+
+Policies are read from files that run no code (docs/security.md): the weights-only
+``.safetensors`` format of ``learn.weights`` or an ONNX graph (``learn.export``). A
+stable-baselines3 ``.zip`` is refused with the command that converts one's own.
 """
 
 from __future__ import annotations
 
-import zipfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -15,11 +18,21 @@ from typing import Any
 import numpy as np
 
 from tetherperch.errors import UserError
-from tetherperch.flip.env import CRITIC_NAMES, OBS_DIM
 
-__all__ = ["SHIPPED_POLICY", "PolicyController", "load_sac", "shipped_policy_path"]
+__all__ = [
+    "BEST_POLICY",
+    "FINAL_POLICY",
+    "SHIPPED_POLICY",
+    "PolicyController",
+    "load_actor",
+    "resolve_policy_path",
+    "shipped_policy_path",
+]
 
-SHIPPED_POLICY = "flip_sac.zip"  # in tetherperch/policies/, with flip_sac.md (model card)
+SHIPPED_POLICY = "flip_sac.safetensors"  # in tetherperch/policies/, with flip_sac.md (card)
+BEST_POLICY = "best_policy.safetensors"  # what tetherperch train keeps (learn.train)
+FINAL_POLICY = "final_policy.safetensors"
+_IN_A_RUN_FOLDER = (BEST_POLICY, FINAL_POLICY, SHIPPED_POLICY)
 
 
 def shipped_policy_path() -> Path:
@@ -27,41 +40,56 @@ def shipped_policy_path() -> Path:
     return Path(str(resources.files("tetherperch") / "policies" / SHIPPED_POLICY))
 
 
-def load_sac(path: str | Path | None, option: str = "--controller policy:PATH", env=None):
-    """Load a stable-baselines3 SAC model (CPU) from a .zip; None: the shipped policy.
+def _zip_refusal(option: str, p: Path) -> UserError:
+    out = p.with_suffix(".safetensors")
+    return UserError(
+        f"{option} {str(p)!r}: a stable-baselines3 .zip unpickles code when opened, so it is "
+        f"not read; convert a zip you made yourself with: tetherperch convert-policy "
+        f"--zip {str(p)!r} --out {str(out)!r} --trust-this-file"
+    )
+
+
+def resolve_policy_path(path: str | Path | None, option: str) -> Path:
+    """The policy file ``path`` names: None, the shipped one; a folder, the run's best.
 
     Raises:
-        UserError: the file is missing or not a SAC model saved by ``tetherperch train``.
+        UserError: nothing there, or an SB3 .zip (never opened).
     """
-    from stable_baselines3 import SAC
-
     p = shipped_policy_path() if path is None else Path(path)
     if p.is_dir():
-        for cand in (p / "best_model.zip", p / "final_model.zip", p / SHIPPED_POLICY):
-            if cand.is_file():
-                p = cand
-                break
+        found = [p / n for n in _IN_A_RUN_FOLDER if (p / n).is_file()]
+        if not found and (p / "best_model.zip").is_file():
+            raise _zip_refusal(option, p / "best_model.zip")
+        if not found:
+            raise UserError(
+                f"{option} {str(p)!r}: no policy in this folder; expected "
+                f"{' or '.join(_IN_A_RUN_FOLDER)}"
+            )
+        p = found[0]
+    if p.suffix == ".zip":
+        raise _zip_refusal(option, p)
     if not p.is_file():
-        raise UserError(f"{option} {str(p)!r}: no such file; expected a policy .zip from train")
-    try:
-        if not zipfile.is_zipfile(p):
-            raise ValueError("not a zip")
-        model = SAC.load(p, env=env, device="cpu")
-    except Exception as exc:  # corrupt or foreign files fail in many ways inside SB3
         raise UserError(
-            f"{option} {str(p)!r}: cannot load ({exc.__class__.__name__}); "
-            f"expected a SAC policy .zip saved by tetherperch train"
-        ) from None
-    # (5,): the actor reads the observation; (5 + 13,): learn.critic_state, the actor reads
-    # the first 5 of it (learn/critic.py)
-    shapes = {(OBS_DIM,), (OBS_DIM + len(CRITIC_NAMES),)}
-    if tuple(model.observation_space.shape) not in shapes or model.action_space.shape != (1,):
-        raise UserError(
-            f"{option} {str(p)!r}: observation/action shapes {model.observation_space.shape}/"
-            f"{model.action_space.shape}; expected ({OBS_DIM},) or "
-            f"({OBS_DIM + len(CRITIC_NAMES)},) / (1,) of the flip MDP"
+            f"{option} {str(p)!r}: no such file; expected a .safetensors policy (or .onnx)"
         )
-    return model
+    return p
+
+
+def load_actor(path: str | Path | None, option: str = "--controller policy:PATH"):
+    """The actor a policy file holds: a torch ``SafeActor`` or, for ``.onnx``, an
+    ``OnnxActor``; both map observations (N, 5) to actions (N, 1).
+
+    Raises:
+        UserError: missing, refused or malformed files (one line each).
+    """
+    p = resolve_policy_path(path, option)
+    if p.suffix == ".onnx":
+        from tetherperch.learn.export import OnnxActor
+
+        return OnnxActor.load(p, option)
+    from tetherperch.learn.weights import load_policy
+
+    return load_policy(p, option)
 
 
 @dataclass
@@ -69,7 +97,8 @@ class PolicyController:
     """The deterministic action of a SAC actor, batched (a flip controller).
 
     Args:
-        actor: the stable-baselines3 SAC actor (``model.policy.actor``).
+        actor: a torch actor called ``actor(obs, deterministic=True)`` (SB3's live actor or
+            a ``SafeActor``), or an ``OnnxActor``.
         path: where it was loaded from ('' when live).
     """
 
@@ -77,20 +106,21 @@ class PolicyController:
     path: str = ""
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> PolicyController:
-        """From a SAC .zip (or a train output folder); None: the shipped policy."""
-        model = load_sac(path)
-        return cls(model.policy.actor, str(shipped_policy_path() if path is None else path))
+    def load(cls, path: str | Path | None = None, option: str = "--controller policy:PATH"):
+        """From a policy file (or a train output folder); None: the shipped policy."""
+        return cls(load_actor(path, option), str(resolve_policy_path(path, option)))
 
     @classmethod
     def from_model(cls, model) -> PolicyController:
-        """Around a live model (evaluation during training)."""
+        """Around a live SB3 model (evaluation during training)."""
         return cls(model.policy.actor)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Action (N, 1) in [-1, 1] for observations (N, 5)."""
         import torch
 
+        if not isinstance(self.actor, torch.nn.Module):  # ONNX: numpy in, numpy out
+            return np.asarray(self.actor(obs), dtype=float)
         with torch.no_grad():
             x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
             a = self.actor(x, deterministic=True)

@@ -8,9 +8,10 @@ Fig. 6. ``train(sc, out, resume=True)`` continues the run in ``out`` where it st
 
 Output folder::
 
-    best_model.zip      the best evaluation so far (what ``tetherperch flip`` should use)
-    final_model.zip     the model at the end of the run
-    checkpoint/         model.zip, replay_buffer.pkl, state.json: what --resume reads
+    best_policy.safetensors   the best evaluation so far (what ``tetherperch flip`` uses)
+    final_policy.safetensors  the actor at the end of the run
+    checkpoint/         what --resume reads: weights, optimizers, replay buffer, state
+                        (``learn.checkpoint``; no pickle anywhere)
     training.json       evaluation history, applied weights, baseline reference, timings
     tb/                 TensorBoard logs
     fig4_reward_weights.png, fig6_reward_vs_baseline.png
@@ -19,7 +20,6 @@ Output folder::
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -27,12 +27,13 @@ from typing import Any
 
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
+from tetherperch.io import write_text_atomic
+from tetherperch.learn.checkpoint import CHECKPOINT, STATE, find_checkpoint, scenario_from_state
 from tetherperch.learn.schedule import RewardSchedule, learning_rate_at
 
 __all__ = ["TrainResult", "final_scenario", "read_state", "sac_numbers", "train"]
 
-STATE = "state.json"
-CHECKPOINT = "checkpoint"
+_MAX_STEPS = 10**12  # a step count beyond this is an edited file, not a run
 
 
 @dataclass(frozen=True)
@@ -60,34 +61,60 @@ def final_scenario(sc: Scenario) -> Scenario:
     return sc.with_values(flip={"reward_weight_r1": w1, "reward_weight_r2": w2})
 
 
+def _check_state(state: dict[str, Any]) -> None:
+    """ValueError unless the run state has the fields and types train writes."""
+    from tetherperch.learn.callbacks import EvalRecord
+
+    for key in ("num_timesteps", "total_timesteps", "seed", "n_updates", "episode_num"):
+        v = state[key]
+        if type(v) is not int or not 0 <= v <= _MAX_STEPS:
+            raise ValueError(f"{key} = {v!r}, expected an integer in [0, {_MAX_STEPS}]")
+    if not 0 <= state["seed"] < 2**32 or state["total_timesteps"] < 1:
+        raise ValueError("seed or total_timesteps out of range")
+    [EvalRecord(**r) for r in state["history"]]
+    for w in state["weights_log"]:
+        if len(w) != 3 or not all(isinstance(x, int | float) for x in w):
+            raise ValueError(f"weights_log entry {w!r}, expected (steps, w1, w2)")
+    for key in ("return", "success_rate", "energy_j"):
+        float(state["reference"][key])
+    if not isinstance(state["wall_s"], int | float):
+        raise ValueError("wall_s is not a number")
+
+
 def read_state(folder: str | Path, option: str = "--resume") -> dict[str, Any]:
-    """The run state of a training folder's checkpoint.
+    """The run state of a training folder's newest complete checkpoint (reads only).
 
     Raises:
-        UserError: no checkpoint, or an unreadable one.
+        UserError: no checkpoint, one of the old pickled format, or an unreadable one.
     """
     d = Path(folder)
-    path = d / CHECKPOINT / STATE
-    if not d.is_dir() or not path.is_file() or not (d / CHECKPOINT / "model.zip").is_file():
+    if (d / CHECKPOINT / "model.zip").exists() or (d / CHECKPOINT / "replay_buffer.pkl").exists():
         raise UserError(
-            f"{option} {str(folder)!r}: no checkpoint there; expected a folder written by "
-            f"tetherperch train (with {CHECKPOINT}/{STATE} and {CHECKPOINT}/model.zip)"
+            f"{option} {str(folder)!r}: a checkpoint of the old format (pickled model.zip and "
+            f"replay_buffer.pkl) is not read; expected one written by this tetherperch train"
         )
-    try:
-        state = json.loads(path.read_text())
-        int(state["num_timesteps"]), int(state["total_timesteps"]), int(state["seed"])
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+    found = find_checkpoint(d) if d.is_dir() else None
+    if found is None:
         raise UserError(
-            f"{option} {str(folder)!r}: corrupt {CHECKPOINT}/{STATE} ({exc.__class__.__name__}); "
-            f"expected the state a tetherperch train checkpoint writes"
+            f"{option} {str(folder)!r}: no complete checkpoint there; expected a folder "
+            f"written by tetherperch train (with {CHECKPOINT}/{STATE})"
+        )
+    state = found[1]
+    try:
+        _check_state(state)
+        scenario_from_state(state, option)
+    except UserError:
+        raise
+    except (ValueError, KeyError, TypeError, AttributeError, OverflowError) as exc:
+        raise UserError(
+            f"{option} {str(folder)!r}: corrupt {CHECKPOINT}/{STATE} ({exc.__class__.__name__}: "
+            f"{str(exc)[:80]}); expected the state a tetherperch train checkpoint writes"
         ) from None
     return state
 
 
 def _atomic_json(path: Path, obj: Any) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(obj, indent=1))
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(obj, indent=1))
 
 
 class _Timer:
@@ -123,7 +150,7 @@ def _make_env(sc: Scenario, seed: int):
 class LearningRate:
     """SB3's learning-rate schedule (of progress remaining, 1 -> 0): ``learning_rate_at``.
 
-    A class, not a closure, so that a saved model unpickles it without this module's locals.
+    A frozen dataclass, not a closure: its numbers show in its repr (SB3's logs).
     """
 
     start: float
@@ -180,6 +207,53 @@ def _new_model(sc: Scenario, env, seed: int, tb: Path | None):
     )
 
 
+def _source(seed: int) -> str:
+    return f"tetherperch train --seed {seed}"
+
+
+def _save_actor(model, meta, path: Path) -> None:
+    """The live actor as a weights-only policy file (``learn.weights``)."""
+    from tetherperch.learn.weights import actor_tensors, save_policy
+
+    save_policy(actor_tensors(model.policy.actor), meta, path)
+
+
+def _resumed_scenario(sc: Scenario, state: dict[str, Any], out: Path) -> Scenario:
+    """The run's own Scenario; ``sc`` must be it (a resumed run keeps its Scenario).
+
+    Raises:
+        UserError: ``sc`` differs, naming the first field that does.
+    """
+    from tetherperch.learn.checkpoint import scenario_diff
+
+    stored = scenario_from_state(state)
+    diff = scenario_diff(sc, stored)
+    if diff:
+        key, given, kept = diff[0]
+        raise UserError(
+            f"--set {key}={given!r}: the run in {str(out)!r} was trained with {key} = "
+            f"{kept!r}; expected no --set/--config on --resume (a resumed run keeps its "
+            f"Scenario), or a new --out"
+        )
+    return stored
+
+
+def _resume_into(model, out: Path, state: dict[str, Any]) -> None:
+    """Load the run's checkpoint into a fresh ``model`` (finishing a swap a kill cut)."""
+    from tetherperch.learn.checkpoint import load_checkpoint, settle
+
+    settle(out)
+    try:
+        load_checkpoint(out / CHECKPOINT, state, model)
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
+        raise UserError(
+            f"--resume {str(out)!r}: cannot load the checkpoint ({exc.__class__.__name__}); "
+            f"expected the files tetherperch train wrote for this Scenario"
+        ) from None
+    if hasattr(model.replay_buffer, "forget_pending"):
+        model.replay_buffer.forget_pending()
+
+
 def train(
     sc: Scenario,
     out: str | Path,
@@ -208,7 +282,6 @@ def train(
         UserError: bad timesteps, or (resume) no readable checkpoint in ``out``.
     """
     import torch
-    from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import CallbackList
 
     from tetherperch.flip.baseline import BaselineController
@@ -219,11 +292,15 @@ def train(
         EvalRecord,
         evaluate_pair,
     )
+    from tetherperch.learn.checkpoint import save_checkpoint, scenario_state
+    from tetherperch.learn.policy import BEST_POLICY, FINAL_POLICY
+    from tetherperch.learn.weights import policy_meta
 
-    lc = sc.learn
     out = Path(out)
-    ck = out / CHECKPOINT
     state = read_state(out) if resume else None
+    if state is not None:
+        sc = _resumed_scenario(sc, state, out)
+    lc = sc.learn
     total = int(timesteps if timesteps is not None else (state or {}).get("total_timesteps", 0))
     total = total or lc.timesteps
     if total < 1:
@@ -241,18 +318,11 @@ def train(
     else:
         seed, reference = int(state["seed"]), state["reference"]
         env = _make_env(sc, seed + int(state["num_timesteps"]))
-        try:
-            model = SAC.load(ck / "model.zip", env=env, device="cpu", tensorboard_log=tb)
-            model.load_replay_buffer(ck / "replay_buffer.pkl")
-            if hasattr(model.replay_buffer, "forget_pending"):
-                model.replay_buffer.forget_pending()
-        except Exception as exc:
-            raise UserError(
-                f"--resume {str(out)!r}: cannot load the checkpoint ({exc.__class__.__name__}); "
-                f"expected model.zip and replay_buffer.pkl from tetherperch train"
-            ) from None
+        model = _new_model(sc, env, seed, tb)
+        _resume_into(model, out, state)
         history = [EvalRecord(**r) for r in state["history"]]
         weights_log = [tuple(w) for w in state["weights_log"]]
+    meta = policy_meta(sc, (lc.hidden_units, lc.hidden_units), source=_source(seed))
     model.train = _Timer(model.train)  # update time of the benchmark
     curriculum = CurriculumCallback(RewardSchedule.from_scenario(sc), total)
     curriculum.log = list(weights_log)
@@ -261,26 +331,24 @@ def train(
         reference,
         lc.eval_interval,
         lc.eval_episodes,
-        out / "best_model.zip",
+        lambda: _save_actor(model, meta, out / BEST_POLICY),
         history,
         on_eval,
         confirm_episodes=lc.confirm_episodes,
     )
 
     def save() -> None:
-        ck.mkdir(parents=True, exist_ok=True)
-        model.save(ck / "model.zip", exclude=["train"])
-        model.save_replay_buffer(ck / "replay_buffer.pkl")
-        _atomic_json(
-            ck / STATE,
+        save_checkpoint(
+            out,
+            model,
             {
                 "seed": seed,
                 "total_timesteps": total,
-                "num_timesteps": int(model.num_timesteps),
                 "wall_s": evaluator.wall_offset_s + time.perf_counter() - evaluator._t0,
                 "history": [asdict(r) for r in evaluator.history],
                 "weights_log": curriculum.log,
                 "reference": reference,
+                "scenario": scenario_state(sc),
             },
         )
 
@@ -304,7 +372,7 @@ def train(
         interrupted = True
     save()
     if not interrupted:
-        model.save(out / "final_model.zip", exclude=["train"])
+        _save_actor(model, meta, out / FINAL_POLICY)
     result = TrainResult(
         out=out,
         timesteps=int(model.num_timesteps),
@@ -315,7 +383,7 @@ def train(
         update_s=model.train.total,
         eval_s=evaluator.eval_s,
         interrupted=interrupted,
-        best_path=out / "best_model.zip",
+        best_path=out / BEST_POLICY,
         history=[asdict(r) for r in evaluator.history],
         weights_log=list(curriculum.log),
         reference=reference,

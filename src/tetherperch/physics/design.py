@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from tetherperch.config import Scenario
+from tetherperch.config import ConfigError, Scenario
 from tetherperch.physics import tether, wrapping
 
 __all__ = ["PAPER_CONTACT_ANGLE_RAD", "PAPER_WRAP_TIME_S", "DesignSummary", "design_summary"]
@@ -122,7 +122,7 @@ def design_summary(sc: Scenario) -> DesignSummary:
         min_tether_length_m=need,
         length_ok=bool(length >= need),
         wraps=int(n),
-        wraps_to_hold=int(tether.wraps_to_hold(load, hold, mu)) if mu > 0 or load <= hold else -1,
+        wraps_to_hold=_wraps_to_hold(sc),
         holding_margin=margin,
         holds=bool(margin >= 1.0),
         contact_angle_rad=theta,
@@ -150,6 +150,30 @@ def design_summary(sc: Scenario) -> DesignSummary:
         drone_y_m=_f(geo.drone_y_m),
         drone_z_m=_f(geo.drone_z_m),
     )
+
+
+def _wraps_to_hold(sc: Scenario) -> int:
+    """Fewest wraps whose capstan ratio holds the drone on the weight (§III-A, [28]).
+
+    Raises:
+        ConfigError: no number of wraps up to ``tether.MAX_WRAPS_TO_HOLD`` holds (mu = 0
+            with a drone heavier than the weight, or mu so small that n is astronomical):
+            "none holds" is the answer, not an integer (docs/assumptions.md).
+    """
+    g, t = sc.world.gravity_mps2, sc.tether
+    load, hold, mu = sc.drone.mass_kg * g, t.weight_mass_kg * g, t.friction_coefficient
+    exact = float(tether.exact_wraps_to_hold(load, hold, mu))
+    if exact > tether.MAX_WRAPS_TO_HOLD:
+        need = "has no solution at mu = 0" if mu == 0.0 else f"needs n = {exact:.3g}"
+        raise ConfigError(
+            f"tether.friction_coefficient = {mu:g}: no number of wraps up to "
+            f"{tether.MAX_WRAPS_TO_HOLD:g} holds the {sc.drone.mass_kg:g} kg drone on the "
+            f"{t.weight_mass_kg:g} kg weight (exp(2 pi mu n) >= {load / hold:.3g} {need}); "
+            "expected mu >= "
+            f"{math.log(load / hold) / (2.0 * math.pi * tether.MAX_WRAPS_TO_HOLD):.3g} "
+            f"or a weight of at least {sc.drone.mass_kg:g} kg"
+        )
+    return int(tether.wraps_to_hold(load, hold, mu))
 
 
 def _taut_wrap(r: float, l1: float, n: int, theta: float, g: float) -> tuple[float, float]:

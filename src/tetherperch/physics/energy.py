@@ -25,6 +25,7 @@ __all__ = [
     "flight_time_s",
     "hover_power_w",
     "ideal_induced_power_w",
+    "kit_mass_fraction",
     "operating_time_s",
     "usable_energy_j",
 ]
@@ -132,16 +133,33 @@ class EnergyBudget:
     break_even_perch_share: float
     perched_power_w: float
     perch_manoeuvre_energy_j: float
-    kit_mass_fraction_of_preset: float  # (rope + weight) / drone mass, for reference
+    kit_mass_fraction_of_preset: float  # (rope + weight) / drone mass: the default added mass
 
     def to_dict(self) -> dict[str, float]:
         """Plain dict for JSON."""
         return asdict(self)
 
 
+def kit_mass_fraction(sc: Scenario) -> float:
+    """The mass the perching kit adds, over the drone's (§III-C): (sensor weight + rope of
+    ``tether.length_m`` at ``tether.linear_density_kg_m``) / ``drone.mass_kg``. The paper
+    preset's 0.15 kg + 9.6 g on 1.2 kg is 13.3 %; §III-C's "about 8 %" is not derived from
+    its §IV kit (docs/assumptions.md)."""
+    return sc.tether.kit_mass_kg / sc.drone.mass_kg
+
+
 def energy_budget(sc: Scenario, added_mass_fraction: float | None = None) -> EnergyBudget:
-    """The whole budget; ``added_mass_fraction`` defaults to the Scenario's (paper: 8 %)."""
-    f = sc.energy.added_mass_fraction if added_mass_fraction is None else added_mass_fraction
+    """The whole budget (§III-C). The added mass is the Scenario's kit
+    (:func:`kit_mass_fraction`) unless ``added_mass_fraction`` overrides it (the paper's
+    8 % is ``energy.added_mass_fraction``).
+
+    Raises:
+        UserError: the drone cannot hover with that mass (:func:`tetherperch.guards.require_hover`).
+    """
+    from tetherperch.guards import require_hover
+
+    f = kit_mass_fraction(sc) if added_mass_fraction is None else added_mass_fraction
+    require_hover(sc, sc.drone.mass_kg * (1.0 + f))
     t_free = float(flight_time_s(sc))
     t_kit = float(flight_time_s(sc, sc.drone.mass_kg * (1.0 + f)))
     return EnergyBudget(
@@ -156,5 +174,5 @@ def energy_budget(sc: Scenario, added_mass_fraction: float | None = None) -> Ene
         break_even_perch_share=break_even_perch_share(sc, f),
         perched_power_w=sc.energy.perched_power_w,
         perch_manoeuvre_energy_j=sc.energy.perch_manoeuvre_energy_j,
-        kit_mass_fraction_of_preset=sc.tether.kit_mass_kg / sc.drone.mass_kg,
+        kit_mass_fraction_of_preset=kit_mass_fraction(sc),
     )

@@ -28,6 +28,7 @@ from tetherperch.physics import wrapping
 from tetherperch.physics.wrapping import _array
 
 __all__ = [
+    "MAX_WRAPS_TO_HOLD",
     "ContactGeometry",
     "ContactObjective",
     "ContactOptimum",
@@ -37,6 +38,7 @@ __all__ = [
     "contact_geometry",
     "contact_height",
     "contact_speed",
+    "exact_wraps_to_hold",
     "holding_margin",
     "min_tether_length",
     "optimal_contact_angle",
@@ -346,22 +348,40 @@ def wraps_to_hold(
         n (integer array), broadcast over the inputs.
 
     Raises:
-        ValueError: a bad input, or mu = 0 with load > hold: no finite n holds.
+        ValueError: a bad input, or no n up to :data:`MAX_WRAPS_TO_HOLD` holds (mu = 0 with
+            load > hold, or mu so small that n would be astronomically large: mu = 1e-300
+            needs 1e299 wraps, beyond any integer type).
     """
+    exact = exact_wraps_to_hold(load_n, hold_n, friction_coefficient)
+    if np.any(exact > MAX_WRAPS_TO_HOLD):
+        worst = float(np.max(exact))
+        raise ValueError(
+            f"friction_coefficient = {friction_coefficient!r}: no number of wraps up to "
+            f"{MAX_WRAPS_TO_HOLD:g} holds (exp(mu 2 pi n) >= load_n / hold_n needs n = "
+            f"{worst:.3g})"
+        )
+    # 1e-9 absorbs rounding when the exact n is an integer.
+    return np.maximum(np.ceil(exact - 1e-9), 1.0).astype(int)
+
+
+#: The most wraps :func:`wraps_to_hold` counts: a million turns of a 20 mm branch are 63 km
+#: of tether; past it (and at mu = 0) the answer is "none holds", not an integer
+#: (docs/assumptions.md).
+MAX_WRAPS_TO_HOLD = 1e6
+
+
+def exact_wraps_to_hold(
+    load_n: ArrayLike, hold_n: ArrayLike, friction_coefficient: ArrayLike
+) -> np.ndarray:
+    """The real n with hold exp(mu 2 pi n) = load, ln(load / hold) / (2 pi mu) (capstan);
+    0 where the weight alone holds (load <= hold), inf where no n does (mu = 0)."""
     load = _array("load_n", load_n, strict=True)
     hold = _array("hold_n", hold_n, strict=True)
     mu = _array("friction_coefficient", friction_coefficient)
     load, hold, mu = np.broadcast_arrays(load, hold, mu)
-    if np.any((mu == 0.0) & (load > hold)):
-        raise ValueError(
-            f"friction_coefficient = {friction_coefficient!r}: without friction "
-            f"no finite number of wraps holds load_n > hold_n"
-        )
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         exact = np.log(load / hold) / (2.0 * np.pi * mu)
-    # 1e-9 absorbs rounding when the exact n is an integer.
-    n = np.ceil(np.where(load > hold, exact, 1.0) - 1e-9)
-    return np.maximum(n, 1.0).astype(int)
+    return np.where(load > hold, np.where(mu > 0.0, exact, np.inf), 0.0)
 
 
 def holding_margin(

@@ -11,6 +11,7 @@ valid sample inside the plan's time span; gaps are never bridged.
 from __future__ import annotations
 
 import csv
+import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from tetherperch.errors import UserError
+from tetherperch.io import read_small_text
 from tetherperch.report.ulog import FlightLog
 
 __all__ = ["PlanComparison", "PlanTrack", "compare_to_plan", "read_plan_track"]
@@ -43,6 +45,10 @@ class PlanComparison:
     max_deviation_m: float  # largest 3D (or per valid axis) distance
 
 
+#: The largest plan read [bytes]: a 60 s plan at 500 Hz in both frames is about 30 MB.
+MAX_PLAN_BYTES = 256 * 1024**2
+
+
 def read_plan_track(path: str | Path) -> PlanTrack:
     """Read ``plan.json`` (its ``ned`` table) or ``plan_ned.csv`` written by ``plan --out``.
 
@@ -50,17 +56,13 @@ def read_plan_track(path: str | Path) -> PlanTrack:
         UserError: missing file, not a plan, or a plan in the ENU frame.
     """
     p = Path(path)
-    if not p.is_file():
-        raise UserError(
-            f"--plan {str(p)!r}: no such file; expected plan.json or plan_ned.csv "
-            f"from 'tetherperch plan --out DIR'"
-        )
+    expected = "plan.json or plan_ned.csv from 'tetherperch plan --out DIR'"
+    text = read_small_text(p, "--plan", MAX_PLAN_BYTES, expected, UserError)
     try:
         if p.suffix == ".json":
-            cols = json.loads(p.read_text())["ned"]["columns"]
+            cols = json.loads(text)["ned"]["columns"]
         else:
-            with p.open(newline="") as fh:
-                rows = list(csv.DictReader(fh))
+            rows = list(csv.DictReader(io.StringIO(text, newline="")))
             cols = {k: [r[k] for r in rows] for k in ("time_s", "x_m", "y_m", "z_m")}
             if "plan_enu" in p.name:
                 raise KeyError("enu")

@@ -12,6 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from tetherperch.constants import STANDARD_GRAVITY_MPS2
+from tetherperch.io import save_figure
 from tetherperch.physics import tether, wrapping
 from tetherperch.physics.tether import ReachableRegion
 
@@ -21,7 +22,7 @@ __all__ = ["plot_fig3_geometry", "plot_reachable_region", "plot_wrap_time"]
 def _save(fig: Figure, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
     return path
 
 

@@ -8,6 +8,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from tetherperch.config import Scenario
+from tetherperch.io import save_figure
 from tetherperch.physics.energy import energy_budget, flight_time_s, operating_time_s
 
 
@@ -45,5 +46,5 @@ def plot_operating_time(sc: Scenario, path: Path, added_mass_fraction: float | N
     ax.set_title("Energy budget (paper §III-C)")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left")
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path

@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from tetherperch.flip.evaluate import FlipTrajectory
+from tetherperch.io import save_figure
 
 __all__ = ["plot_flip_comparison", "plot_flip_trajectory"]
 
@@ -35,7 +36,7 @@ def plot_flip_trajectory(
     """
     fig = Figure(figsize=(6.4, 5.6), layout="constrained")
     _draw(fig.add_subplot(), traj, title, bar_every_s)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 
@@ -47,7 +48,7 @@ def plot_flip_comparison(
     axes = fig.subplots(1, len(trajs), sharex=True, sharey=True, squeeze=False)[0]
     for ax, traj, title in zip(axes, trajs, titles, strict=True):
         _draw(ax, traj, title, bar_every_s)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 

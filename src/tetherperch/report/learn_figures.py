@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from tetherperch.io import save_figure
+
 __all__ = ["plot_relative_reward", "plot_reward_weights"]
 
 
@@ -55,7 +57,7 @@ def plot_reward_weights(schedule, result, path: Path) -> Path:
     ax.set_title("Reward weights during training (cf. paper Fig. 4)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="center right")
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 
@@ -93,5 +95,5 @@ def plot_relative_reward(result, path: Path) -> Path:
     ax.set_title("Reward relative to the baseline during training (cf. paper Fig. 6)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path

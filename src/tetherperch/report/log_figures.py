@@ -11,12 +11,18 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from tetherperch.io import save_figure
 from tetherperch.report.ulog import FlightLog, break_at_gaps
 
 
 def _shade_gaps(ax, log: FlightLog, label: bool) -> None:
     for i, (a, b) in enumerate(log.gaps):
         ax.axvspan(a, b, color="0.85", lw=0, label="position gap" if label and i == 0 else None)
+
+
+def integrity_mark(log: FlightLog) -> str:
+    """A title suffix for a log that is not complete: its figures show only what survived."""
+    return "" if log.integrity == "complete" else f"\n{log.integrity.upper()} LOG: partial data"
 
 
 def plot_position(log: FlightLog, path: Path, plan=None) -> Path:
@@ -45,11 +51,13 @@ def plot_position(log: FlightLog, path: Path, plan=None) -> Path:
     ax.set_xlabel("time since log start [s]")
     ax.set_ylabel("local position, NED [m]")
     ax.set_title(
-        f"Position (cf. paper Fig. 8): {Path(log.path).name}, {len(log.gaps)} gap(s)", fontsize=10
+        f"Position (cf. paper Fig. 8): {Path(log.path).name}, {len(log.gaps)} gap(s)"
+        + integrity_mark(log),
+        fontsize=10,
     )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 
@@ -81,6 +89,9 @@ def plot_attitude_thrust(log: FlightLog, path: Path) -> Path:
         _shade_gaps(a, log, label=False)
         a.grid(alpha=0.3)
     axes[-1].set_xlabel("time since log start [s]")
-    fig.suptitle(f"Angles and thrust (cf. paper Fig. 9): {Path(log.path).name}", fontsize=10)
-    fig.savefig(path, dpi=120)
+    fig.suptitle(
+        f"Angles and thrust (cf. paper Fig. 9): {Path(log.path).name}" + integrity_mark(log),
+        fontsize=10,
+    )
+    save_figure(fig, path, dpi=120)
     return path

@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from tetherperch.io import save_figure
 from tetherperch.twin.mission import PHASES, MissionRun
 
 __all__ = ["animate_mission", "plot_mission_attitude", "plot_mission_path"]
@@ -71,7 +72,7 @@ def plot_mission_path(
     top.set(xlabel="y [m]", ylabel="x [m] (along the branch)", title="top view")
     side.set_title(title or _title(run), fontsize=10)
     side.legend(fontsize=7, loc="lower left", ncol=2)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 
@@ -96,7 +97,7 @@ def plot_mission_attitude(run: MissionRun, path: Path, max_thrust_n: float) -> P
     ax_r.set(ylabel="angle [deg]", title=_title(run))
     ax_r.legend(fontsize=8)
     ax_t.set(xlabel="mission time [s]", ylabel="collective thrust [of full]", ylim=(0, 1.1))
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from tetherperch.io import save_figure
 from tetherperch.mission import FlightPlan
 
 __all__ = ["plot_plan"]
@@ -70,5 +71,5 @@ def plot_plan(plan: FlightPlan, path: Path, title: str = "Flight plan") -> Path:
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)
     fig.suptitle(f"{title} ({plan.frame})")
-    fig.savefig(path, dpi=120, format="png")  # the name may be a temporary one
+    save_figure(fig, path, dpi=120, fmt="png")  # the name may be a temporary one
     return path

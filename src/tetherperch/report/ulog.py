@@ -27,12 +27,15 @@ import numpy as np
 from tetherperch.errors import UserError
 
 __all__ = [
+    "MAX_LOG_BYTES",
     "REQUIRED_TOPICS",
     "FlightLog",
     "LogError",
     "break_at_gaps",
     "euler_from_quaternion",
     "find_gaps",
+    "log_integrity",
+    "message_stream_end",
     "read_ulog",
     "voltage_drop_v_per_min",
 ]
@@ -63,6 +66,10 @@ class FlightLog:
     battery_t_s: np.ndarray | None  # (n_b,) or None when the log has no battery_status
     battery_voltage_v: np.ndarray | None  # (n_b,)
     gaps: np.ndarray  # (n_g, 2) start and end time of each position gap [s]
+    #: "complete", "truncated" (the last message is cut off: the file ends inside it) or
+    #: "corrupt" (pyulog skipped bytes it could not parse); see :func:`log_integrity`
+    integrity: str = "complete"
+    integrity_detail: str = ""  # one line saying where, empty when complete
 
 
 def euler_from_quaternion(q_wxyz: np.ndarray) -> np.ndarray:
@@ -108,6 +115,53 @@ def voltage_drop_v_per_min(t_s: np.ndarray, voltage_v: np.ndarray) -> float:
     return float(-60.0 * slope_v_s)
 
 
+#: The largest log read [bytes]. PX4's default logging profile writes a few MB per
+#: minute of flight (the 69 s sample.ulg is 4 MB); 512 MiB is over an hour at that rate.
+#: Bigger (or sparse) files are refused before pyulog reads them into memory.
+MAX_LOG_BYTES = 512 * 1024**2
+
+_MAGIC = b"ULog\x01\x12\x35"
+_HEADER_BYTES = 16  # magic (7), version (1), timestamp (8)
+
+
+def message_stream_end(path: str | Path) -> tuple[int, int]:
+    """Walk the ULog's message headers (uint16 size, uint8 type, then ``size`` bytes) from
+    the end of the file header: (where the last whole message ends, the file size). A log
+    that ends inside a message was cut off (a copy that stopped, a logger that lost power);
+    ULog has no end marker, so a cut exactly between two messages cannot be told apart."""
+    data = Path(path).read_bytes()
+    pos = _HEADER_BYTES
+    while pos + 3 <= len(data):
+        nxt = pos + 3 + int.from_bytes(data[pos : pos + 2], "little")
+        if nxt > len(data):
+            break
+        pos = nxt
+    return pos, len(data)
+
+
+def log_integrity(path: str | Path, ulog) -> tuple[str, str]:
+    """("complete" | "truncated" | "corrupt", one line why) for a parsed ``ulog``: pyulog's
+    ``file_corruption`` flag, then :func:`message_stream_end`."""
+    if getattr(ulog, "file_corruption", False):
+        return "corrupt", "pyulog skipped unreadable bytes (file_corruption)"
+    end, size = message_stream_end(path)
+    if end < size:
+        return "truncated", (
+            f"the file ends inside a message at byte {size} (last whole message ends at "
+            f"{end}): the log was cut off"
+        )
+    return "complete", ""
+
+
+def _check_size(p: str) -> None:
+    size = Path(p).stat().st_size
+    if size > MAX_LOG_BYTES:
+        raise LogError(
+            f"{p}: {size} bytes; expected a PX4 ULog of at most {MAX_LOG_BYTES} bytes "
+            f"({MAX_LOG_BYTES // 1024**2} MiB)"
+        )
+
+
 def _topic(ulog, name: str, path: str):
     found = [d for d in ulog.data_list if d.name == name]
     if not found:
@@ -127,17 +181,22 @@ def _masked(data: dict, keys: tuple[str, ...], flag: str) -> np.ndarray:
 def read_ulog(path: str | Path, gap_factor: float = 5.0) -> FlightLog:
     """Read the topics of a PX4 ULog that the comparison needs.
 
+    A log that is cut off or corrupt is still read (what it holds is real), and says so in
+    ``integrity``: every number from it covers only the part that survived.
+
     Raises:
-        LogError: the file is missing, not a ULog, or lacks a required topic.
+        LogError: the file is missing, larger than :data:`MAX_LOG_BYTES`, not a ULog, or
+            lacks a required topic.
     """
     from pyulog import ULog
 
     p = str(path)
     if not Path(p).is_file():
         raise LogError(f"{p}: no such file; expected a PX4 ULog (.ulg)")
+    _check_size(p)
     with open(p, "rb") as fh:
         magic = fh.read(7)
-    if magic != b"ULog\x01\x12\x35":
+    if magic != _MAGIC:
         raise LogError(f"{p}: not a ULog file (header {magic!r}); expected a PX4 .ulg log")
     try:
         ulog = ULog(p, list(REQUIRED_TOPICS + _OPTIONAL_TOPICS))
@@ -174,6 +233,7 @@ def read_ulog(path: str | Path, gap_factor: float = 5.0) -> FlightLog:
         b = min(batteries, key=lambda d: d.multi_id).data
         bt, bv = secs(b), np.asarray(b["voltage_v"], dtype=float)
     pos_t = secs(pos)
+    integrity, detail = log_integrity(p, ulog)
     return FlightLog(
         path=p,
         duration_s=(ulog.last_timestamp - t0) * 1e-6,
@@ -192,4 +252,6 @@ def read_ulog(path: str | Path, gap_factor: float = 5.0) -> FlightLog:
         battery_t_s=bt,
         battery_voltage_v=bv,
         gaps=find_gaps(pos_t, gap_factor),
+        integrity=integrity,
+        integrity_detail=detail,
     )

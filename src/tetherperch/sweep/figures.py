@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from tetherperch.io import save_figure
 from tetherperch.sweep.spec import SweepSpec
 
 __all__ = [
@@ -166,7 +167,7 @@ def plot_heatmaps(rows: list[Row], keys: tuple[str, ...], path: Path) -> Path | 
     ):
         xs, ys, mean, ok = cell_means(rows_, kx, ky, metric)
         _heatmap(fig.add_subplot(1, 2, k + 1), fig, xs, ys, mean, ok, kx, ky, title, log)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 
@@ -194,7 +195,7 @@ def plot_train_time(rows: list[Row], keys: tuple[str, ...], path: Path) -> Path 
     ax.set_xticks(range(len(pts)), [labels[p] for p in pts], fontsize=6)
     ax.set_ylabel("training wall time [min]")
     ax.set_title("training time per design (mean over seeds)", fontsize=9)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 
@@ -231,7 +232,7 @@ def plot_pareto(rows: list[Row], keys: tuple[str, ...], path: Path) -> Path | No
     ax.set_yscale("log")
     ax.set_title("energy per perch vs success, one dot per design", fontsize=9)
     ax.legend(fontsize=8)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     return path
 
 

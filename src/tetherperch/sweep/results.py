@@ -23,7 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from tetherperch.errors import UserError
-from tetherperch.sweep.spec import SweepSpec, spec_hash
+from tetherperch.io import write_text_atomic
+from tetherperch.sweep.spec import SweepSpec, expand_points, spec_hash
 from tetherperch.sweep.trials import HEADLINE, ID_COLUMNS, TAIL_COLUMNS, metric_columns
 
 __all__ = [
@@ -156,15 +157,12 @@ def finalize(path: Path, columns: list[str]) -> None:
     """Rewrite the table in trial order, atomically (a kill leaves the old file whole)."""
     _, rows = read_table(path)
     rows.sort(key=lambda r: r["trial"])
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([format_cell(r.get(c)) for c in columns])
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow([format_cell(r.get(c)) for c in columns])
+    write_text_atomic(path, buf.getvalue())
 
 
 def write_manifest(out: Path, spec: SweepSpec, columns: list[str]) -> None:
@@ -176,9 +174,7 @@ def write_manifest(out: Path, spec: SweepSpec, columns: list[str]) -> None:
         "trials": spec.n_trials,
         "columns": columns,
     }
-    tmp = out / (MANIFEST + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1))
-    os.replace(tmp, out / MANIFEST)
+    write_text_atomic(out / MANIFEST, json.dumps(obj, indent=1))
 
 
 def check_resume(out: Path, spec: SweepSpec, columns: list[str]) -> set[int]:
@@ -212,4 +208,53 @@ def check_resume(out: Path, spec: SweepSpec, columns: list[str]) -> set[int]:
             f"--resume: {table}: its header differs from this sweep's columns; expected the "
             f"table this sweep wrote"
         )
-    return {int(r["trial"]) for r in rows}
+    return _validated_trials(table, spec, rows)
+
+
+_STATUSES = frozenset({"ok", "invalid", "error"})
+
+
+def _validated_trials(table: Path, spec: SweepSpec, rows: list[dict[str, Any]]) -> set[int]:
+    """The trial ids of ``rows``, each checked against this sweep's trial of that id.
+
+    A table that two runs appended to, or that was edited or copied from another sweep, is
+    refused (one line naming the line and the cell), not resumed: a kept foreign or doubled
+    row would enter every mean of the sweep's figures.
+
+    Raises:
+        UserError: an unparseable cell, an unknown or repeated trial id, or a row whose
+            point, seed or varied values are not this sweep's for its id.
+    """
+    points = expand_points(spec)
+    n_seeds, n = len(spec.seeds), spec.n_trials
+    seen: dict[int, int] = {}
+    for line, row in enumerate(rows, start=2):
+        where = f"--resume: {table}: line {line}"
+        for col, value in row.items():
+            if col not in _TEXT and isinstance(value, str):
+                raise UserError(
+                    f"{where}: {col} = {value!r}: expected a number, true/false or empty"
+                )
+        trial = row["trial"]
+        if not isinstance(trial, int) or isinstance(trial, bool) or not 0 <= trial < n:
+            raise UserError(
+                f"{where}: trial = {trial!r}: unknown trial id; expected an integer in [0, {n})"
+            )
+        if trial in seen:
+            raise UserError(
+                f"{where}: trial {trial} again (first on line {seen[trial]}); expected one row "
+                "per trial (two runs wrote to this table?)"
+            )
+        seen[trial] = line
+        p = trial // n_seeds
+        want = {"point": p, "seed": spec.seeds[trial % n_seeds], **dict(points[p])}
+        for col, value in want.items():
+            if row.get(col) != value:
+                raise UserError(
+                    f"{where}: trial {trial} has {col} = {row.get(col)!r}, this sweep's has "
+                    f"{value!r}; expected rows of this sweep only"
+                )
+        if row["status"] not in _STATUSES:
+            allowed = ", ".join(sorted(_STATUSES))
+            raise UserError(f"{where}: status = {row['status']!r}: expected one of {allowed}")
+    return set(seen)

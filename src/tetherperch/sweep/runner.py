@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from tetherperch.errors import UserError
+from tetherperch.io import make_folder
 from tetherperch.sweep.backends import BACKENDS, connect_ray, run_local, run_ray
 from tetherperch.sweep.results import (
     TABLE,
@@ -128,12 +129,7 @@ def check_run(
 
 def _open_table(out: Path, spec: SweepSpec, columns: list[str], resume: bool) -> TableWriter:
     """Create ``out`` and, for a new sweep, its manifest; the table opened for rows."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(
-            f"--out {str(out)!r}: cannot create ({exc.strerror}); expected a writable folder"
-        ) from None
+    make_folder(out, "--out")
     if not resume:
         write_manifest(out, spec, columns)
     return TableWriter(out / TABLE, columns, new=not resume)

@@ -26,8 +26,9 @@ from typing import Any
 import numpy as np
 
 from tetherperch.approach.trajectory import SWINGS
-from tetherperch.config import ConfigError, Scenario, load_scenario
+from tetherperch.config import MAX_CONFIG_BYTES, ConfigError, Scenario, load_scenario
 from tetherperch.errors import UserError
+from tetherperch.io import read_small_text
 
 __all__ = [
     "ALIASES",
@@ -50,6 +51,11 @@ ALIASES: dict[str, tuple[str, float]] = {"branch.diameter_m": ("branch.radius_m"
 CONTROLLERS: tuple[str, ...] = ("baseline", "policy")
 MAX_EPISODES = 100_000
 MAX_TRIALS = 1_000_000
+#: Seeds a trial may use: numpy's legacy ``RandomState`` takes [0, 2^32 - 1], and every
+#: trial seed (plus its episode offsets) must fit any of numpy's generators.
+MAX_SEED = 2**32 - 1
+#: The largest integer a sweep file may give for a float: float() of a bigger one overflows.
+MAX_FLOAT_INT = int(1.7976931348623157e308)
 _RANGE = frozenset({"min", "max", "num"})  # a grid axis given as a linspace
 _TOP = ("sweep", "base", "grid", "random", "stages")
 
@@ -176,6 +182,8 @@ class _Reader:
 
     def integer(self, name: str, value: Any, lo: int, hi: int | None = None) -> int:
         ok = isinstance(value, int) and not isinstance(value, bool)
+        if ok and abs(value) > 10**30:  # a 400-digit TOML integer: no repr of it is useful
+            raise self.fail(name, f"<{len(str(abs(value)))}-digit integer>", "a smaller integer")
         if not ok or value < lo or (hi is not None and value > hi):
             span = f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]"
             raise self.fail(name, value, span)
@@ -194,6 +202,10 @@ class _Reader:
     def number(self, name: str, value: Any, integer: bool) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(name, value, "an integer" if integer else "a number")
+        if isinstance(value, int) and abs(value) > MAX_FLOAT_INT:  # float(value) overflows
+            raise self.fail(
+                name, f"<{len(str(abs(value)))}-digit integer>", "a number within float range"
+            )
         if not math.isfinite(value):
             raise self.fail(name, value, "a finite number")
         if integer and not float(value).is_integer():
@@ -256,7 +268,7 @@ def _seeds(value: Any, r: _Reader) -> tuple[int, ...]:
         return tuple(range(r.integer("sweep.seeds", value, 1, 100_000)))
     if not isinstance(value, list) or not value:
         raise r.fail("sweep.seeds", value, "a non-empty list of integers >= 0, or a count")
-    seeds = tuple(r.integer("sweep.seeds", s, 0) for s in value)
+    seeds = tuple(r.integer("sweep.seeds", s, 0, MAX_SEED) for s in value)
     if len(set(seeds)) != len(seeds):
         raise r.fail("sweep.seeds", value, "distinct seeds")
     return seeds
@@ -334,6 +346,8 @@ def _base(data: dict[str, Any], r: _Reader, cli: tuple[str, str | None, tuple[st
     for k, v in _flat(sets).items():
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise r.fail(f"base.set.{k}", v, "a number")
+        if isinstance(v, int) and abs(v) > MAX_FLOAT_INT:
+            raise r.fail(f"base.set.{k}", f"<{len(str(abs(v)))}-digit integer>", "a number")
         items.append(f"{k}={v!r}")
     try:
         return load_scenario(preset, config, (*items, *cli[2]))
@@ -370,7 +384,7 @@ def parse_spec(
     )
     rnd_raw = dict(r.table(data, "random"))
     count = r.integer("random.count", rnd_raw.pop("count", "<missing>" if rnd_raw else 1), 1)
-    rseed = r.integer("random.seed", rnd_raw.pop("seed", 0), 0)
+    rseed = r.integer("random.seed", rnd_raw.pop("seed", 0), 0, MAX_SEED)
     random = []
     for k, v in _flat(rnd_raw).items():
         lo, hi = _random_range(k, v, r, _field_kind(k, r, "random"))
@@ -414,13 +428,7 @@ def load_spec(
         UserError: missing or unreadable file, malformed TOML, or anything parse_spec rejects.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(
-            f"SWEEP.toml {str(p)!r}: cannot read ({exc.__class__.__name__}); "
-            f"expected a readable sweep TOML file"
-        ) from None
+    text = read_small_text(p, "SWEEP.toml", MAX_CONFIG_BYTES, "a sweep TOML file", UserError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

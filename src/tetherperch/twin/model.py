@@ -417,18 +417,10 @@ def mjcf(sc: Scenario, **kwargs) -> str:
 def write_mjcf(sc: Scenario, path: str | Path, **kwargs) -> Path:
     """Write the twin's MJCF to ``path`` atomically (opens in MuJoCo's viewer: ``python -m
     mujoco.viewer --mjcf=PATH``); keyword arguments as :func:`build_spec`. Returns the path."""
-    import os
+    from tetherperch.io import write_text_atomic
 
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(mjcf(sc, **kwargs))
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    write_text_atomic(path, mjcf(sc, **kwargs))
     return path
 
 

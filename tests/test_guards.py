@@ -1,0 +1,125 @@
+"""Issue 18: physically impossible results are errors (one line, exit 2), never outputs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tetherperch.config import ConfigError, load_scenario
+from tetherperch.errors import UserError
+from tetherperch.guards import carried_mass_kg, require_finite, require_hover, scenario_changes
+
+
+def _one_line(run, *needles: str) -> None:
+    assert run.code == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in run.stderr, run.stderr
+    for n in needles:
+        assert n in lines[0], lines[0]
+    assert run.stdout == ""
+
+
+def test_require_hover_names_thrust_and_weight(paper) -> None:
+    require_hover(paper)  # 32 N for 13.3 N
+    weak = paper.with_values(drone={"max_thrust_per_rotor_n": 0.5})
+    weight = carried_mass_kg(weak) * weak.world.gravity_mps2
+    with pytest.raises(UserError) as err:
+        require_hover(weak)
+    msg = str(err.value)
+    assert "drone.max_thrust_per_rotor_n = 0.5" in msg and "full thrust 2 N" in msg
+    assert f"{weight:.3g} N" in msg
+    # exactly at the weight: no thrust left to climb or steer, refused too
+    edge = paper.with_values(drone={"max_thrust_per_rotor_n": weight / 4})
+    with pytest.raises(UserError):
+        require_hover(edge)
+
+
+@pytest.mark.parametrize(
+    ("command", "extra"),
+    [
+        ("energy", []),
+        ("plan", []),
+        ("flip", ["--episodes", "2"]),
+    ],
+)
+def test_every_command_that_flies_refuses_a_drone_that_cannot_hover(
+    cli, tmp_path, command, extra
+) -> None:
+    out = tmp_path / "out"
+    run = cli(command, "--set", "drone.max_thrust_per_rotor_n=0.5", "--out", str(out), *extra)
+    _one_line(run, "drone.max_thrust_per_rotor_n = 0.5", "full thrust 2 N", "13.3 N")
+    assert not out.exists()
+
+
+def test_require_finite_names_the_field_and_the_inputs(paper) -> None:
+    sc = paper.with_values(drone={"mass_kg": 0.5})
+    require_finite({"a": 1.0, "b": [np.ones(3)], "never": math.inf}, "x", sc, allow_inf=("never",))
+    with pytest.raises(UserError, match=r"x: b\[0\] = nan with drone\.mass_kg=0\.5"):
+        require_finite({"a": 1.0, "b": [np.array([1.0, np.nan])]}, "x", sc)
+    with pytest.raises(UserError, match="never = nan"):  # inf allowed there, nan is not
+        require_finite({"never": math.nan}, "x", sc, allow_inf=("never",))
+    with pytest.raises(UserError, match="a = inf"):
+        require_finite({"a": math.inf}, "x", sc)
+    assert scenario_changes(paper) == "the paper preset"
+
+
+@pytest.mark.parametrize(("command", "extra"), [("flip", ["--episodes", "2"]), ("plan", [])])
+def test_degenerate_dynamics_are_an_error_not_a_warning(cli, tmp_path, command, extra) -> None:
+    # drone.mass_kg = 1e-9: the flip model divides by ~0; it printed RuntimeWarnings and nan
+    out = tmp_path / "out"
+    run = cli(command, "--set", "drone.mass_kg=1e-9", "--out", str(out), *extra)
+    _one_line(run, "drone.mass_kg=1e-09", "degenerate inputs")
+    assert "RuntimeWarning" not in run.stderr and not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("command", "value"),
+    [
+        ("energy", "drone.propeller_diameter_m=1e-308"),
+        ("energy", "drone.battery_capacity_mah=5e-324"),
+        ("flip", "drone.propeller_diameter_m=1e-308"),
+    ],
+)
+def test_inputs_that_underflow_to_zero_are_one_line(cli, tmp_path, command, value) -> None:
+    """Found by the property test: a 1e-308 m propeller has a disc area of 0.0, and the
+    energy budget divided 0 by 0 (ZeroDivisionError, a traceback). Python's float errors in
+    the core are one line naming the inputs, as NaN is (guards.numerics_checked_after)."""
+    out = tmp_path / "out"
+    episodes = ["--episodes", "2"] if command == "flip" else []
+    run = cli(command, "--set", value, "--out", str(out), *episodes)
+    _one_line(run, value.split("=")[0], "degenerate inputs")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("mu", ["0", "1e-300"])
+def test_design_says_no_number_of_wraps_holds(cli, mu) -> None:
+    # it printed -1 (mu = 0) and -9223372036854775808 (mu = 1e-300)
+    _one_line(cli("design", "--set", f"tether.friction_coefficient={mu}"), "no number of wraps")
+
+
+def test_plan_meets_the_speed_limit_or_names_it(cli) -> None:
+    # max_speed_mps = 1: the wind-up needs about 4 m/s; it planned a 3.95-4.2 m/s peak anyway
+    run = cli("plan", "--set", "approach.max_speed_mps=1")
+    _one_line(run, "approach.max_speed_mps = 1.0")
+
+
+def test_plan_thrust_set_points_stay_in_0_1(cli) -> None:
+    ok = cli("plan", "--json").json()
+    assert 0.0 <= ok["approach_peak_thrust"] <= 1.0 and ok["peak_speed_mps"] <= ok["max_speed_mps"]
+    # 4 x 3.8 N = 15.2 N lifts the 13.3 N drone and kit, but not through the way round
+    run = cli("plan", "--set", "drone.max_thrust_per_rotor_n=3.8")
+    _one_line(
+        run, "drone.max_thrust_per_rotor_n = 3.8", "of full thrust", "expected set-points in [0, 1]"
+    )
+
+
+def test_approach_limits_are_checked_on_the_sampled_plan(paper) -> None:
+    from tetherperch.approach import plan_approach
+
+    ap = plan_approach(paper, "figure8")
+    assert np.linalg.norm(ap.vel_mps, axis=1).max() <= paper.approach.max_speed_mps
+    slow = load_scenario("paper", sets=["approach.max_accel_mps2=3"])
+    with pytest.raises(ConfigError, match=r"approach\.max_accel_mps2 = 3\.0"):
+        plan_approach(slow, "figure8")

@@ -1,0 +1,473 @@
+"""Hostile and careless input (issue 18): one line on stderr, exit 2, nothing written, no hang.
+
+Each class of bad input has its test here: numbers too large for a float, overflow inside
+the model, seeds outside numpy's range, allocations beyond memory, markup and escape codes in
+names, an unwritable ``--out``, configuration files that never end, counts and durations
+with no bound, files written before an error, and two processes on one ``--out``. Last,
+property-based tests draw values for every Scenario field: design, energy, flip and plan run
+with them to the end; simulate, train, reproduce and demo (minutes each once accepted, run
+whole in their own tests) refuse every Scenario the checks refuse before any work.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from conftest import ROOT, run_cli_in_process
+from tetherperch.config import _SECTIONS, MAX_CONFIG_BYTES, ConfigError, load_scenario
+from tetherperch.io import LOCK_NAME, out_lock
+
+BIG = "1" * 400  # a 400-digit integer: too large for a float
+
+
+def _refused(run, needle: str = "") -> str:
+    """Assert exit 2 with one line on stderr naming ``needle``, no traceback, no stdout."""
+    lines = run.stderr.strip().splitlines()
+    assert run.code == 2, run.stderr[-2000:]
+    assert len(lines) == 1, run.stderr[-2000:]
+    assert "Traceback" not in run.stderr and run.stdout == ""
+    assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+# ---------------------------------------------------------------------------- tracebacks
+
+
+@pytest.mark.parametrize("value", [BIG, f"-{BIG}", "1" * 5000, f"{BIG}.0"])
+def test_numbers_too_large_for_a_float_in_set(cli, tmp_path, value) -> None:
+    for key in ("drone.mass_kg", "tether.wraps"):
+        run = cli("design", "--set", f"{key}={value}", "--out", str(tmp_path / "o"))
+        line = _refused(run, key if len(value) < 4300 else "--set")
+        assert len(line) < 300  # the value is shown cut short
+    assert not (tmp_path / "o").exists()
+
+
+def test_numbers_too_large_for_a_float_in_config(cli, tmp_path) -> None:
+    f = tmp_path / "big.toml"
+    f.write_text(f"[drone]\nmass_kg = {BIG}\n")
+    _refused(cli("energy", "--config", str(f)), "drone.mass_kg")
+    f.write_text(f"[tether]\nwraps = {BIG}\n")
+    _refused(cli("energy", "--config", str(f)), "tether.wraps")
+    f.write_text(f"[tether]\nwraps = {'9' * 5000}\n")  # beyond Python's int-to-str limit
+    _refused(cli("energy", "--config", str(f)), "malformed TOML")
+
+
+def test_overflow_inside_the_model_is_refused_by_a_bound(cli) -> None:
+    """drone.mass_kg = 1e300 divided by zero in the energy budget; now it is out of bounds."""
+    for command in ("design", "energy", "flip"):
+        _refused(cli(command, "--set", "drone.mass_kg=1e300"), "drone.mass_kg = 1e+300")
+
+
+def _numeric_fields():
+    for section, cls in _SECTIONS.items():
+        for f in dataclasses.fields(cls):
+            if "choices" not in f.metadata:
+                yield section, f
+
+
+@pytest.mark.parametrize(
+    ("section", "f"), list(_numeric_fields()), ids=lambda x: getattr(x, "name", x)
+)
+def test_every_numeric_field_has_an_upper_bound(section, f) -> None:
+    """Every count, rate, duration, size and physical value is bounded above: 1e300 (or a
+    30-digit count) is refused naming the field, so no product of them overflows and no
+    amount of work is unbounded."""
+    value = 10**30 if f.metadata.get("int") else 1e300
+    with pytest.raises(ConfigError, match=rf"{section}\.{f.name} = .*expected <"):
+        load_scenario(sets=[f"{section}.{f.name}={value}"])
+
+
+@pytest.mark.parametrize("command", ["flip", "simulate", "reproduce", "demo", "train"])
+@pytest.mark.parametrize("seed", ["-1", str(2**63), str(2**64 + 5)])
+def test_seeds_outside_numpys_range(cli, tmp_path, command, seed) -> None:
+    out = tmp_path / "o"
+    run = cli(command, "--seed", seed, "--out", str(out))
+    _refused(run, f"--seed = {seed}")
+    assert not out.exists()
+
+
+def test_the_largest_seed_runs(cli) -> None:
+    run = cli("flip", "--episodes", "2", "--seed", str(2**62), "--json")
+    assert run.code == 0, run.stderr
+    assert run.json()["seed"] == 2**62
+
+
+def test_allocation_beyond_memory_is_refused(cli) -> None:
+    """flip.control_rate_hz = 1e9 asked for 74.5 GiB of trajectory."""
+    t0 = time.perf_counter()
+    _refused(cli("flip", "--set", "flip.control_rate_hz=1e9"), "flip.control_rate_hz")
+    assert time.perf_counter() - t0 < 10
+
+
+@pytest.mark.parametrize(
+    "name", ["[/oops]", "[bold red]loud[/]", "\x1b[2J\x1b[31mcleared", "two\nlines\ttab"]
+)
+def test_markup_and_escape_codes_in_a_name_print_literally(cli, tmp_path, name) -> None:
+    f = tmp_path / "named.toml"
+    f.write_text(f"name = {json.dumps(name)}\n")
+    shown = "".join(c if c.isprintable() else repr(c)[1:-1] for c in name)
+    for args in (["design"], ["energy"], ["flip", "--episodes", "2"]):
+        run = cli(*args, "--config", str(f))
+        assert run.code == 0, run.stderr
+        assert "\x1b" not in run.stdout
+        assert shown in run.stdout.replace("\n", "")  # rich may wrap the title
+
+
+def test_a_name_that_is_not_a_short_string_is_refused(cli, tmp_path) -> None:
+    f = tmp_path / "named.toml"
+    f.write_text("name = 3\n")
+    _refused(cli("design", "--config", str(f)), "name = 3")
+    f.write_text(f'name = "{"x" * 201}"\n')
+    _refused(cli("design", "--config", str(f)), "at most 200 characters")
+
+
+def _unwritable(tmp_path: Path) -> list[str]:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    return ["/proc/self", "/proc/no/such", str(blocker / "sub"), str(blocker)]
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["design"],
+        ["energy"],
+        ["flip", "--episodes", "2"],
+        ["plan"],
+        ["reproduce", "--episodes", "2", "--missions", "0"],
+        ["demo", "--episodes", "2", "--missions", "0"],
+        ["simulate"],
+        ["train"],
+    ],
+    ids=lambda a: a[0],
+)
+def test_an_unwritable_out_is_one_line(cli, tmp_path, args) -> None:
+    for out in _unwritable(tmp_path):
+        _refused(cli(*args, "--out", out), "--out")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_config_files_that_never_end_or_are_not_files(cli, tmp_path) -> None:
+    t0 = time.perf_counter()
+    _refused(cli("design", "--config", "/dev/zero"), "not a regular file")
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)  # opening it would block until a writer comes
+    _refused(cli("design", "--config", str(fifo)), "not a regular file")
+    _refused(cli("design", "--config", str(tmp_path)), "a folder")
+    huge = tmp_path / "huge.toml"
+    with open(huge, "wb") as fh:  # sparse: 20 GB of nothing but the header
+        fh.write(b"# a comment\n")
+        fh.truncate(20 * 10**9)
+    _refused(cli("design", "--config", str(huge)), f"larger than {MAX_CONFIG_BYTES} bytes")
+    assert time.perf_counter() - t0 < 10
+
+
+# ---------------------------------------------------------------------------- hangs
+
+
+@pytest.mark.parametrize(
+    ("sets", "needle"),
+    [
+        (["tether.wraps=20", "tether.length_m=1e12"], "tether.length_m = 1000000000000.0"),
+        (["tether.wraps=1000"], "tether.wraps = 1000"),
+        (["flip.physics_substeps=1000000000"], "flip.physics_substeps"),
+        (["flip.t_max_s=1e7"], "flip.t_max_s"),
+        (["flip.control_rate_hz=1e-9"], "flip.control_rate_hz"),
+        (["twin.timestep_s=1e-9"], "twin.timestep_s"),
+        (["twin.segments=100000"], "twin.segments"),
+        (["learn.n_envs=1000000"], "learn.n_envs"),
+        (["learn.buffer_size=10000000000"], "learn.buffer_size"),
+        (["learn.hidden_units=1000000"], "learn.hidden_units"),
+        (["learn.timesteps=1000000000000"], "learn.timesteps"),
+        (["learn.eval_episodes=100000000"], "learn.eval_episodes"),
+    ],
+)
+def test_work_without_a_bound_is_refused(cli, sets, needle) -> None:
+    t0 = time.perf_counter()
+    args = [x for s in sets for x in ("--set", s)]
+    _refused(cli("design", *args), needle)
+    assert time.perf_counter() - t0 < 10
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["flip", "--episodes", "1000000000"],
+        ["flip", "--episodes", "2", "--twin", "1000000000"],
+        ["flip", "--episodes", "2", "--twin", "1", "--jobs", "100000"],
+        ["simulate", "--runs", "1000000000"],
+        ["simulate", "--jobs", "100000"],
+        ["reproduce", "--missions", "1000000000"],
+        ["reproduce", "--episodes", "1000000000"],
+        ["demo", "--missions", "1000000000"],
+        ["demo", "--episodes", "1000000000"],
+        ["train", "--timesteps", "1000000000000"],
+    ],
+    ids=" ".join,
+)
+def test_options_that_set_the_work_are_bounded(cli, tmp_path, args) -> None:
+    out = tmp_path / "o"
+    _refused(cli(*args, "--out", str(out)), args[-2])
+    assert not out.exists()
+
+
+# ---------------------------------------------------------------------------- nothing written
+
+
+def test_demo_writes_nothing_when_a_later_stage_refuses(cli, tmp_path) -> None:
+    """The plan stage refuses an approach limit no wind-up meets; design, energy and the
+    flip used to have written their JSON and figures by then."""
+    out = tmp_path / "demo"
+    run = cli(
+        "demo",
+        *("--episodes", "2", "--missions", "0", "--out", str(out)),
+        *("--set", "approach.max_speed_mps=0.01"),
+    )
+    _refused(run, "approach.max_speed_mps")
+    assert not out.exists()
+
+
+def test_reproduce_into_an_existing_folder_adds_nothing_on_error(cli, tmp_path) -> None:
+    out = tmp_path / "kept"
+    out.mkdir()
+    (out / "mine.txt").write_text("keep\n")
+    run = cli("reproduce", "--episodes", "2", "--missions", "0", "--out", str(out), "--set",
+              "drone.max_thrust_per_rotor_n=0.5")  # fmt: skip
+    assert run.code == 2, run.stderr
+    assert sorted(p.name for p in out.iterdir() if p.name != LOCK_NAME) == ["mine.txt"]
+
+
+# ---------------------------------------------------------------------------- one process
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["simulate"],
+        ["reproduce", "--episodes", "2", "--missions", "0"],
+        ["demo", "--episodes", "2", "--missions", "0"],
+        ["train"],
+        ["sweep", str(ROOT / "examples" / "paper_question.toml")],
+    ],
+    ids=lambda a: a[0],
+)
+def test_a_second_process_on_one_out_refuses(cli, tmp_path, args) -> None:
+    """The lock is held here (as another process would hold it); the command refuses in one
+    line naming the folder, and writes nothing into it."""
+    out = tmp_path / "busy"
+    with out_lock(out):
+        run = cli(*args, "--out", str(out))
+        line = _refused(run, "another tetherperch process is writing there")
+        assert str(out) in line
+        assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]
+
+
+def test_train_resume_takes_the_lock_of_its_folder(cli, tmp_path) -> None:
+    out = tmp_path / "run"
+    with out_lock(out):
+        _refused(cli("train", "--resume", str(out)), "--resume")
+
+
+_HOLDER = """
+import sys, time
+from tetherperch.io import out_lock
+with out_lock(sys.argv[1]):
+    print("held", flush=True)
+    time.sleep(60)
+"""
+
+
+def test_two_real_processes_on_one_out(cli, tmp_path) -> None:
+    """A real second process holds the lock: refused; once it is killed (kill -9: the kernel
+    drops its lock) the folder is free again."""
+    out = tmp_path / "shared"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLDER, str(out)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        _refused(cli("simulate", "--out", str(out)), "another tetherperch process")
+    finally:
+        holder.kill()
+        holder.wait()
+    with out_lock(out) as folder:  # free again
+        assert folder == out
+
+
+def test_a_refused_lock_leaves_no_folder(tmp_path) -> None:
+    out = tmp_path / "new" / "deeper"
+    with pytest.raises(RuntimeError), out_lock(out):
+        raise RuntimeError("the command failed before writing")
+    assert not (tmp_path / "new").exists()
+
+
+# ---------------------------------------------------------------------------- property-based
+
+_FIELDS = [
+    (s, f) for s, cls in _SECTIONS.items() for f in dataclasses.fields(cls)
+]  # every field of every section, names (choices) included
+
+_EXTREMES = [
+    "0", "-0.0", "-1", "1e308", "-1e308", "1e-308", "5e-324", "inf", "-inf", "nan",
+    str(2**63), str(2**64), f"-{2**63}", BIG, "1e400", '"text"', "chain", "true", "[1, 2]",
+]  # fmt: skip
+
+
+def _in_range(f: dataclasses.Field) -> st.SearchStrategy[str]:
+    """Values inside the field's bounds (where the physics, not the validation, decides)."""
+    md = f.metadata
+    if "choices" in md:
+        return st.sampled_from(md["choices"])
+    lo = next((md[k] for k in ("gt", "ge") if md.get(k) is not None), -1e3)
+    hi = next((md[k] for k in ("lt", "le") if md.get(k) is not None), 1e3)
+    if md.get("int"):
+        return st.integers(int(lo), int(hi)).map(str)
+    return st.floats(lo, hi, allow_nan=False).map(repr)
+
+
+@st.composite
+def _assignments(draw) -> list[str]:
+    """One or two ``--set section.key=value`` items of any field, values hostile or not."""
+    items = []
+    for _ in range(draw(st.integers(1, 2))):
+        section, f = draw(st.sampled_from(_FIELDS))
+        value = draw(
+            st.one_of(
+                st.sampled_from(_EXTREMES),
+                st.floats(allow_nan=True, allow_infinity=True).map(repr),
+                st.integers(-(2**70), 2**70).map(str),
+                _in_range(f),
+            )
+        )
+        items.append(f"{section}.{f.name}={value}")
+    return items
+
+
+def _allowed_nulls(command: str) -> set[str]:
+    """JSON keys where null (inf or nan in Python) is an answer: "never", "none disarmed"."""
+    from tetherperch.commands import design, flip
+
+    if command == "design":
+        return set(getattr(design, "NEVER_FIELDS", ("wrap_time_eq1_speed_s",)))
+    if command == "flip":
+        return set(getattr(flip, "UNDEFINED_FIELDS", ("mean_time_to_disarm_s",)))
+    if command == "plan":  # "never": no disarm in a failed flip, no tension in the flip
+        return {"disarm_time_s", "tension_margin"}
+    return set()
+
+
+def _nulls(value, key: str = "") -> list[str]:
+    """Keys whose value is null (a non-finite float in the result), anywhere in the JSON."""
+    if value is None:
+        return [key]
+    if isinstance(value, dict):
+        return [n for k, v in value.items() for n in _nulls(v, k)]
+    if isinstance(value, list):
+        return [n for v in value for n in _nulls(v, key)]
+    assert not isinstance(value, float) or math.isfinite(value), key
+    return []
+
+
+# Work-heavy values that are within bounds but slow for a unit test: a 60 s episode at 1 kHz
+# with 100 sub-steps is 2400 x the paper's; the bounds themselves are tested above.
+_WORK = {"flip.t_max_s": 10.0, "flip.control_rate_hz": 50.0, "flip.physics_substeps": 10}
+
+
+def _cheap(sets: list[str]) -> bool:
+    factor = 1.0
+    for item in sets:
+        key, _, value = item.partition("=")
+        if key in _WORK:
+            with contextlib.suppress(ValueError):  # not a number: refused, and cheap
+                factor *= max(1.0, float(value) / _WORK[key])
+    return factor <= 4.0
+
+
+def _check_run(command: list[str], sets: list[str], with_out: bool = True) -> int:
+    """Run ``command`` with ``sets``; exit 0 with finite JSON, or exit 2 in one line with
+    nothing written. Returns the exit code."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out"
+        args = [*command, "--json", *(x for s in sets for x in ("--set", s))]
+        run = run_cli_in_process(*args, *(["--out", str(out)] if with_out else []))
+        assert run.code in (0, 2), run.stderr[-3000:]
+        if run.code == 2:
+            _refused(run)
+            assert not out.exists(), sorted(out.iterdir())
+            return 2
+        nulls = set(_nulls(json.loads(run.stdout)))
+        assert nulls <= _allowed_nulls(command[0]), (nulls, sets)
+        return 0
+
+
+_SETTINGS = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow]}
+
+
+@settings(max_examples=150, **_SETTINGS)
+@given(_assignments())
+def test_design_on_hostile_scenarios(sets) -> None:
+    # design's figures take ~8 s: --out only where the run is refused (nothing written)
+    if _check_run(["design"], sets, with_out=False) == 2:
+        assert _check_run(["design"], sets) == 2
+
+
+@settings(max_examples=60, **_SETTINGS)
+@given(_assignments())
+def test_energy_on_hostile_scenarios(sets) -> None:
+    _check_run(["energy"], sets)
+
+
+@settings(max_examples=20, **_SETTINGS)
+@given(_assignments())
+def test_flip_on_hostile_scenarios(sets) -> None:
+    assume(_cheap(sets))
+    _check_run(["flip", "--controller", "baseline", "--episodes", "2"], sets)
+
+
+@settings(max_examples=12, **_SETTINGS)
+@given(_assignments())
+def test_plan_on_hostile_scenarios(sets) -> None:
+    assume(_cheap(sets))
+    _check_run(["plan", "--controller", "baseline"], sets)
+
+
+def _refused_by_the_scenario(sets: list[str]) -> bool:
+    try:
+        load_scenario(sets=sets)
+    except ConfigError:
+        return True
+    return False
+
+
+_COSTLY = {
+    "simulate": ["simulate"],
+    "train": ["train"],
+    "reproduce": ["reproduce", "--episodes", "2", "--missions", "0"],
+    "demo": ["demo", "--episodes", "2", "--missions", "0"],
+}
+
+
+@settings(max_examples=40, **_SETTINGS)
+@given(st.sampled_from(sorted(_COSTLY)), _assignments())
+def test_costly_commands_refuse_every_bad_scenario_before_any_work(command, sets) -> None:
+    """simulate, train, reproduce and demo fly minutes of work once their Scenario is
+    accepted (each is run whole in its own tests, and on the physically impossible kits of
+    tests/test_guards.py); every Scenario the checks refuse ends here in one line, exit 2,
+    with nothing written and no work begun."""
+    assume(_refused_by_the_scenario(sets))
+    t0 = time.perf_counter()
+    assert _check_run(_COSTLY[command], sets) == 2
+    assert time.perf_counter() - t0 < 5
