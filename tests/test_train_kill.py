@@ -106,26 +106,38 @@ def _train(out: Path, resume: bool) -> subprocess.Popen:
     )  # fmt: skip
 
 
+def _saved_beyond(out: Path, steps: int, proc: subprocess.Popen, timeout_s: float = 120) -> bool:
+    """Wait until ``out`` holds a complete checkpoint of more than ``steps`` steps."""
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout_s and proc.poll() is None:
+        found = ck.find_checkpoint(out)
+        if found is not None and found[1]["num_timesteps"] > steps:
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def test_training_killed_at_drawn_moments_resumes_to_its_saved_steps(sc, tmp_path) -> None:
     from tetherperch.learn.train import read_state
 
-    out, rng, saved = tmp_path / "run", random.Random(18), []
+    out, rng, saved = tmp_path / "run", random.Random(18), [0]
     for _ in range(2):
-        started = ck.find_checkpoint(out) is not None
-        proc = _train(out, resume=started)
-        time.sleep(rng.uniform(5.5, 9.0))  # it imports and checks for ~5 s, then trains
+        proc = _train(out, resume=saved[-1] > 0)
+        # once it has saved past where it was (start-up takes 5-15 s, by the machine's load),
+        # a drawn moment within the next 1.5 s: saves come every ~0.3 s, so some kills land
+        # inside one
+        assert _saved_beyond(out, saved[-1], proc), proc.stderr.read().decode()[-2000:]
+        time.sleep(rng.uniform(0.0, 1.5))
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        if ck.find_checkpoint(out) is None:
-            continue
         state = read_state(out)
         resumed = _model(ck.scenario_from_state(state))
         ck.settle(out)
         ck.load_checkpoint(out / ck.CHECKPOINT, state, resumed)
         assert resumed.num_timesteps == state["num_timesteps"] > 0
         saved.append(state["num_timesteps"])
-    assert saved and saved == sorted(saved)  # each kill kept what the run had saved
+    assert saved[1] < saved[2] < 1200  # each kill kept what the run had saved
     proc = _train(out, resume=True)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
