@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 PIP := $(BIN)/pip install --quiet -c constraints.txt
 
-.PHONY: demo test lint format install install-dev clean
+.PHONY: demo test test-long lint format install install-dev clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -30,6 +30,10 @@ demo: $(VENV)/.installed
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+
+# the property test on whole twin missions and reports (tests/test_hostile_long.py)
+test-long: $(VENV)/.installed-dev
+	$(BIN)/python -m pytest -q -n 2 --dist load -m long
 
 lint: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests benchmarks

@@ -123,3 +123,28 @@ def test_approach_limits_are_checked_on_the_sampled_plan(paper) -> None:
     slow = load_scenario("paper", sets=["approach.max_accel_mps2=3"])
     with pytest.raises(ConfigError, match=r"approach\.max_accel_mps2 = 3\.0"):
         plan_approach(slow, "figure8")
+
+
+def test_a_twin_that_diverges_is_an_error_not_an_outcome(cli, tmp_path) -> None:
+    """Found by the long property test: a 1 m hub (drone.body_radius_m = 1.0) makes MuJoCo
+    diverge at 8 ms. It printed an 'unstable' mission with NaN in 14 fields and exit 0, and
+    MuJoCo's own handler added a second stderr line and wrote MUJOCO_LOG.TXT in the working
+    folder. Now: one line naming the seeds and the Scenario, nothing written anywhere."""
+    from conftest import SHORT_MISSION_ARGS
+
+    out = tmp_path / "out"
+    run = cli(
+        "simulate", "--set", "drone.body_radius_m=1.0", *SHORT_MISSION_ARGS,
+        "--out", str(out), cwd=tmp_path,
+    )  # fmt: skip
+    _one_line(run, "the twin diverged", "seeds 0", "drone.body_radius_m=1.0")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no out, no MUJOCO_LOG.TXT
+
+
+def test_a_model_mujoco_cannot_build_is_one_line(cli, tmp_path) -> None:
+    """Found by the long property test: a massless rope (tether.linear_density_kg_m = 0,
+    valid for the planar flip) made MuJoCo's compiler raise inside the twin: a traceback."""
+    out = tmp_path / "out"
+    run = cli("simulate", "--set", "tether.linear_density_kg_m=0", "--out", str(out))
+    _one_line(run, "MuJoCo cannot build the model", "tether.linear_density_kg_m=0.0")
+    assert not out.exists()

@@ -40,6 +40,7 @@ def _refused(run, needle: str = "") -> str:
     assert len(lines) == 1, run.stderr[-2000:]
     assert "Traceback" not in run.stderr and run.stdout == ""
     assert needle in lines[0], lines[0]
+    assert "unrecognized arguments" not in lines[0], lines[0]  # the harness's mistake
     return lines[0]
 
 
@@ -366,6 +367,15 @@ def _allowed_nulls(command: str) -> set[str]:
         return set(getattr(flip, "UNDEFINED_FIELDS", ("mean_time_to_disarm_s",)))
     if command == "plan":  # "never": no disarm in a failed flip, no tension in the flip
         return {"disarm_time_s", "tension_margin"}
+    if command == "train":  # the best evaluation's mean disarm time: none disarmed
+        return {"time_to_disarm_s"}
+    if command == "simulate":  # "never": no contact, not one turn, no flip, no disarm
+        from tetherperch.twin.mission import UNDEFINED_UNLESS_REACHED
+
+        return set(UNDEFINED_UNLESS_REACHED)
+    if command in ("reproduce", "demo"):  # --missions 0: the twin's rows and figures not run
+        never = _allowed_nulls("design") if command == "demo" else set()  # its design stage
+        return {"success_rate", "mean_wrap_time_s", "file", *never}
     return set()
 
 
@@ -396,19 +406,26 @@ def _cheap(sets: list[str]) -> bool:
     return factor <= 4.0
 
 
+#: Commands with no --json: their JSON is this file of their --out folder.
+_JSON_FILE = {"demo": "summary.json"}
+
+
 def _check_run(command: list[str], sets: list[str], with_out: bool = True) -> int:
     """Run ``command`` with ``sets``; exit 0 with finite JSON, or exit 2 in one line with
     nothing written. Returns the exit code."""
+    json_file = _JSON_FILE.get(command[0])
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "out"
-        args = [*command, "--json", *(x for s in sets for x in ("--set", s))]
+        flag = [] if json_file else ["--json"]
+        args = [*command, *flag, *(x for s in sets for x in ("--set", s))]
         run = run_cli_in_process(*args, *(["--out", str(out)] if with_out else []))
         assert run.code in (0, 2), run.stderr[-3000:]
         if run.code == 2:
             _refused(run)
             assert not out.exists(), sorted(out.iterdir())
             return 2
-        nulls = set(_nulls(json.loads(run.stdout)))
+        text = (out / json_file).read_text() if json_file else run.stdout
+        nulls = set(_nulls(json.loads(text)))
         assert nulls <= _allowed_nulls(command[0]), (nulls, sets)
         return 0
 
@@ -471,3 +488,40 @@ def test_costly_commands_refuse_every_bad_scenario_before_any_work(command, sets
     t0 = time.perf_counter()
     assert _check_run(_COSTLY[command], sets) == 2
     assert time.perf_counter() - t0 < 5
+
+
+#: learn.* values within bounds that make a unit test's 300-step training long (the bounds
+#: themselves are tested above): (largest, smallest) kept.
+_TRAIN_WORK = {
+    "learn.n_envs": (64, None),
+    "learn.hidden_units": (256, None),
+    "learn.batch_size": (2048, None),
+    "learn.buffer_size": (2_000_000, None),
+    "learn.gradient_steps": (16, None),
+    "learn.eval_episodes": (256, None),
+    "learn.confirm_episodes": (1000, None),
+    "learn.eval_interval": (None, 100),
+    "learn.torch_threads": (2, None),
+}
+
+
+def _cheap_training(sets: list[str]) -> bool:
+    for item in sets:
+        key, _, value = item.partition("=")
+        if key in _TRAIN_WORK:
+            try:
+                x = float(value)
+            except ValueError:
+                continue  # not a number: refused, and cheap
+            hi, lo = _TRAIN_WORK[key]
+            if (hi is not None and x > hi) or (lo is not None and x < lo):
+                return False
+    return _cheap(sets)
+
+
+@settings(max_examples=8, **_SETTINGS)
+@given(_assignments())
+def test_train_on_hostile_scenarios(sets) -> None:
+    """300 steps of training on a drawn Scenario: its evaluation and files, or one line."""
+    assume(_cheap_training(sets))
+    _check_run(["train", "--timesteps", "300", "--no-progress"], sets)

@@ -111,11 +111,15 @@ def twin_summaries(
     the flips, outcomes, mean time to disarm since the flip began) and their agreement with
     the MDP flown from the same starts (twin/agreement.py)."""
     from tetherperch.twin.agreement import flip_agreement
+    from tetherperch.twin.mission import require_stable
 
     seeds = range(seed, seed + runs)
     out = {}
     for n in _names(controller):
         a = flip_agreement(sc, seeds, controller=n, swing=TWIN_SWING, jobs=jobs)
+        ends = [(p.seed, p.twin) for p in a.pairs]
+        ends += list(zip(a.no_flip, a.no_flip_outcomes, strict=False))
+        require_stable([{"seed": s, "outcome": o} for s, o in ends], sc, f"flip --twin ({n})")
         counts: dict[str, int] = {}
         for p in a.pairs:
             counts[p.twin] = counts.get(p.twin, 0) + 1

@@ -17,10 +17,10 @@ replay's path round the branch (Fig. 8's view).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import math
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -93,9 +93,9 @@ def write_plan(
 
     names = dict(FILES) if twin is None else {**FILES, "twin_figure": TWIN_FIGURE}
     ned = to_ned(enu)
-    # the suffix kept last: matplotlib picks the format from it
-    tmp = {k: out / f".{name}.tmp{Path(name).suffix}" for k, name in names.items()}
-    try:
+    # every file to a temporary name (io.atomic_path); all renamed only when all are whole
+    with contextlib.ExitStack() as stack:
+        tmp = {k: stack.enter_context(atomic_path(out / name)) for k, name in names.items()}
         write_csv(enu, tmp["enu_csv"])
         write_csv(ned, tmp["ned_csv"])
         write_json(enu, ned, tmp["json"])
@@ -108,12 +108,6 @@ def write_plan(
                 f"in the twin: {twin.outcome} ({twin.wound_turns:.2f} turns wound)"
             )
             plot_mission_path(twin, tmp["twin_figure"], branch_radius_m, title=title)
-    except BaseException:
-        for p in tmp.values():
-            p.unlink(missing_ok=True)
-        raise
-    for k, name in names.items():
-        os.replace(tmp[k], out / name)
     return {k: str(out / name) for k, name in names.items()}
 
 
@@ -187,11 +181,12 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     out = out_dir(args.out)
     twin = None
     if args.twin:
-        from tetherperch.twin.mission import replay_plan
+        from tetherperch.twin.mission import mission_row, replay_plan, require_stable
 
         if not args.json:
             print("flying the plan in the twin (about 5 s) ...", file=sys.stderr)
         twin = replay_plan(sc, plan)
+        require_stable([mission_row(twin)], sc, "plan --twin")
     paths = write_plan(plan, out, twin, sc.branch.radius_m) if out is not None else {}
     summary = plan.summary.to_dict()
     extra = {"twin": twin_summary(twin)} if twin is not None else {}

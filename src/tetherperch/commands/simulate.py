@@ -17,7 +17,6 @@ import argparse
 import contextlib
 import csv
 import importlib.util
-import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -26,7 +25,7 @@ from tetherperch.approach.trajectory import SWINGS
 from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.errors import UserError
-from tetherperch.guards import require_hover
+from tetherperch.guards import require_finite, require_hover
 from tetherperch.io import atomic_path
 
 MAX_RUNS = 10_000
@@ -107,7 +106,8 @@ def _check(args: argparse.Namespace, sc: Scenario):
 
 
 class _Bar:
-    """A rich progress bar over runs, on stderr."""
+    """A rich progress bar over runs, on stderr; gone when the runs end (transient), so a
+    check of the runs that fails after them (``require_stable``) is the only line left."""
 
     def __init__(self, total: int, label: str) -> None:
         from rich.console import Console
@@ -119,6 +119,7 @@ class _Bar:
             MofNCompleteColumn(),
             TimeElapsedColumn(),
             console=Console(file=sys.stderr),
+            transient=True,
         )
         self.task = self.bar.add_task(label, total=total)
 
@@ -127,8 +128,6 @@ class _Bar:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if exc[0] is not None:  # an error: the bar leaves no line beside it on stderr
-            self.bar.live.transient = True
         self.bar.stop()
 
     def __call__(self, done: int, total: int) -> None:
@@ -160,12 +159,14 @@ def _write(out: Path, sc: Scenario, rows: list[dict], first) -> dict[str, str]:
 
 def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Fly the runs, print the summary (table or --json), write --out files."""
-    # MuJoCo picks its GL backend at import: EGL renders offscreen without a display here
-    # (docs/twin.md); where it fails the animation falls back to matplotlib.
-    os.environ.setdefault("MUJOCO_GL", "egl")
     _check(args, sc)
     out = out_dir(args.out)
-    from tetherperch.twin.mission import mission_batch, summarize_missions
+    from tetherperch.twin.mission import (
+        UNDEFINED_UNLESS_REACHED,
+        mission_batch,
+        require_stable,
+        summarize_missions,
+    )
 
     seeds = range(args.seed, args.seed + args.runs)
     kw: dict[str, Any] = {
@@ -179,7 +180,10 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     else:
         with _Bar(args.runs, f"twin missions ({args.swing})") as bar:
             rows, first = mission_batch(sc, seeds, progress=bar, **kw)
+    require_stable(rows, sc, "simulate")
     summary = summarize_missions(rows)
+    require_finite({**summary, "runs_detail": rows}, "simulate", sc,
+                   allow_nan=UNDEFINED_UNLESS_REACHED)  # fmt: skip
     paths = _write(out, sc, rows, first) if out is not None else {}
     if args.json:
         print_json(

@@ -66,7 +66,7 @@ def resolve_policy_path(path: str | Path | None, option: str) -> Path:
                 f"{' or '.join(_IN_A_RUN_FOLDER)}"
             )
         p = found[0]
-    if p.suffix == ".zip":
+    if p.suffix == ".zip" and p.is_file():
         raise _zip_refusal(option, p)
     if not p.is_file():
         raise UserError(

@@ -12,7 +12,6 @@ animation.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -101,9 +100,16 @@ def plot_mission_attitude(run: MissionRun, path: Path, max_thrust_n: float) -> P
     return path
 
 
+#: Set when MuJoCo's renderer failed in this process: a second try after a failed GL
+#: context aborts the process (libc++abi), so it is not tried again.
+_RENDER_FAILED: list[str] = []
+
+
 def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarray] | None:
-    """RGB frames from MuJoCo's offscreen renderer, or None where it does not work."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
+    """RGB frames from MuJoCo's offscreen renderer, or None where it does not work (its GL
+    backend is chosen at import: ``tetherperch._headless_gl_default``)."""
+    if _RENDER_FAILED:
+        return None
     try:
         import mujoco
 
@@ -128,7 +134,8 @@ def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarra
             frames.append(renderer.render().copy())
         renderer.close()
         return frames
-    except Exception:  # no GL context on this machine: the matplotlib fallback draws it
+    except Exception as exc:  # no GL context on this machine: the matplotlib fallback draws it
+        _RENDER_FAILED.append(f"{type(exc).__name__}: {exc}")
         return None
 
 

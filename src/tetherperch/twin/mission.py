@@ -430,6 +430,40 @@ START_COLUMNS = (
 )
 
 
+#: Row and summary fields that are NaN by meaning when the mission ended before what they
+#: measure (no contact, not one turn, no flip start, no disarm): "never", not a failure.
+UNDEFINED_UNLESS_REACHED = (
+    "contact_time_s",
+    "wrap_time_s",
+    "mean_wrap_time_s",
+    "drone_side_m",
+    "disarm_time_s",
+    "flip_disarm_s",
+    *START_COLUMNS,
+)
+
+
+def require_stable(rows: list[dict], sc: Scenario, what: str) -> None:
+    """Refuse a batch in which MuJoCo diverged: an ``unstable`` run is a numerical failure
+    of the twin, not an outcome of the drone, and its NaN state is no result to print.
+
+    Raises:
+        UserError: one line naming the runs, their seeds and the Scenario's changed values.
+    """
+    bad = [r["seed"] for r in rows if r["outcome"] == str(Outcome.UNSTABLE)]
+    if bad:
+        from tetherperch.errors import UserError
+        from tetherperch.guards import scenario_changes
+
+        seeds = ", ".join(map(str, bad[:5])) + (", ..." if len(bad) > 5 else "")
+        raise UserError(
+            f"{what}: the twin diverged (MuJoCo's bad-acceleration warning) in {len(bad)} of "
+            f"{len(rows)} runs (seeds {seeds}) with {scenario_changes(sc)}: a numerical "
+            "failure, not an outcome; expected a Scenario the twin integrates (a smaller "
+            "twin.timestep_s, or values nearer the preset's)"
+        )
+
+
 def _start_columns(s: FlipStart | None) -> dict[str, float]:
     if s is None:
         return dict.fromkeys(START_COLUMNS, math.nan)

@@ -32,6 +32,7 @@ mission reads as propeller and branch strikes.
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass
 from enum import StrEnum
@@ -407,10 +408,23 @@ def build_spec(
     return spec
 
 
+def _compiled(spec: mujoco.MjSpec, sc: Scenario) -> mujoco.MjModel:
+    """``spec.compile()``, its refusal one line (a ConfigError naming the Scenario)."""
+    try:
+        return spec.compile()
+    except ValueError as exc:  # MuJoCo's compiler: a massless rope, a body of no size
+        from tetherperch.guards import scenario_changes
+
+        raise ConfigError(
+            f"twin: MuJoCo cannot build the model ({str(exc).splitlines()[0]}) with "
+            f"{scenario_changes(sc)}; expected a Scenario with physical masses and sizes"
+        ) from None
+
+
 def mjcf(sc: Scenario, **kwargs) -> str:
     """The MJCF text of the twin (keyword arguments as :func:`build_spec`)."""
     spec = build_spec(sc, **kwargs)
-    spec.compile()
+    _compiled(spec, sc)
     return spec.to_xml()
 
 
@@ -449,11 +463,28 @@ class TwinModel:
         return self.model.jnt_dofadr[self.segment_joints]
 
 
+#: MuJoCo's warnings in this process, the last 32. Its own handler prints each to the
+#: terminal (a second stderr line beside a command's one-line error) and appends it to
+#: MUJOCO_LOG.TXT in the working folder (a file written on any run, failed or not); the twin
+#: reads divergence from ``mjData.warning`` instead (``TwinSim.stable``).
+MUJOCO_WARNINGS: collections.deque[str] = collections.deque(maxlen=32)
+
+
+def keep_mujoco_warnings() -> None:
+    """Route MuJoCo's warnings to :data:`MUJOCO_WARNINGS` (once per process; a handler the
+    user installed stays)."""
+    import mujoco
+
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(MUJOCO_WARNINGS.append)
+
+
 def build_model(sc: Scenario, **kwargs) -> TwinModel:
     """Compile the twin for ``sc`` (keyword arguments as :func:`build_spec`)."""
     import mujoco
 
-    m = build_spec(sc, **kwargs).compile()
+    keep_mujoco_warnings()
+    m = _compiled(build_spec(sc, **kwargs), sc)
 
     def find(kind, name: str) -> int:
         return int(mujoco.mj_name2id(m, kind, name))

@@ -1,0 +1,53 @@
+"""The property test of issue 18 on the commands that fly for minutes once their Scenario is
+accepted: simulate (a whole twin mission, about 45 s), reproduce and demo (every figure,
+about 10 s). Not in ``make test`` (marker ``long``: its budget is 5 minutes); run with
+``make test-long`` (about 10 minutes). tests/test_hostile_inputs.py runs design, energy,
+flip, plan and train to the end on drawn Scenarios, and these four commands on every
+Scenario the checks refuse."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from conftest import SHORT_MISSION
+from test_hostile_inputs import _EXTREMES, _FIELDS, _SETTINGS, _cheap, _check_run, _in_range
+
+pytestmark = pytest.mark.long
+
+_WHOLE = {
+    "simulate": ["simulate", "--no-progress"],
+    "reproduce": ["reproduce", "--episodes", "2", "--missions", "0"],
+    "demo": ["demo", "--episodes", "2", "--missions", "0"],
+}
+
+
+@st.composite
+def _mostly_plausible(draw) -> list[str]:
+    """One or two fields; 7 in 10 values inside the field's bounds (where the physics, not
+    the validation, decides: these commands are run here for what they do when accepted),
+    the rest extreme."""
+    items = []
+    for _ in range(draw(st.integers(1, 2))):
+        section, f = draw(st.sampled_from(_FIELDS))
+        inside = draw(st.integers(0, 9)) < 7
+        value = draw(_in_range(f) if inside else st.sampled_from(_EXTREMES))
+        items.append(f"{section}.{f.name}={value}")
+    return items
+
+
+@pytest.mark.parametrize("command", sorted(_WHOLE))
+def test_costly_commands_on_hostile_scenarios(command) -> None:
+    codes: list[int] = []
+
+    @settings(max_examples=15, **_SETTINGS)
+    @given(_mostly_plausible())
+    def check(sets) -> None:
+        assume(_cheap(sets))
+        # the short mission's holds first, so that a drawn value of the same field wins
+        short = list(SHORT_MISSION) if command == "simulate" else []
+        codes.append(_check_run(_WHOLE[command], [*short, *sets]))
+
+    check()
+    assert 0 in codes, codes  # some drawn Scenarios were flown to the end, not only refused
