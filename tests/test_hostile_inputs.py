@@ -375,7 +375,8 @@ def _allowed_nulls(command: str) -> set[str]:
         return set(UNDEFINED_UNLESS_REACHED)
     if command in ("reproduce", "demo"):  # --missions 0: the twin's rows and figures not run
         never = _allowed_nulls("design") if command == "demo" else set()  # its design stage
-        return {"success_rate", "mean_wrap_time_s", "file", *never}
+        # and energy's "never pays" (break-even share infinite: a perch costs more than it saves)
+        return {"success_rate", "mean_wrap_time_s", "file", "break_even_perch_share", *never}
     return set()
 
 

@@ -1,20 +1,24 @@
 """The property test of issue 18 on the commands that fly for minutes once their Scenario is
 accepted: simulate (a whole twin mission, about 45 s), reproduce and demo (every figure,
 about 10 s). Not in ``make test`` (marker ``long``: its budget is 5 minutes); run with
-``make test-long`` (about 10 minutes). tests/test_hostile_inputs.py runs design, energy,
+``make test-long`` (about 3 minutes on two cores). tests/test_hostile_inputs.py runs design, energy,
 flip, plan and train to the end on drawn Scenarios, and these four commands on every
 Scenario the checks refuse."""
 
 from __future__ import annotations
 
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import Phase, assume, given, settings
 from hypothesis import strategies as st
 
 from conftest import SHORT_MISSION
 from test_hostile_inputs import _EXTREMES, _FIELDS, _SETTINGS, _cheap, _check_run, _in_range
 
 pytestmark = pytest.mark.long
+
+#: No shrinking: a failing whole mission or report is printed as drawn (shrinking one took
+#: Hypothesis past five minutes).
+_NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)
 
 _WHOLE = {
     "simulate": ["simulate", "--no-progress"],
@@ -41,7 +45,7 @@ def _mostly_plausible(draw) -> list[str]:
 def test_costly_commands_on_hostile_scenarios(command) -> None:
     codes: list[int] = []
 
-    @settings(max_examples=15, **_SETTINGS)
+    @settings(max_examples=15, phases=_NO_SHRINK, **_SETTINGS)
     @given(_mostly_plausible())
     def check(sets) -> None:
         assume(_cheap(sets))

@@ -550,10 +550,14 @@ def monte_carlo(
     ``mean_wraps``, ``mean_wrap_time_s``, ``real_time_factor``.
 
     ``controller``: ``"baseline"``, ``"policy"`` (the shipped one) or ``"policy:PATH"``.
+
+    Raises:
+        UserError: a run diverged (:func:`require_stable`).
     """
     rows, _ = mission_batch(
         sc, range(seed, seed + runs), controller=controller, swing=swing, jobs=jobs
     )
+    require_stable(rows, sc, "twin")  # a sweep records it as the trial's error
     s = summarize_missions(rows)
     flat = {k: v for k, v in s.items() if k != "outcomes"}
     flat.update({f"outcome_{k}": v for k, v in s["outcomes"].items()})
