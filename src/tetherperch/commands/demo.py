@@ -143,7 +143,10 @@ def _summary_rows(results: dict[str, dict[str, Any]]) -> list[tuple[str, str]]:
         ),
         ("wrap time", f"{d['wrap_time_s']:.2f} s  (paper: about 1.6 s)"),
         ("hover power", f"{e['hover_power_w']:.0f} W"),
-        ("flight time lost to the kit", f"{e['flight_time_loss']:.1%}  (paper: about 12 %)"),
+        (
+            f"flight time lost to the kit ({e['added_mass_fraction']:.1%} mass)",
+            f"{e['flight_time_loss']:.1%}  (paper: about 12 % for 8 %)",
+        ),
         ("break-even perching share", f"{e['break_even_perch_share']:.1%}  (paper: >= 12 %)"),
     ]
     b, p = results["flip"]["baseline"], results["flip"]["policy"]
