@@ -115,10 +115,6 @@ def _missing_parents(folder: Path) -> list[Path]:
     return missing
 
 
-def _user_error(message: str) -> Exception:
-    return UserError(message)
-
-
 def make_folder(folder: Path | str, option: str = "--out") -> Path:
     """Create an output folder (and its parents) and check that it takes a file.
 
@@ -148,7 +144,7 @@ def _lock_fd(folder: Path, shown: str) -> int:
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError as exc:
-        raise _user_error(
+        raise UserError(
             f"{shown}: cannot write there ({exc.strerror}); expected a writable folder"
         ) from None
     try:
@@ -157,7 +153,7 @@ def _lock_fd(folder: Path, shown: str) -> int:
             raise BlockingIOError
     except OSError:
         os.close(fd)
-        raise _user_error(
+        raise UserError(
             f"{shown}: another tetherperch process is writing there (it holds {LOCK_NAME}); "
             "expected a folder no other run is using (wait for it, or choose another)"
         ) from None
@@ -178,12 +174,9 @@ def out_lock(folder: Path | str, option: str = "--out") -> Iterator[Path]:
             created or written, or another process holds its lock.
     """
     folder = Path(folder)
-    shown = f"{option} {str(folder)!r}"
-    if folder.exists() and not folder.is_dir():
-        raise _user_error(f"{shown}: is a file; expected a folder")
     with removed_if_failed(folder):
-        make_folder(folder, option)
-        fd = _lock_fd(folder, shown)
+        make_folder(folder, option)  # a file, or a folder that takes none: refused here
+        fd = _lock_fd(folder, f"{option} {str(folder)!r}")
         try:
             yield folder
         finally:

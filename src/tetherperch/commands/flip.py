@@ -24,6 +24,7 @@ from typing import Any
 
 from tetherperch.commands._output import (
     add_common_output,
+    check_seed,
     literal,
     out_dir,
     print_json,
@@ -152,8 +153,7 @@ def _check(controller: str, episodes: int, seed: int, sc: Scenario) -> None:
         )
     if not 1 <= episodes <= MAX_EPISODES:
         raise UserError(f"--episodes = {episodes}: expected an integer in [1, {MAX_EPISODES}]")
-    if seed < 0:
-        raise UserError(f"--seed = {seed}: expected an integer >= 0")
+    check_seed(seed)  # for callers other than the CLI, which checked it first
     FlipParams.from_scenario(sc)  # the flip's own cross-field rules (ConfigError)
     require_hover(sc)  # the flip starts from a hover beside the branch (§III-B)
     if "baseline" in _names(controller):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from tetherperch.commands._output import print_json, print_table
+from tetherperch.commands._output import check_seed, print_json, print_table
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
 
@@ -54,8 +54,7 @@ def _check(args: argparse.Namespace) -> None:
         raise UserError(
             f"--timesteps {args.timesteps}: expected a positive integer <= {MAX_TIMESTEPS}"
         )
-    if args.seed < 0:
-        raise UserError(f"--seed {args.seed}: expected an integer >= 0")
+    check_seed(args.seed)
     if args.resume is not None:
         if args.out is not None and Path(args.out).resolve() != Path(args.resume).resolve():
             raise UserError(
