@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 PIP := $(BIN)/pip install --quiet -c constraints.txt
 
-.PHONY: demo test test-long lint format install install-dev clean
+.PHONY: demo test test-long lint format install install-dev docs clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -29,7 +29,13 @@ demo: $(VENV)/.installed
 
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests benchmarks
+	$(MKDOCS)
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+
+# the docs site (mkdocs.yml) into site/: a broken link, anchor or docstring fails it
+MKDOCS = NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
+docs: $(VENV)/.installed-dev
+	$(MKDOCS)
 
 # the property test on whole twin missions and reports (tests/test_hostile_long.py)
 test-long: $(VENV)/.installed-dev
@@ -44,4 +50,4 @@ format: $(VENV)/.installed-dev
 	$(BIN)/ruff check --fix src tests benchmarks
 
 clean:
-	rm -rf $(VENV) tetherperch-out .pytest_cache
+	rm -rf $(VENV) tetherperch-out .pytest_cache site

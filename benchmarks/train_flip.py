@@ -32,6 +32,12 @@ def main() -> None:
     ap.add_argument("--timesteps", type=int, default=None, help="default: learn.timesteps")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--episodes", type=int, default=500)
+    ap.add_argument(
+        "--strike-episodes",
+        type=int,
+        default=10_000,
+        help="randomised episodes (seeds 0..N-1) counted for propeller strikes (issue 19)",
+    )
     ap.add_argument("--out", default=None, help="training folder (default: a temp folder)")
     ap.add_argument("--set", dest="sets", action="append", default=[], help="section.key=value")
     ap.add_argument("--json", action="store_true")
@@ -59,6 +65,9 @@ def main() -> None:
         p, b = evs[f"policy:{res.best_path}"].to_dict(), base.to_dict()
         table[where] = {"policy": p, "baseline": b, "ratios": ratios(p, b)}
     nom, rnd = table["nominal"], table["randomised"]
+    # the issue's check: `flip --controller policy --randomize --episodes 10000`
+    many = evaluate(sc, f"policy:{res.best_path}", args.strike_episodes, 0, True)
+    many_strikes = next(iter(many.values())).failures["propeller_tether"]
     targets = {
         "return >= 1.18x baseline": nom["ratios"]["mean_return"] >= 1.18,
         "success >= baseline (nominal)": nom["policy"]["success_rate"]
@@ -68,6 +77,7 @@ def main() -> None:
         "no propeller strike": nom["policy"]["failures"]["propeller_tether"]
         + rnd["policy"]["failures"]["propeller_tether"]
         == 0,
+        f"no propeller strike in {args.strike_episodes} randomised": many_strikes == 0,
     }
     report = {
         "machine": f"{platform.processor() or platform.machine()}, torch threads "
@@ -90,6 +100,8 @@ def main() -> None:
         "budget_s": 300.0,
         "table": table,
         "targets_met": targets,
+        "strike_episodes": args.strike_episodes,
+        "strikes_in_strike_episodes": many_strikes,
         "out": str(out),
     }
     if args.json:

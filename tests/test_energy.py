@@ -119,3 +119,15 @@ def test_a_drone_that_cannot_hover_is_refused(paper: Scenario) -> None:
     with pytest.raises(UserError, match=r"13\.3 N"):
         energy_budget(marginal)
     assert energy_budget(marginal, 0.0).flight_time_loss == pytest.approx(0.0)
+
+
+def test_a_perch_that_never_pays_says_never(cli) -> None:
+    """Perched power above the hover power (a drone hovering on 1.4 W in 0.5 m/s^2 of
+    gravity): no share pays the kit back; the table says never, the JSON gives null."""
+    args = ("energy", "--set", "world.gravity_mps2=0.5")
+    table = cli(*args)
+    assert table.code == 0 and "never: no perched share pays the kit back" in table.stdout
+    assert "inf" not in table.stdout
+    got = cli(*args, "--json").json()
+    assert got["break_even_perch_share"] is None
+    assert got["hover_power_w"] < got["perched_power_w"]

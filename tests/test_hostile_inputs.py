@@ -365,6 +365,8 @@ def _allowed_nulls(command: str) -> set[str]:
         return set(getattr(design, "NEVER_FIELDS", ("wrap_time_eq1_speed_s",)))
     if command == "flip":
         return set(getattr(flip, "UNDEFINED_FIELDS", ("mean_time_to_disarm_s",)))
+    if command == "energy":  # "never pays": a perch costs more than it saves
+        return {"break_even_perch_share"}
     if command == "plan":  # "never": no disarm in a failed flip, no tension in the flip
         return {"disarm_time_s", "tension_margin"}
     if command == "train":  # the best evaluation's mean disarm time: none disarmed
@@ -501,6 +503,7 @@ _TRAIN_WORK = {
     "learn.gradient_steps": (16, None),
     "learn.eval_episodes": (256, None),
     "learn.confirm_episodes": (1000, None),
+    "learn.strike_check_episodes": (20_000, None),
     "learn.eval_interval": (None, 100),
     "learn.torch_threads": (2, None),
 }

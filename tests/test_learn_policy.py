@@ -30,16 +30,21 @@ def test_shipped_policy_success_and_safety(evals) -> None:
     assert rand["policy"].success_rate >= 0.99  # issue 4's target (card: 99.8 %)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="not met by the policy retrained for issue 17's flip start: one propeller strike "
-    "in 500 randomised episodes (model card); issue 19 owns training to no strike",
-)
 def test_shipped_policy_never_strikes_a_propeller(evals) -> None:
     """Issue 4: no propeller strike in the card's 500 + 500 episodes."""
     nominal, rand = evals
     assert nominal["policy"].failures["propeller_tether"] == 0
     assert rand["policy"].failures["propeller_tether"] == 0
+
+
+def test_shipped_policy_never_strikes_in_ten_thousand_randomised_flips(paper) -> None:
+    """Issue 19: `flip --controller policy --randomize --episodes 10000` has no strike (a
+    strike is a crash), and the 99 % randomised success holds on those 10 000 too."""
+    from tetherperch.commands.flip import evaluate
+
+    ev = evaluate(paper, "policy", 10_000, seed=0, randomize=True)["policy"]
+    assert ev.failures["propeller_tether"] == 0
+    assert ev.success_rate >= 0.99
 
 
 def test_shipped_policy_matches_its_model_card(evals) -> None:

@@ -48,6 +48,14 @@ def test_meeting_more_targets_always_wins() -> None:
     assert score(four, REF) > score(three, REF)
 
 
+def test_a_strike_loses_to_every_model_that_does_not_strike() -> None:
+    """Issue 19: a model that strikes is never kept, however high its return."""
+    striker = ev(ret=5.0, strikes=1)  # misses the no-strike target only
+    worst = ev(ret=-5.0, success=0.0, rand=0.0, energy=9.0)  # misses four, by all it can
+    assert score(striker, REF) < score(worst, REF)
+    assert score(ev(ret=5.0, strikes=1), REF) < score(ev(ret=1.0, strikes=0), REF) < 0
+
+
 def test_hovering_never_beats_a_disarming_policy() -> None:
     # The return alone is no success measure: a policy that hovers beside the final point
     # (no disarm: 0 % success, thrust on for 10 s) can score more return than one that
@@ -80,7 +88,7 @@ class _FakeModel:
         self.saved += 1
 
 
-def _callback(monkeypatch, small, large, confirm_episodes=500):
+def _callback(monkeypatch, small, large, confirm_episodes=500, strike_check_episodes=0):
     """An EvalCallback whose evaluations return ``small`` (64 episodes) or ``large``."""
     from tetherperch.learn import callbacks
 
@@ -101,7 +109,13 @@ def _callback(monkeypatch, small, large, confirm_episodes=500):
     )
     model = _FakeModel()
     cb = callbacks.EvalCallback(
-        None, REF, 5000, 64, lambda: model.save(None), confirm_episodes=confirm_episodes
+        None,
+        REF,
+        5000,
+        64,
+        lambda: model.save(None),
+        confirm_episodes=confirm_episodes,
+        strike_check_episodes=strike_check_episodes,
     )
     cb.model = model
     return cb, calls
@@ -148,3 +162,36 @@ def test_confirmed_model_is_kept_and_small_misses_are_not_confirmed(monkeypatch)
     assert rec2.episodes == 64 and len(calls2) == 1 and rec2.score == score(miss, REF)
     cb3, calls3 = _callback(monkeypatch, good, miss, confirm_episodes=0)  # off
     assert cb3.evaluate().episodes == 64 and len(calls3) == 1
+
+
+def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatch) -> None:
+    """Issue 19: a strike is a crash; one in the strike check's 10 000 misses the target."""
+    from types import SimpleNamespace
+
+    from tetherperch.flip import evaluate
+    from tetherperch.learn.callbacks import CONFIRM_SEED, STRIKE_SEED
+
+    good = _full(ev(ret=1.3))
+    for strikes, kept in ((1, 0), (0, 1)):
+        checked = []
+
+        def fake_eval(
+            sc, controller, n, seed, record=None, randomize=False, _s=strikes, _c=checked
+        ):
+            _c.append((n, seed, randomize))
+            return SimpleNamespace(failures={"propeller_tether": _s})
+
+        monkeypatch.setattr(evaluate, "evaluate_controller", fake_eval)
+        cb, _ = _callback(monkeypatch, good, good, strike_check_episodes=10_000)
+        # the best so far never disarms; still the striking model is not kept over it
+        cb.best = score(_full(ev(ret=1.0, success=0.0, rand=0.0, energy=2.0)), REF)
+        rec = cb.evaluate()
+        assert checked == [(10_000, STRIKE_SEED, True)]
+        assert rec.strike_check_episodes == 10_000 and rec.strike_check_strikes == strikes
+        assert (rec.score >= 0) == bool(kept) and cb.model.saved == kept
+        confirm_end = CONFIRM_SEED + load_scenario("paper").learn.confirm_episodes
+        assert confirm_end <= STRIKE_SEED  # no confirming episode is checked again
+    miss = _full(ev(ret=1.1))  # a model the small batch already refuses is not checked
+    checked.clear()
+    cb, _ = _callback(monkeypatch, miss, good, strike_check_episodes=10_000)
+    assert cb.evaluate().strike_check_episodes == 0 and checked == []

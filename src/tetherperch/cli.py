@@ -3,7 +3,8 @@
 Each sub-command lives in ``tetherperch/commands/NAME.py`` with two functions:
 ``add_arguments(parser)`` and ``run(args, scenario) -> int``. Every sub-command takes the
 Scenario options ``--preset``, ``--config`` and repeatable ``--set``; later ones override
-earlier ones (preset < config file < --set, in the order given).
+earlier ones (preset < config file < --set, in the order given). Every command that writes
+figures (:data:`FIGURE_COMMANDS`) also takes ``--format png|pdf|svg`` (default png).
 
 Errors a user can cause (:class:`UserError`, :class:`~tetherperch.config.ConfigError`) print
 one line on stderr and exit with code 2, never a traceback.
@@ -33,6 +34,8 @@ COMMANDS: dict[str, str] = {
     "reproduce": "every paper figure the project can draw and report.md: claims, ours, why",
     "demo": "the whole story on the paper preset; tables and figures to tetherperch-out/",
     "sweep": "design points x seeds through design, energy, train, flip, twin; local or Ray",
+    "config": "the resolved Scenario as TOML with units and bounds (show), the presets",
+    "twin-model": "the MuJoCo twin's model as a readable MJCF file, to open in MuJoCo's viewer",
 }
 
 
@@ -63,6 +66,35 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+#: The commands that write figures; each takes ``--format``.
+FIGURE_COMMANDS = frozenset(
+    {
+        "compare-log",
+        "demo",
+        "design",
+        "energy",
+        "flip",
+        "plan",
+        "reproduce",
+        "simulate",
+        "sweep",
+        "train",
+    }
+)
+
+
+def _figure_options(p: argparse.ArgumentParser) -> None:
+    from tetherperch.io import FIGURE_FORMATS
+
+    g = p.add_argument_group("figures")
+    g.add_argument(
+        "--format",
+        default=FIGURE_FORMATS[0],
+        choices=FIGURE_FORMATS,
+        help=f"file format of the figures: {', '.join(FIGURE_FORMATS)} (default: png)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full parser with every sub-command (imports each command module)."""
     parser = _Parser(
@@ -77,6 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name, help_ in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_)
         _scenario_options(p)
+        if name in FIGURE_COMMANDS:
+            _figure_options(p)
         _module(name).add_arguments(p)
     return parser
 

@@ -24,6 +24,7 @@ from tetherperch.constants import STANDARD_GRAVITY_MPS2
 from tetherperch.physics.tether import min_tether_length
 
 __all__ = [
+    "ALIASES",
     "ApproachConfig",
     "BranchConfig",
     "ConfigError",
@@ -51,6 +52,10 @@ MAX_STEPS = 100_000_000
 MAX_CONFIG_BYTES = 1 << 20
 #: Longest Scenario name (it titles every table).
 MAX_NAME_CHARS = 200
+#: Other names of Scenario fields, accepted wherever a value is given (preset, --config,
+#: --set, with_values, sweep files): name -> (stored field, factor: field = factor x value).
+#: The paper states branches by diameter (Eq. 1-2); the Scenario stores the radius.
+ALIASES: dict[str, tuple[str, float]] = {"branch.diameter_m": ("branch.radius_m", 0.5)}
 
 
 def _p(
@@ -321,6 +326,10 @@ class LearnConfig:
     # nominal and randomised episodes (other seeds) before it is kept: 64 of 64 randomised
     # flips is no proof of a 99 % success rate. 0: no confirmation.
     confirm_episodes: int = _i(500, ge=0, le=100_000)
+    # A confirmed model then flies this many randomised episodes (other seeds) and is kept
+    # only with no propeller strike among them: a strike is a crash, and 500 episodes cannot
+    # see a rate of 1 in 10 000 (issue 19). 0: no check.
+    strike_check_episodes: int = _i(10_000, ge=0, le=100_000)
     checkpoint_interval: int = _i(20_000, le=MAX_STEPS)
 
 
@@ -615,8 +624,40 @@ def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any
     raise ConfigError(f"{name} = {_show(value)} ({source}): expected a number")
 
 
+def _bound_words(md: dict[str, Any], scale: float) -> str:
+    """The bounds of a field's metadata, each times ``scale``: ``"> 0 and <= 2 m"``."""
+    unit = f" {md['unit']}" if md.get("unit") else ""
+    words = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+    parts = [f"{w} {md[k] * scale:g}" for k, w in words.items() if md.get(k) is not None]
+    return " and ".join(parts) + unit
+
+
+def _from_alias(section: str, key: str, value: Any, current: Any, source: str) -> tuple[str, float]:
+    """``(field, value)`` of an :data:`ALIASES` name, its bounds checked as the alias's own
+    (``branch.diameter_m = 3``: expected <= 2 m, not radius_m's <= 1 m)."""
+    target, factor = ALIASES[f"{section}.{key}"]
+    name = target.split(".", 1)[1]
+    given = _coerce(section, key, value, getattr(current, name), source)
+    f = next(f for f in fields(current) if f.name == name)
+    try:
+        _check_field(section, f, given * factor)
+    except ConfigError:
+        expected = (
+            "a finite number"
+            if not math.isfinite(given)
+            else _bound_words(f.metadata, 1.0 / factor)
+        )
+        raise ConfigError(
+            f"{section}.{key} = {_show(given)} ({source}): expected {expected} "
+            f"({section}.{key} = {1.0 / factor:g} x {target})"
+        ) from None
+    return name, given * factor
+
+
 def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
-    """Overlay a TOML-shaped dict on a Scenario (unknown sections/keys are errors)."""
+    """Overlay a TOML-shaped dict on a Scenario (unknown sections/keys are errors).
+
+    An :data:`ALIASES` name sets its field; a table that gives both is an error."""
     changes: dict[str, Any] = {}
     for section, values in data.items():
         if section == "name":
@@ -635,12 +676,22 @@ def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
             raise ConfigError(f"{section} = {values!r} ({source}): expected a [{section}] table")
         current = changes.get(section, getattr(sc, section))
         known = {f.name for f in fields(current)}
+        aliases = {a.split(".", 1)[1] for a in ALIASES if a.startswith(f"{section}.")}
         updates = {}
         for key, value in values.items():
+            if key in aliases:
+                target, factor = ALIASES[f"{section}.{key}"]
+                if target.split(".", 1)[1] in values:  # one quantity, given twice
+                    raise ConfigError(
+                        f"{section}.{key} and {target} ({source}): both given; expected "
+                        f"one of the two ({section}.{key} = {1.0 / factor:g} x {target})"
+                    )
+                name, updates[name] = _from_alias(section, key, value, current, source)
+                continue
             if key not in known:
                 raise ConfigError(
                     f"{section}.{key}: unknown key ({source}); expected one of "
-                    f"{', '.join(sorted(known))}"
+                    f"{', '.join(sorted(known | aliases))}"
                 )
             updates[key] = _coerce(section, key, value, getattr(current, key), source)
         changes[section] = replace(current, **updates)

@@ -16,6 +16,8 @@ order PX4 logs and takes them in.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
@@ -23,10 +25,16 @@ from scipy.spatial.transform import Rotation
 __all__ = [
     "ENU_TO_NED",
     "FLU_TO_FRD",
+    "PLAN_BRANCH_HEADING_RAD",
+    "about_down",
     "enu_to_ned",
     "flu_enu_to_frd_ned",
     "frd_ned_to_flu_enu",
     "ned_to_enu",
+    "place_attitude_ned",
+    "place_points_ned",
+    "place_vectors_ned",
+    "place_yaw_ned",
     "quaternion_from_roll",
 ]
 
@@ -80,3 +88,45 @@ def quaternion_from_roll(roll_rad: ArrayLike) -> np.ndarray:
     return _rotation_to_wxyz(
         Rotation.from_rotvec(np.stack([a, np.zeros_like(a), np.zeros_like(a)], axis=-1))
     )
+
+
+# ---------------------------------------------------------------- the branch in PX4's local frame
+
+#: Heading from north of the plan's branch axis (+x in ENU, the way the drone faces in the
+#: flip): east, the plan's own east-west branch.
+PLAN_BRANCH_HEADING_RAD = math.pi / 2
+
+
+def about_down(angle_rad: float) -> np.ndarray:
+    """The rotation (3, 3) by ``angle_rad`` about NED's down axis (a yaw: north towards east)."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def place_vectors_ned(v_ned: ArrayLike, heading_rad: float) -> np.ndarray:
+    """Plan NED vectors (..., 3) (velocities, accelerations) in a local NED frame whose branch
+    axis heads ``heading_rad`` from north: v' = R_z(heading - π/2) v (the plan's branch runs
+    east, :data:`PLAN_BRANCH_HEADING_RAD`)."""
+    r = about_down(heading_rad - PLAN_BRANCH_HEADING_RAD)
+    return np.asarray(v_ned, dtype=float) @ r.T
+
+
+def place_points_ned(p_ned: ArrayLike, heading_rad: float, branch_ned_m: ArrayLike) -> np.ndarray:
+    """Plan NED points (..., 3) (origin on the branch axis) in a local NED frame where the
+    branch axis passes through ``branch_ned_m`` heading ``heading_rad`` from north:
+    p' = R_z(heading - π/2) p + branch_ned_m."""
+    return place_vectors_ned(p_ned, heading_rad) + np.asarray(branch_ned_m, dtype=float)
+
+
+def place_attitude_ned(q_wxyz: ArrayLike, heading_rad: float) -> np.ndarray:
+    """Attitudes (..., 4) of body FRD in the plan's NED, in the placed local NED: the same
+    yaw turn applied in the world, q' = q_z(heading - π/2) ⊗ q, w >= 0. Body-frame angles
+    (roll, pitch) are unchanged; only the yaw grows by heading - π/2."""
+    turn = Rotation.from_rotvec([0.0, 0.0, heading_rad - PLAN_BRANCH_HEADING_RAD])
+    return _rotation_to_wxyz(turn * _wxyz_to_rotation(q_wxyz))
+
+
+def place_yaw_ned(yaw_rad: ArrayLike, heading_rad: float) -> np.ndarray:
+    """Plan NED yaws (...,) in the placed local NED, wrapped to [-π, π) (PX4's range)."""
+    yaw = np.asarray(yaw_rad, dtype=float) + (heading_rad - PLAN_BRANCH_HEADING_RAD)
+    return (yaw + math.pi) % (2.0 * math.pi) - math.pi

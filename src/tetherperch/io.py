@@ -11,6 +11,7 @@ from pathlib import Path
 from tetherperch.errors import UserError
 
 __all__ = [
+    "FIGURE_FORMATS",
     "LOCK_NAME",
     "atomic_path",
     "fsync_dir",
@@ -52,11 +53,33 @@ def atomic_path(path: Path | str) -> Iterator[Path]:
         tmp.unlink(missing_ok=True)
 
 
+#: The file formats of figures (every command's ``--format``); the first is the default.
+FIGURE_FORMATS: tuple[str, ...] = ("png", "pdf", "svg")
+# No creation date in the file and fixed SVG ids: the same figure, the same bytes.
+_NO_DATE = {"png": None, "pdf": {"CreationDate": None}, "svg": {"Date": None}}
+
+
 def save_figure(fig, path: Path | str, dpi: int = 120, fmt: str | None = None) -> Path:
-    """Save a matplotlib figure atomically (:func:`atomic_path`); the format from the name."""
+    """Save a matplotlib figure atomically (:func:`atomic_path`).
+
+    Args:
+        fig: a :class:`matplotlib.figure.Figure`.
+        path: the file; its suffix gives the format when ``fmt`` is None.
+        dpi: raster resolution (PNG; the raster parts of a PDF or SVG).
+        fmt: one of :data:`FIGURE_FORMATS`.
+
+    Raises:
+        ValueError: a format outside :data:`FIGURE_FORMATS` (a caller's bug: the CLI's
+            ``--format`` takes only those).
+    """
     path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format=fmt or path.suffix.lstrip(".") or "png")
+    fmt = fmt or path.suffix.lstrip(".").lower() or FIGURE_FORMATS[0]
+    if fmt not in FIGURE_FORMATS:
+        raise ValueError(f"figure format {fmt!r} of {path}: expected one of {FIGURE_FORMATS}")
+    from matplotlib import rc_context
+
+    with atomic_path(path) as tmp, rc_context({"svg.hashsalt": "tetherperch"}):
+        fig.savefig(tmp, dpi=dpi, format=fmt, metadata=_NO_DATE[fmt])
     return path
 
 
@@ -134,6 +157,26 @@ def make_folder(folder: Path | str, option: str = "--out") -> Path:
         what = "cannot create" if not folder.is_dir() else "cannot write there"
         raise UserError(f"{shown}: {what} ({exc.strerror}); expected a writable folder") from None
     return folder
+
+
+def check_out_file(path: Path | str, suffix: str, option: str = "--out") -> Path:
+    """The path of an output file, checked before any work is done.
+
+    Raises:
+        UserError: one line naming ``option`` and the path: not ending in ``suffix``, a
+            folder, its folder missing, or a folder that takes no file.
+    """
+    p = Path(path)
+    shown = f"{option} {str(path)!r}"
+    if p.is_dir():
+        raise UserError(f"{shown}: is a folder; expected a file name ending in {suffix}")
+    if p.suffix != suffix:
+        raise UserError(f"{shown}: expected a file name ending in {suffix}")
+    if not p.parent.is_dir():
+        raise UserError(f"{shown}: its folder does not exist; expected an existing folder")
+    if not os.access(p.parent, os.W_OK | os.X_OK):
+        raise UserError(f"{shown}: cannot write in its folder; expected a writable folder")
+    return p
 
 
 def _lock_fd(folder: Path, shown: str) -> int:

@@ -103,6 +103,12 @@ def stage_progress() -> Iterator[Any]:
         yield progress
 
 
+def figure_file(name: str, fmt: str = "png") -> str:
+    """A figure's file name (``NAME.png``, as the command names it) with the suffix of
+    ``--format`` (png, pdf or svg: tetherperch.io.FIGURE_FORMATS)."""
+    return str(Path(name).with_suffix(f".{fmt}"))
+
+
 def add_common_output(parser: Any, json_help: str = "print one JSON object on stdout") -> None:
     """--json and --out DIR, the same on every command."""
     parser.add_argument("--json", action="store_true", help=json_help)

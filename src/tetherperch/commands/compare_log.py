@@ -1,6 +1,7 @@
 """``tetherperch compare-log FLIGHT.ulg``: what a flown PX4 log shows (paper Fig. 8-10).
 
-Reads position, attitude, attitude set-points and battery (where present), reports the
+Reads position, attitude, attitude set-points (the angles from ``q_d``; the old Euler fields
+only in logs without it) and battery (where present), reports the
 position gaps, the peak angles, the thrust and the battery voltage drop per minute, and with
 ``--out`` draws Fig. 8 (position) and Fig. 9 (angles and thrust) with the gaps left open.
 """
@@ -13,7 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
+from tetherperch.commands._output import (
+    add_common_output,
+    figure_file,
+    out_dir,
+    print_json,
+    print_table,
+)
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
 from tetherperch.guards import require_finite
@@ -23,6 +30,14 @@ FIG_ATTITUDE = "log_attitude_thrust_fig9.png"
 #: Numbers that are finite in every readable log (the voltage drop is nan without a battery
 #: topic, the peaks nan where a topic has no valid sample: those say "none").
 FINITE_KEYS = ("topics_span_s", "position_span_s", "gap_total_s", "longest_gap_s")
+
+
+#: How the table names :attr:`~tetherperch.report.ulog.FlightLog.setpoint_source`.
+_SOURCES = {
+    "q_d": "q_d (quaternion)",
+    "euler": "roll_body, pitch_body, yaw_body (no q_d in this log)",
+    "q_d+euler": "q_d; roll_body, ... where q_d_valid is 0",
+}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -91,6 +106,7 @@ def summarise(log) -> dict[str, Any]:
         "longest_gap_s": float(gap_len.max()) if gap_len.size else 0.0,
         "max_abs_roll_rad": float(np.nanmax(np.abs(log.euler_rad[:, 0]))),
         "max_abs_pitch_rad": float(np.nanmax(np.abs(log.euler_rad[:, 1]))),
+        "setpoint_attitude_source": log.setpoint_source,
         "mean_thrust_normalised": float(np.nanmean(log.thrust_normalised)),
         "max_thrust_normalised": float(np.nanmax(log.thrust_normalised)),
         "battery": log.battery_t_s is not None,
@@ -130,8 +146,8 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     if out is not None:
         from tetherperch.report.log_figures import plot_attitude_thrust, plot_position
 
-        plot_position(log, out / FIG_POSITION, plan)
-        plot_attitude_thrust(log, out / FIG_ATTITUDE)
+        plot_position(log, out / figure_file(FIG_POSITION, args.format), plan)
+        plot_attitude_thrust(log, out / figure_file(FIG_ATTITUDE, args.format))
     if args.json:
         print_json(summary)
         return 0
@@ -168,6 +184,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
                 f"{math.degrees(summary['max_abs_roll_rad']):.1f} / "
                 f"{math.degrees(summary['max_abs_pitch_rad']):.1f} deg",
             ),
+            ("attitude set-points from", _SOURCES.get(log.setpoint_source, log.setpoint_source)),
             (
                 "thrust set-point mean / max",
                 f"{summary['mean_thrust_normalised']:.2f} / {summary['max_thrust_normalised']:.2f}",
@@ -187,5 +204,8 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             f"{plan.samples_compared} samples compared; RMS deviation N, E, D = {rms} m"
         )
     if out is not None:
-        print(f"figures: {out / FIG_POSITION}, {out / FIG_ATTITUDE}")
+        position, attitude = (
+            out / figure_file(f, args.format) for f in (FIG_POSITION, FIG_ATTITUDE)
+        )
+        print(f"figures: {position}, {attitude}")
     return 0

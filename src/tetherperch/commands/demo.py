@@ -72,14 +72,14 @@ def _compute(sc: Scenario, args: argparse.Namespace, ctx: _Context) -> None:
 def _design(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
     from tetherperch.commands.design import produce
 
-    ctx.objects["design"] = produce(sc, out)  # the figures (the numbers again: cheap)
+    ctx.objects["design"] = produce(sc, out, args.format)  # the figures (numbers again: cheap)
     return ctx.objects["design"].to_dict()
 
 
 def _energy(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
     from tetherperch.commands.energy import produce
 
-    ctx.objects["energy"] = produce(sc, out)
+    ctx.objects["energy"] = produce(sc, out, fmt=args.format)
     return ctx.objects["energy"].to_dict()
 
 
@@ -87,7 +87,7 @@ def _flip(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> d
     from tetherperch.commands.flip import write_figures
 
     evs = ctx.objects["flip"]
-    write_figures(evs, out, args.seed)
+    write_figures(evs, out, args.seed, fmt=args.format)
     return {name: ev.to_dict() for name, ev in evs.items()}
 
 
@@ -95,7 +95,8 @@ def _plan(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> d
     from tetherperch.commands.plan import write_plan
 
     plan = ctx.objects["plan"]
-    return {**plan.summary.to_dict(), "rows": int(plan.time_s.size), "paths": write_plan(plan, out)}
+    paths = write_plan(plan, out, fmt=args.format)
+    return {**plan.summary.to_dict(), "rows": int(plan.time_s.size), "paths": paths}
 
 
 def _report(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
@@ -118,6 +119,7 @@ def _report(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) ->
         design=ctx.objects["design"],
         energy=ctx.objects["energy"],
         flip=ctx.objects["flip"],
+        fmt=args.format,
     )
     return report.to_dict()
 

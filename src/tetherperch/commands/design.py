@@ -13,8 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
-from tetherperch.config import Scenario
+from tetherperch.commands._output import (
+    add_common_output,
+    figure_file,
+    out_dir,
+    print_json,
+    print_table,
+)
+from tetherperch.config import Scenario, load_scenario
 from tetherperch.guards import numerics_checked_after, require_finite
 from tetherperch.physics.design import PAPER_WRAP_TIME_S, DesignSummary, design_summary
 
@@ -47,17 +53,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_common_output(p)
 
 
-def produce(sc: Scenario, out: Path | None) -> DesignSummary:
-    """The design summary, and its figures in ``out`` when given (shared with ``demo``)."""
+def produce(sc: Scenario, out: Path | None, fmt: str = "png") -> DesignSummary:
+    """The design summary, and its figures (``fmt``: png, pdf or svg) in ``out`` when given
+    (shared with ``demo``)."""
     with numerics_checked_after("design", sc):
         summary = design_summary(sc)
     require_finite(summary, "design", sc, allow_inf=NEVER_FIELDS)
     if out is not None:
-        _figures(sc, out)
+        _figures(sc, out, fmt)
     return summary
 
 
-def _figures(sc: Scenario, out: Path) -> None:
+def _figures(sc: Scenario, out: Path, fmt: str) -> None:
     from tetherperch.physics.tether import optimal_contact_angle, reachable_region
     from tetherperch.physics.wrapping import taut_wrap_speed, wrap_time_grid
     from tetherperch.report.design_figures import plot_reachable_region, plot_wrap_time
@@ -74,7 +81,7 @@ def _figures(sc: Scenario, out: Path) -> None:
         contact_fraction=a.contact_fraction,
         taut_margin=a.wrap_margin,
     )
-    plot_reachable_region(region, out / FIG_REGION)
+    plot_reachable_region(region, out / figure_file(FIG_REGION, fmt))
     # Fig. 5: the scenario's tether on each branch, at its swing speed and best contact angle.
     opt = optimal_contact_angle(
         sc.tether.length_m, _DIAMETERS_M, g, contact_fraction=a.contact_fraction
@@ -88,23 +95,41 @@ def _figures(sc: Scenario, out: Path) -> None:
         ]
     )
     ok = np.isfinite(taut)  # a branch too thick for the tether to reach over: no wrap
+    wraps = np.union1d(_WRAPS, [sc.tether.wraps])  # the kit's star sits on its own curve
     times = wrap_time_grid(
         0.5 * _DIAMETERS_M,
-        _WRAPS,
+        wraps,
         l1,
         np.where(ok, a.wrap_margin * taut, 1.0)[:, None],
         contact_angle_rad=np.where(ok, opt.contact_angle_rad, 0.0)[:, None],
         gravity_mps2=g,
     )
     times = np.where(ok[:, None], times, np.inf)
+    t = sc.tether
+    paper = load_scenario("paper")  # the kit the paper flew (§V-A) and timed at 1.6 s
+    same = (sc.branch.radius_m, t.length_m, t.wraps) == (
+        paper.branch.radius_m,
+        paper.tether.length_m,
+        paper.tether.wraps,
+    )
+    kit = "the paper's kit (§V-A)" if same else "this kit"
     plot_wrap_time(
         _DIAMETERS_M,
-        _WRAPS,
+        wraps,
         times,
-        out / FIG_WRAP_TIME,
-        title=f"Fig. 5: wait from first contact to n wraps ({sc.tether.length_m:g} m tether, "
-        f"{a.wrap_margin:g} x the least taut-wrap speed)",
-        reference=(sc.branch.diameter_m, PAPER_WRAP_TIME_S, "paper §V-A: ~1.6 s, 3 wraps"),
+        out / figure_file(FIG_WRAP_TIME, fmt),
+        title=f"Fig. 5: wait from first contact to n wraps\n({t.length_m:g} m tether, "
+        f"{a.wrap_margin:g} x the least taut-wrap speed, best contact angle)",
+        kit=(
+            sc.branch.diameter_m,
+            t.wraps,
+            f"{kit}: d = {sc.branch.diameter_m * 1e3:.0f} mm, L = {t.length_m:g} m, n = {t.wraps}",
+        ),
+        reference=(
+            paper.branch.diameter_m,
+            PAPER_WRAP_TIME_S,
+            f"paper's flights (§V-A): ~{PAPER_WRAP_TIME_S:g} s for {paper.tether.wraps} wraps",
+        ),
     )
 
 
@@ -115,7 +140,7 @@ def _fmt_time(t: float) -> str:
 def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Print the design summary; figures to --out."""
     out = out_dir(args.out)
-    s = produce(sc, out)
+    s = produce(sc, out, args.format)
     if args.json:
         print_json(s.to_dict())
         return 0
@@ -153,5 +178,6 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         ],
     )
     if out is not None:
-        print(f"figures: {out / FIG_REGION}, {out / FIG_WRAP_TIME}")
+        region, fig5 = (out / figure_file(f, args.format) for f in (FIG_REGION, FIG_WRAP_TIME))
+        print(f"figures: {region}, {fig5}")
     return 0

@@ -6,7 +6,13 @@ import argparse
 import math
 from pathlib import Path
 
-from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
+from tetherperch.commands._output import (
+    add_common_output,
+    figure_file,
+    out_dir,
+    print_json,
+    print_table,
+)
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
 from tetherperch.guards import numerics_checked_after, require_finite
@@ -32,7 +38,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     if f is not None and not (math.isfinite(f) and 0.0 <= f < 10.0):
         raise UserError(f"--added-mass-fraction = {f!r}: expected a finite number in [0, 10)")
     out = out_dir(args.out)
-    b = produce(sc, out, f)
+    b = produce(sc, out, f, args.format)
     if args.json:
         print_json(b.to_dict())
         return 0
@@ -52,12 +58,17 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             ("flight time lost", f"{b.flight_time_loss:.1%}  (paper: about 12 % for 8 % mass)"),
             (
                 "break-even perching share",
-                f"{b.break_even_perch_share:.1%}  (paper: at least 12 % for 8 % mass)",
+                (
+                    f"{b.break_even_perch_share:.1%}"
+                    if math.isfinite(b.break_even_perch_share)
+                    else "never: no perched share pays the kit back"
+                )
+                + "  (paper: at least 12 % for 8 % mass)",
             ),
         ],
     )
     if out is not None:
-        print(f"figure: {out / FIGURE}")
+        print(f"figure: {out / figure_file(FIGURE, args.format)}")
     return 0
 
 
@@ -65,14 +76,15 @@ FIGURE = "energy_operating_time.png"
 
 
 def produce(
-    sc: Scenario, out: Path | None, added_mass_fraction: float | None = None
+    sc: Scenario, out: Path | None, added_mass_fraction: float | None = None, fmt: str = "png"
 ) -> EnergyBudget:
-    """The budget, and its figure in ``out`` when given (shared with ``demo``)."""
+    """The budget, and its figure (``fmt``: png, pdf or svg) in ``out`` when given (shared
+    with ``demo``)."""
     with numerics_checked_after("energy", sc):
         b = energy_budget(sc, added_mass_fraction)
     require_finite(b, "energy", sc, allow_inf=("break_even_perch_share",))
     if out is not None:
         from tetherperch.report.energy_figures import plot_operating_time
 
-        plot_operating_time(sc, out / FIGURE, added_mass_fraction)
+        plot_operating_time(sc, out / figure_file(FIGURE, fmt), added_mass_fraction)
     return b

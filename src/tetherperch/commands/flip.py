@@ -13,6 +13,8 @@ controller's flip (approach, wrap, way round, flip, disarm, hang; figure-of-eigh
 flies each flip again in the MDP from the state the twin's drone had when its flip began
 (twin/agreement.py), and reports how often the twin perches, why it fails, and how far the
 two models agree seed by seed.
+``--record FILE.mcap`` writes the first episode (seed ``--seed``) of one controller as ROS 2
+messages in an MCAP file (docs/recording.md).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from tetherperch.commands._output import (
     print_json,
     print_table,
 )
+from tetherperch.commands.simulate import add_record_argument
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
 from tetherperch.guards import numerics_checked_after, require_finite, require_hover
@@ -75,6 +78,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "twin extra; about 5 s of one core per run)",
     )
     p.add_argument("--jobs", type=int, default=1, help="processes for the --twin runs (default: 1)")
+    add_record_argument(p, "the first episode (seed --seed) of the MDP")
 
 
 def _names(controller: str) -> list[str]:
@@ -213,8 +217,10 @@ def produce(
     episodes: int = 200,
     seed: int = 0,
     randomize: bool = False,
+    fmt: str = "png",
 ):
-    """Evaluate ``controller``; figures and CSV go to ``out`` when given (shared with demo).
+    """Evaluate ``controller``; figures (``fmt``: png, pdf or svg) and CSV go to ``out`` when
+    given (shared with demo).
 
     Returns:
         The FlipEvaluation of a single controller; for ``both`` a dict of the two.
@@ -224,14 +230,17 @@ def produce(
     for name, ev in evs.items():
         require_finite(ev.to_dict(), f"flip ({name})", sc, allow_nan=UNDEFINED_FIELDS)
     if out is not None:
-        write_figures(evs, out, seed, randomize)
+        write_figures(evs, out, seed, randomize, fmt)
     return evs if len(evs) > 1 else next(iter(evs.values()))
 
 
-def write_figures(evs: dict[str, Any], out: Path, seed: int, randomize: bool = False) -> None:
+def write_figures(
+    evs: dict[str, Any], out: Path, seed: int, randomize: bool = False, fmt: str = "png"
+) -> None:
     """The first episode's trajectory (CSV, figure) per controller, and Fig. 7 a vs b for
     two; ``evs`` by controller name, as :func:`evaluate` returns them (demo writes them
-    after every stage has been computed)."""
+    after every stage has been computed); figures as ``fmt`` (png, pdf or svg)."""
+    from tetherperch.commands._output import figure_file
     from tetherperch.report.flip_figures import plot_flip_comparison, plot_flip_trajectory
 
     where = "randomised" if randomize else "nominal"
@@ -241,14 +250,14 @@ def write_figures(evs: dict[str, Any], out: Path, seed: int, randomize: bool = F
         traj.to_csv(out / TRAJECTORY.replace(".csv", f"{suffix}.csv"))
         plot_flip_trajectory(
             traj,
-            out / FIGURE.replace(".png", f"{suffix}.png"),
+            out / figure_file(FIGURE.replace(".png", f"{suffix}.png"), fmt),
             title=f"Flip, {name} controller (seed {seed}, {where}), cf. Fig. 7",
         )
     if len(evs) == 2:
         plot_flip_comparison(
             [evs["baseline"].batch.trajectory, evs["policy"].batch.trajectory],
             [f"(a) baseline, seed {seed}", f"(b) learned policy, seed {seed}"],
-            out / COMPARISON,
+            out / figure_file(COMPARISON, fmt),
         )
 
 
@@ -288,13 +297,17 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Evaluate the controller(s) and print the summary (table, or --json)."""
     _check(args.controller, args.episodes, args.seed, sc)
     _check_twin(args.twin, args.jobs, sc)
+    if args.record is not None:
+        _check_record(args.record, args.controller)
     out = out_dir(args.out)
-    res = produce(sc, out, args.controller, args.episodes, args.seed, args.randomize)
+    res = produce(sc, out, args.controller, args.episodes, args.seed, args.randomize, args.format)
     evs = res if isinstance(res, dict) else {args.controller: res}
     dicts = {n: {**ev.to_dict(), "randomized": args.randomize} for n, ev in evs.items()}
     twin = twin_summaries(sc, args.controller, args.twin, args.seed, args.jobs) if args.twin else {}
     for n, summary in twin.items():
         dicts[n]["twin"] = summary
+    if args.record is not None:
+        _write_record(args.record, sc, next(iter(evs.values())), args)
     if len(evs) == 2:
         obj = {**dicts, "ratios": ratios(dicts["policy"], dicts["baseline"])}
     else:
@@ -333,4 +346,28 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         Console().print(table)
     if out is not None:
         print(f"figures and trajectories: {out}")
+    if args.record is not None:
+        print(f"recording: {args.record}")
     return 0
+
+
+def _check_record(path: str, controller: str) -> None:
+    """``--record FILE.mcap``: a writable .mcap path, and one controller to record."""
+    from tetherperch.record.mcap_file import check_record_path
+
+    if controller == "both":
+        raise UserError(
+            f"--record {path!r} with --controller both: expected one controller to record "
+            "(baseline, policy or policy:PATH)"
+        )
+    check_record_path(path)
+
+
+def _write_record(path: str, sc: Scenario, ev, args: argparse.Namespace) -> None:
+    """The evaluation's recorded episode (its first) as an MCAP file."""
+    from tetherperch.record.mcap_file import write_recording
+    from tetherperch.record.sources import from_flip
+
+    meta = {"controller": ev.controller, "seed": str(args.seed), "scenario": sc.name}
+    meta["randomized"] = str(bool(args.randomize)).lower()
+    write_recording(path, from_flip(ev.batch.trajectory, sc, **meta))

@@ -12,6 +12,12 @@ as position set-points, the flip rows as roll and collective set-points, disarm 
 disarm row; ``twin.mission.replay_plan``) and reports how it ends: the check before the
 plan is flown (about 5 s of one core). With ``--out`` it adds ``plan_twin.png``, the
 replay's path round the branch (Fig. 8's view).
+
+``--record FILE.mcap`` writes the plan's rows as ROS 2 messages in an MCAP file
+(docs/recording.md). ``--px4-bag FILE.mcap`` writes the plan as the px4_msgs stream a PX4
+offboard companion sends over the uXRCE-DDS bridge, with the branch placed in PX4's local
+frame (``--branch-position-ned``, ``--branch-heading-deg``) and the set-points resampled
+(``--px4-rate-hz``); ``tetherperch.record.px4``, docs/plan.md.
 """
 
 from __future__ import annotations
@@ -26,8 +32,14 @@ from pathlib import Path
 from typing import Any
 
 from tetherperch.commands._output import _clean, add_common_output, out_dir, print_json, print_table
-from tetherperch.commands.simulate import add_swing_argument, check_swing, require_twin
+from tetherperch.commands.simulate import (
+    add_record_argument,
+    add_swing_argument,
+    check_swing,
+    require_twin,
+)
 from tetherperch.config import Scenario
+from tetherperch.errors import UserError
 from tetherperch.guards import numerics_checked_after, require_finite
 from tetherperch.io import atomic_path, write_text_atomic
 from tetherperch.mission import COLUMNS, PLAN_CONTROLLERS, FlightPlan, plan_flight, to_ned
@@ -53,6 +65,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--twin",
         action="store_true",
         help="fly the plan as written in the MuJoCo twin and report its outcome (about 1 min)",
+    )
+    add_record_argument(p, "the plan's rows (the set-points, ENU)")
+    p.add_argument(
+        "--px4-bag",
+        metavar="FILE.mcap",
+        help="write the plan as PX4 offboard messages (px4_msgs of PX4 v1.17 on /fmu/in/...) "
+        "in an MCAP file for ros2 bag play (docs/plan.md; needs the ros extra)",
+    )
+    p.add_argument(
+        "--branch-position-ned",
+        metavar="N,E,D",
+        help="with --px4-bag: the branch axis's point in PX4's local NED frame [m] "
+        "(default: 0,0,0, the plan's origin)",
+    )
+    p.add_argument(
+        "--branch-heading-deg",
+        type=float,
+        metavar="DEG",
+        help="with --px4-bag: the heading from north of the branch axis, the way the drone "
+        "faces in the flip (default: 90, east: the plan's east-west branch)",
+    )
+    p.add_argument(
+        "--px4-rate-hz",
+        type=float,
+        metavar="HZ",
+        help="with --px4-bag: the set-point rate, a whole multiple of flip.control_rate_hz "
+        "up to control.rate_hz (default: flip.control_rate_hz, 50 Hz)",
     )
 
 
@@ -85,13 +124,16 @@ def write_json(enu: FlightPlan, ned: FlightPlan, path: Path) -> Path:
 
 
 def write_plan(
-    enu: FlightPlan, out: Path, twin=None, branch_radius_m: float = 0.0
+    enu: FlightPlan, out: Path, twin=None, branch_radius_m: float = 0.0, fmt: str = "png"
 ) -> dict[str, str]:
     """Write the four files to ``out`` (and ``plan_twin.png`` of a twin replay
-    ``twin``, a ``MissionRun``); returns their paths by key."""
+    ``twin``, a ``MissionRun``), the figures as ``fmt`` (png, pdf or svg); returns their
+    paths by key."""
+    from tetherperch.commands._output import figure_file
     from tetherperch.report.plan_figures import plot_plan
 
     names = dict(FILES) if twin is None else {**FILES, "twin_figure": TWIN_FIGURE}
+    names = {k: figure_file(v, fmt) if k in _FIGURES else v for k, v in names.items()}
     ned = to_ned(enu)
     # every file to a temporary name (io.atomic_path); all renamed only when all are whole
     with contextlib.ExitStack() as stack:
@@ -113,6 +155,7 @@ def write_plan(
 
 #: The twin replay's path, written by ``--twin --out``.
 TWIN_FIGURE = "plan_twin.png"
+_FIGURES = ("figure", "twin_figure")  # the keys of the files that take --format
 
 
 def twin_summary(run) -> dict[str, Any]:
@@ -175,9 +218,18 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     check_swing(args.swing)
     if args.twin:
         require_twin("plan --twin")
+    if args.record is not None:
+        from tetherperch.record.mcap_file import check_record_path
+
+        check_record_path(args.record)
+    px4 = _px4_options(args, sc)
     with numerics_checked_after("plan", sc):
         plan = plan_flight(sc, args.controller, swing=args.swing)
     require_finite(plan, "plan", sc, allow_inf=("tension_margin",), allow_nan=("disarm_time_s",))
+    if px4 is not None:
+        from tetherperch.record.px4 import require_disarm
+
+        require_disarm(plan)  # before --out makes its folder: a refusal leaves nothing
     out = out_dir(args.out)
     twin = None
     if args.twin:
@@ -187,9 +239,25 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             print("flying the plan in the twin (about 5 s) ...", file=sys.stderr)
         twin = replay_plan(sc, plan)
         require_stable([mission_row(twin)], sc, "plan --twin")
-    paths = write_plan(plan, out, twin, sc.branch.radius_m) if out is not None else {}
+    record = _recording(plan, sc) if args.record is not None else None
+    bag = _px4_bag(plan, sc, args, *px4) if px4 is not None else None
+    paths: dict[str, str] = {}
+    if out is not None:
+        paths = write_plan(plan, out, twin, sc.branch.radius_m, args.format)
+    if record is not None:
+        from tetherperch.io import write_bytes_atomic
+
+        write_bytes_atomic(args.record, record)
+        paths["record"] = args.record
+    if bag is not None:
+        from tetherperch.io import write_bytes_atomic
+
+        write_bytes_atomic(args.px4_bag, bag[0])
+        paths["px4_bag"] = args.px4_bag
     summary = plan.summary.to_dict()
     extra = {"twin": twin_summary(twin)} if twin is not None else {}
+    if bag is not None:
+        extra["px4_bag"] = bag[1]
     if args.json:
         print_json({**summary, **extra, "rows": int(plan.time_s.size), "paths": paths})
         return 0
@@ -198,7 +266,94 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         rows.append(("twin replay", _twin_line(twin)))
     print_table(f"Flight plan, {args.controller} flip, {args.swing} swing ({sc.name})", rows)
     print(f"plan files: {out}" if out is not None else "no files written (use --out DIR)")
+    if record is not None:
+        print(f"recording: {args.record}")
+    if bag is not None:
+        counts = ", ".join(f"{n} {t}" for t, n in bag[1]["messages"].items())
+        print(f"PX4 offboard bag ({bag[1]['px4_version']}): {args.px4_bag} ({counts})")
     return 0
+
+
+_PX4_OPTIONS = ("branch_position_ned", "branch_heading_deg", "px4_rate_hz")
+
+
+def _px4_options(args: argparse.Namespace, sc: Scenario):
+    """``(Px4Placement, rate_hz)`` of ``--px4-bag`` and its options, checked before any
+    work; None without ``--px4-bag`` (its options alone are refused: they would do nothing).
+    """
+    if args.px4_bag is None:
+        given = [o for o in _PX4_OPTIONS if getattr(args, o) is not None]
+        if given:
+            name = "--" + given[0].replace("_", "-")
+            raise UserError(f"{name}: only with --px4-bag FILE.mcap; expected --px4-bag too")
+        return None
+    from tetherperch.record.mcap_file import check_record_path
+    from tetherperch.record.px4 import (
+        Px4Placement,
+        check_heading_deg,
+        check_px4_rate,
+        parse_branch_position,
+    )
+
+    path = check_record_path(args.px4_bag, "--px4-bag")
+    if args.record is not None and Path(args.record).resolve() == path.resolve():
+        raise UserError(
+            f"--px4-bag {args.px4_bag!r}: the same file as --record; expected another file"
+        )
+    placement = Px4Placement()
+    if args.branch_position_ned is not None:
+        pos = parse_branch_position(args.branch_position_ned)
+        placement = Px4Placement(pos, placement.branch_heading_rad)
+    if args.branch_heading_deg is not None:
+        heading = check_heading_deg(args.branch_heading_deg)
+        placement = Px4Placement(placement.branch_position_ned_m, heading)
+    return placement, check_px4_rate(args.px4_rate_hz, sc)
+
+
+def _px4_bag(plan: FlightPlan, sc: Scenario, args, placement, rate_hz: float):
+    """The bag's bytes (encoded before any file is written) and its ``--json`` summary."""
+    from tetherperch.record import px4_msgs
+    from tetherperch.record.px4 import encode_px4_bag, px4_messages
+
+    msgs, sched = px4_messages(plan, placement, rate_hz)
+    counts: dict[str, int] = {}
+    for m in msgs:
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+    pos = ",".join(f"{v:g}" for v in placement.branch_position_ned_m)
+    # the degrees as given (a round trip through radians would print 29.999999999999996)
+    given = args.branch_heading_deg
+    heading_deg = math.degrees(placement.branch_heading_rad) if given is None else given
+    facts = {
+        "source": "plan --px4-bag",
+        "px4_version": px4_msgs.PX4_VERSION,
+        "px4_msgs_commit": px4_msgs.PX4_MSGS_COMMIT,
+        "frame": f"PX4 local NED; branch axis through N,E,D = {pos} m, heading "
+        f"{heading_deg:g} deg from north",
+        "clock": "timestamp [us] and log time [ns]: the plan's time from its start",
+        "rate_hz": f"{rate_hz:g}",
+        "disarm_time_s": f"{sched.disarm_t_s:.6f}",
+        "scenario": sc.name,
+        "controller": args.controller,
+        "swing": args.swing,
+    }
+    summary = {
+        "path": args.px4_bag,
+        "px4_version": px4_msgs.PX4_VERSION,
+        "rate_hz": rate_hz,
+        "branch_position_ned_m": list(placement.branch_position_ned_m),
+        "branch_heading_deg": heading_deg,
+        "disarm_time_s": sched.disarm_t_s,
+        "messages": counts,
+    }
+    return encode_px4_bag(msgs, facts), summary
+
+
+def _recording(plan: FlightPlan, sc: Scenario) -> bytes:
+    """The plan as an MCAP file's bytes (encoded before any file is written)."""
+    from tetherperch.record.mcap_file import encode_mcap
+    from tetherperch.record.sources import from_plan
+
+    return encode_mcap(from_plan(plan, sc, scenario=sc.name))
 
 
 def _twin_line(run) -> str:

@@ -22,6 +22,7 @@ from typing import Any
 
 from tetherperch.commands._output import (
     _clean,
+    figure_file,
     literal,
     out_dir,
     print_json,
@@ -162,8 +163,10 @@ def _read_json(path: Path) -> dict[str, Any]:
     return data if isinstance(data, dict) else {}
 
 
-def training_figures(sc: Scenario, out: Path, policies: Path) -> tuple[FigureEntry, str]:
-    """Fig. 4 and Fig. 6 from what ships beside the policy (§III-B).
+def training_figures(
+    sc: Scenario, out: Path, policies: Path, fmt: str = "png"
+) -> tuple[FigureEntry, str]:
+    """Fig. 4 and Fig. 6 from what ships beside the policy (§III-B), as ``fmt`` files.
 
     With the shipped run's training history (:data:`TRAINING_JSON`, the ``training.json``
     that ``train`` wrote: history, applied weights, baseline reference) both are drawn as
@@ -183,14 +186,15 @@ def training_figures(sc: Scenario, out: Path, policies: Path) -> tuple[FigureEnt
     card = _read_json(policies / Path(SHIPPED_POLICY).with_suffix(".json").name)
     history = _read_json(policies / TRAINING_JSON)
     schedule = RewardSchedule.from_scenario(sc)
+    fig4_file, fig6_file = figure_file(FIG4, fmt), figure_file(FIG6, fmt)
     if history.keys() >= _HISTORY_KEYS and history["history"]:
         result = SimpleNamespace(**history)
-        plot_reward_weights(schedule, result, out / FIG4)
-        plot_relative_reward(result, out / FIG6)
+        plot_reward_weights(schedule, result, out / fig4_file)
+        plot_relative_reward(result, out / fig6_file)
         fig4 = FigureEntry(
             "Fig. 4",
             f"R1/R2 weights over the shipped run's {result.total_timesteps} steps",
-            FIG4,
+            fig4_file,
             "report.learn_figures.plot_reward_weights",
             f"schedule and the weights applied, from policies/{TRAINING_JSON}",
         )
@@ -199,12 +203,12 @@ def training_figures(sc: Scenario, out: Path, policies: Path) -> tuple[FigureEnt
     fig4 = FigureEntry(
         "Fig. 4",
         f"the Scenario's R1/R2 weight schedule over the shipped run's {total} steps",
-        FIG4,
+        fig4_file,
         "report.learn_figures.plot_reward_weights",
         "schedule only: no applied-weights log ships with the policy; "
         "`tetherperch train` draws both from its own run",
     )
-    plot_reward_weights(schedule, ScheduleOnly(total, total), out / FIG4)
+    plot_reward_weights(schedule, ScheduleOnly(total, total), out / fig4_file)
     best = card.get("best_timesteps")
     kept = f"; its card gives the final evaluation, kept at {best} of {total} steps" if best else ""
     note = (
@@ -231,6 +235,7 @@ def produce(
     design=None,
     energy=None,
     flip: dict[str, Any] | None = None,
+    fmt: str = "png",
 ) -> Report:
     """Write the figures, ``report.md`` and ``report.json`` into ``out`` (shared with demo).
 
@@ -248,6 +253,7 @@ def produce(
             at the start (default: this ``reproduce`` call, now).
         design, energy, flip: results the caller already has, with their figures in ``out``
             (``demo``); computed here when None.
+        fmt: the figures' file format: png, pdf or svg.
 
     Returns:
         The :class:`~tetherperch.report.reproduce.Report` written.
@@ -263,11 +269,11 @@ def produce(
         if design is None:
             from tetherperch.commands.design import produce as produce_design
 
-            design = produce_design(sc, out)
+            design = produce_design(sc, out, fmt)
         from tetherperch.report.design_figures import plot_fig3_geometry
 
         plot_fig3_geometry(
-            out / FIG3,
+            out / figure_file(FIG3, fmt),
             tether_length_m=sc.tether.length_m,
             diameter_m=sc.branch.diameter_m,
             contact_fraction=sc.approach.contact_fraction,
@@ -278,14 +284,14 @@ def produce(
         if energy is None:
             from tetherperch.commands.energy import produce as produce_energy
 
-            energy = produce_energy(sc, out)
+            energy = produce_energy(sc, out, fmt=fmt)
         step(f"flip: baseline vs shipped policy, {episodes} episodes each, Fig. 7")
         if flip is None:
             from tetherperch.commands.flip import produce as produce_flip
 
-            flip = produce_flip(sc, out, "both", episodes, seed)
+            flip = produce_flip(sc, out, "both", episodes, seed, fmt=fmt)
         step("Fig. 4 and 6: the shipped run's reward weights and history")
-        fig4, fig6_note = training_figures(sc, out, _policies_dir())
+        fig4, fig6_note = training_figures(sc, out, _policies_dir(), fmt)
         rows, first = [], None
         for i, (row, run) in enumerate(running.ordered()):
             step(f"{MISSION_STEP}{MISSION_SWING}, {MISSION_CONTROLLER}): {i + 1} of {len(seeds)}")
@@ -298,7 +304,7 @@ def produce(
         twin = twin_missions(MISSION_CONTROLLER, MISSION_SWING, rows)
     else:
         twin = skipped_missions(MISSION_CONTROLLER, MISSION_SWING, skip_twin)
-    figures = _figures(sc, out, design, fig4, fig6_note, first, twin)
+    figures = _figures(sc, out, design, fig4, fig6_note, first, twin, fmt)
     flip_cmd = f"tetherperch flip --controller both --episodes {episodes} --seed {seed}{options}"
     # §III-C's claims are for its 8 % (energy.added_mass_fraction), not the kit's real mass.
     paper_f = sc.energy.added_mass_fraction
@@ -348,19 +354,29 @@ def produce(
 
 
 def _figures(
-    sc: Scenario, out: Path, design, fig4: FigureEntry, fig6_note: str, first, twin: TwinMissions
+    sc: Scenario,
+    out: Path,
+    design,
+    fig4: FigureEntry,
+    fig6_note: str,
+    first,
+    twin: TwinMissions,
+    fmt: str = "png",
 ) -> tuple[FigureEntry, ...]:
     from tetherperch.commands.design import FIG_REGION, FIG_WRAP_TIME
     from tetherperch.commands.energy import FIGURE as FIG10
     from tetherperch.commands.flip import COMPARISON as FIG7
 
-    fig8, fig9 = _mission_figures(sc, out, first, twin)
+    def f(name: str) -> str:
+        return figure_file(name, fmt)
+
+    fig8, fig9 = _mission_figures(sc, out, first, twin, fmt)
     theta = design.contact_angle_rad
     return (
         FigureEntry(
             "Fig. 3",
             "Eq. 1's two moments; the design at θ = 0 and π/2",
-            FIG3,
+            f(FIG3),
             "report.design_figures.plot_fig3_geometry",
             f"the paper's sketch is not in its text; read as in docs/geometry.md "
             f"(optimum here: θ = {theta:.3f} rad)",
@@ -369,7 +385,7 @@ def _figures(
         FigureEntry(
             "Fig. 5",
             "wait from first contact to n wraps vs branch diameter",
-            FIG_WRAP_TIME,
+            f(FIG_WRAP_TIME),
             "tetherperch design --out",
             f"with gravity at {sc.approach.wrap_margin:g}x the least taut-wrap speed; the "
             "paper's curve is numerical too, its model not given",
@@ -377,14 +393,14 @@ def _figures(
         FigureEntry(
             "(Fig. 5, region)",
             "designs that wrap and hold over diameter and tether length",
-            FIG_REGION,
+            f(FIG_REGION),
             "tetherperch design --out",
             "not a paper figure; the reachable region of §I",
         ),
         FigureEntry(
             "Fig. 6",
             "reward relative to the baseline during training",
-            None if fig6_note else FIG6,
+            None if fig6_note else f(FIG6),
             "report.learn_figures.plot_relative_reward",
             "the shipped policy ships no training history (below)"
             if fig6_note
@@ -393,7 +409,7 @@ def _figures(
         FigureEntry(
             "Fig. 7",
             "(a) baseline vs (b) shipped policy, path and roll bars",
-            FIG7,
+            f(FIG7),
             "tetherperch flip --controller both --out",
             "planar flip model, nominal Scenario, first episode",
         ),
@@ -402,7 +418,7 @@ def _figures(
         FigureEntry(
             "Fig. 10",
             "operating time vs perched share, kit vs free drone",
-            FIG10,
+            f(FIG10),
             "tetherperch energy --out",
             "the paper's Fig. 10 is the measured battery drop of one manoeuvre vs hovering; "
             "ours is the model's budget",
@@ -411,9 +427,9 @@ def _figures(
 
 
 def _mission_figures(
-    sc: Scenario, out: Path, first, twin: TwinMissions
+    sc: Scenario, out: Path, first, twin: TwinMissions, fmt: str = "png"
 ) -> tuple[FigureEntry, FigureEntry]:
-    """Fig. 8 and Fig. 9 of the first twin mission (or why not)."""
+    """Fig. 8 and Fig. 9 of the first twin mission (or why not), as ``fmt`` files."""
     src8 = "twin.mission.mission_run + report.mission_figures.plot_mission_path"
     src9 = "twin.mission.mission_run + report.mission_figures.plot_mission_attitude"
     shows8 = "the drone's path from the start to the perch, side and top view, by phase"
@@ -428,14 +444,15 @@ def _mission_figures(
         )
     from tetherperch.report.mission_figures import plot_mission_attitude, plot_mission_path
 
-    plot_mission_path(first, out / FIG8, sc.branch.radius_m)
-    plot_mission_attitude(first, out / FIG9, sc.drone.max_thrust_n)
+    fig8, fig9 = figure_file(FIG8, fmt), figure_file(FIG9, fmt)
+    plot_mission_path(first, out / fig8, sc.branch.radius_m)
+    plot_mission_attitude(first, out / fig9, sc.drone.max_thrust_n)
     run = f"twin mission, seed {first.seed}, {first.outcome}"
     return (
         FigureEntry(
             "Fig. 8",
             shows8,
-            FIG8,
+            fig8,
             src8,
             f"{run}: the paper's is a real flight's motion capture, with gaps; ours is the "
             "simulated path, without gaps, its set-points dashed and the weight's path faint",
@@ -443,7 +460,7 @@ def _mission_figures(
         FigureEntry(
             "Fig. 9",
             shows9,
-            FIG9,
+            fig9,
             src9,
             f"{run}: the paper's is a real flight's log; ours is the twin's, thrust as a share "
             "of full thrust",
@@ -452,7 +469,7 @@ def _mission_figures(
 
 
 def _computed_first(
-    sc: Scenario, out_arg: str, episodes: int, seed: int
+    sc: Scenario, out_arg: str, episodes: int, seed: int, fmt: str = "png"
 ) -> tuple[Path, dict[str, Any]]:
     """Design, energy and the flip of both controllers computed before any file is written
     (a stage that refuses the Scenario leaves nothing); then the output folder and their
@@ -467,8 +484,12 @@ def _computed_first(
     flip = produce_flip(sc, None, "both", episodes, seed)
     out = out_dir(out_arg)
     assert out is not None
-    write_figures(flip, out, seed)
-    done = {"design": produce_design(sc, out), "energy": produce_energy(sc, out), "flip": flip}
+    write_figures(flip, out, seed, fmt=fmt)
+    done = {
+        "design": produce_design(sc, out, fmt),
+        "energy": produce_energy(sc, out, fmt=fmt),
+        "flip": flip,
+    }
     return out, done
 
 
@@ -492,7 +513,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         running = start_missions(sc, args.missions, skip)  # in the background from the start
         try:
             progress.update(task, description="design, energy, flip: before writing anything")
-            out, done = _computed_first(sc, args.out, args.episodes, args.seed)
+            out, done = _computed_first(sc, args.out, args.episodes, args.seed, args.format)
         except BaseException:
             running.close()
             raise
@@ -506,6 +527,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             skip_twin=skip,
             running=running,
             step=step,
+            fmt=args.format,
             **done,
         )
         progress.advance(task)

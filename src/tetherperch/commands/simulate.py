@@ -8,7 +8,9 @@ motion-capture noise; ranges in ``[twin]``). Prints the success rate and the out
 ``--json`` gives ``success_rate``, ``outcomes``, ``mean_wraps``, ``mean_wrap_time_s``,
 ``real_time_factor`` and the runs; ``--out DIR`` writes ``missions.csv`` (one row per run)
 and, of the first run, ``fig8_mission_path.png``, ``fig9_mission_attitude.png`` and
-``mission.gif``. About 5 s of one core per run (20 s simulated, docs/twin.md).
+``mission.gif``; ``--record FILE.mcap`` writes the first run as ROS 2 messages in an MCAP
+file (docs/recording.md); ``--viewer`` plays the first run in MuJoCo's viewer once it has
+flown (a display needed). About 5 s of one core per run (20 s simulated, docs/twin.md).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import argparse
 import contextlib
 import csv
 import importlib.util
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -51,6 +54,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jobs", type=int, default=1, help="processes (default: 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first run; run i uses seed + i")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_record_argument(p, "the first run (seed --seed)")
+    p.add_argument(
+        "--viewer",
+        action="store_true",
+        help="play the first run in MuJoCo's viewer once it has flown (needs a display)",
+    )
+
+
+def add_record_argument(p: argparse.ArgumentParser, what: str) -> None:
+    """``--record FILE.mcap`` (``simulate``, ``flip`` and ``plan``)."""
+    p.add_argument(
+        "--record",
+        metavar="FILE.mcap",
+        help=f"write {what} as ROS 2 messages in an MCAP file for Foxglove, PlotJuggler or "
+        "ros2 bag play (docs/recording.md; needs the ros extra)",
+    )
+
+
+def check_viewer() -> None:
+    """UserError where MuJoCo's viewer cannot open: Linux without a display."""
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise UserError(
+            "--viewer: no display here (DISPLAY and WAYLAND_DISPLAY are unset); expected a "
+            "desktop session, or --record FILE.mcap to watch the run in Foxglove"
+        )
 
 
 def add_swing_argument(p: argparse.ArgumentParser) -> None:
@@ -79,6 +109,12 @@ def require_twin(command: str) -> None:
 def _check(args: argparse.Namespace, sc: Scenario):
     """Every option before any work (UserError names the option)."""
     check_swing(args.swing)
+    if args.viewer:
+        check_viewer()
+    if args.record is not None:
+        from tetherperch.record.mcap_file import check_record_path
+
+        check_record_path(args.record)
     if not 1 <= args.runs <= MAX_RUNS:
         raise UserError(f"--runs = {args.runs}: expected an integer in [1, {MAX_RUNS}]")
     if not 1 <= args.jobs <= MAX_JOBS:
@@ -134,17 +170,20 @@ class _Bar:
         self.bar.update(self.task, completed=done)
 
 
-def _write(out: Path, sc: Scenario, rows: list[dict], first) -> dict[str, str]:
-    """missions.csv and the first run's figures, to temporary names, then renamed."""
+def _write(out: Path, sc: Scenario, rows: list[dict], first, fmt: str = "png") -> dict[str, str]:
+    """missions.csv and the first run's figures (``fmt``: png, pdf or svg; the animation a
+    GIF), to temporary names, then renamed."""
+    from tetherperch.commands._output import figure_file
     from tetherperch.report.mission_figures import (
         animate_mission,
         plot_mission_attitude,
         plot_mission_path,
     )
 
+    names = {k: figure_file(v, fmt) if k in ("fig8", "fig9") else v for k, v in FILES.items()}
     # every file to a temporary name (io.atomic_path); all renamed only when all are whole
     with contextlib.ExitStack() as stack:
-        tmp = {k: stack.enter_context(atomic_path(out / name)) for k, name in FILES.items()}
+        tmp = {k: stack.enter_context(atomic_path(out / name)) for k, name in names.items()}
         with open(tmp["runs_csv"], "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))
             w.writeheader()
@@ -152,7 +191,7 @@ def _write(out: Path, sc: Scenario, rows: list[dict], first) -> dict[str, str]:
         plot_mission_path(first, tmp["fig8"], sc.branch.radius_m)
         plot_mission_attitude(first, tmp["fig9"], sc.drone.max_thrust_n)
         _, used = animate_mission(sc, first, tmp["animation"])
-    paths = {k: str(out / name) for k, name in FILES.items()}
+    paths = {k: str(out / name) for k, name in names.items()}
     paths["animation_renderer"] = used
     return paths
 
@@ -173,7 +212,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         "controller": args.controller,
         "swing": args.swing,
         "jobs": args.jobs,
-        "keep_first": out is not None,
+        "keep_first": out is not None or args.record is not None or args.viewer,
     }
     if args.no_progress or args.json:
         rows, first = mission_batch(sc, seeds, **kw)
@@ -184,7 +223,15 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     summary = summarize_missions(rows)
     require_finite({**summary, "runs_detail": rows}, "simulate", sc,
                    allow_nan=UNDEFINED_UNLESS_REACHED)  # fmt: skip
-    paths = _write(out, sc, rows, first) if out is not None else {}
+    record = _recording(args, sc, first) if args.record is not None else None
+    if args.viewer:
+        _play_in_viewer(sc, first)  # before the files: a viewer that fails leaves none
+    paths = _write(out, sc, rows, first, args.format) if out is not None else {}
+    if record is not None:
+        from tetherperch.io import write_bytes_atomic
+
+        write_bytes_atomic(args.record, record)
+        paths["record"] = args.record
     if args.json:
         print_json(
             {
@@ -209,7 +256,51 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     ]
     print_table(f"Twin missions: {args.swing} swing, {args.controller} flip ({sc.name})", table)
     print(f"files: {out}" if out is not None else "no files written (use --out DIR)")
+    if record is not None:
+        print(f"recording: {args.record}")
     return 0
+
+
+def _recording(args: argparse.Namespace, sc: Scenario, first) -> bytes:
+    """The first run as an MCAP file's bytes (encoded before any file is written)."""
+    from tetherperch.record.mcap_file import encode_mcap
+    from tetherperch.record.sources import from_mission
+
+    rec = from_mission(first, sc, controller=args.controller, scenario=sc.name)
+    return encode_mcap(rec)
+
+
+def _play_in_viewer(sc: Scenario, run) -> None:
+    """The run's frames (``twin.mission.FRAME_RATE_HZ``) in ``mujoco.viewer``'s passive
+    window at the pace they were recorded, until the window is closed or the run ends."""
+    import time
+
+    import mujoco
+
+    from tetherperch.twin.model import build_model
+
+    tm = build_model(sc, drone_pos_m=tuple(run.series.pos_m[0]))
+    data = mujoco.MjData(tm.model)
+    try:
+        import mujoco.viewer
+
+        viewer = mujoco.viewer.launch_passive(tm.model, data)
+    except Exception as exc:  # no GL for a window here, or macOS outside mjpython
+        why = (str(exc).splitlines() or [""])[0]
+        raise UserError(
+            f"--viewer: MuJoCo's viewer did not open ({type(exc).__name__}: {why}); expected "
+            "a display with OpenGL (on macOS, run under mjpython)"
+        ) from None
+    t0 = time.monotonic()
+    with viewer:
+        for t, q in zip(run.series.frame_t_s, run.series.frame_qpos, strict=True):
+            if not viewer.is_running():
+                break
+            data.qpos[:] = q
+            data.time = t
+            mujoco.mj_forward(tm.model, data)
+            viewer.sync()
+            time.sleep(max(0.0, t - (time.monotonic() - t0)))
 
 
 def _fmt(x: float, unit: str) -> str:
@@ -218,4 +309,13 @@ def _fmt(x: float, unit: str) -> str:
     return "n/a" if not math.isfinite(x) else f"{x:.2f} {unit}"
 
 
-__all__ = ["FILES", "add_arguments", "add_swing_argument", "check_swing", "require_twin", "run"]
+__all__ = [
+    "FILES",
+    "add_arguments",
+    "add_record_argument",
+    "add_swing_argument",
+    "check_swing",
+    "check_viewer",
+    "require_twin",
+    "run",
+]

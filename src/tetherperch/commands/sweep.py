@@ -137,6 +137,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             resume=args.resume,
             figures=not args.no_figures,
             progress=bar,
+            figure_format=args.format,
         )
     finally:
         if bar is not None and bar.task is not None:

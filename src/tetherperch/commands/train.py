@@ -102,6 +102,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         seed=args.seed,
         resume=args.resume is not None,
         progress=not args.no_progress and not args.json,
+        figure_format=args.format,
     )
     best = max(res.history, key=lambda r: r["score"]) if res.history else None
     info = {

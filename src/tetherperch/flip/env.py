@@ -18,6 +18,11 @@ episode number, the step), so env i of a batch seeded ``s`` replays the single e
 
 Observation (float32): (y, z) of the CoM relative to the branch axis plus Gaussian noise,
 roll, (vy, vz). Action (float32, [-1, 1]): roll set-point change / ``flip.max_roll_step_rad``.
+
+Rendering (``FlipEnv`` only): ``render_mode="rgb_array"`` returns (480, 480, 3) uint8 frames
+of the roll plane drawn as Fig. 7 draws it (``flip.drawing``); ``"human"`` shows them in a
+matplotlib window at ``metadata["render_fps"]`` (the control rate) and is refused at
+construction where matplotlib cannot open one.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from tetherperch.config import Scenario, load_scenario
+from tetherperch.errors import UserError
 from tetherperch.flip import ENV_ID, register_envs, rewards
 from tetherperch.flip.baseline import baseline_rolls
 from tetherperch.flip.checks import FAILURE_CAUSES, check_failures
@@ -60,6 +66,9 @@ __all__ = [
     "CRITIC_NAMES",
     "ENV_ID",
     "OBS_DIM",
+    "OBS_NAMES",
+    "OBS_UNITS",
+    "RENDER_MODES",
     "FlipCore",
     "FlipEnv",
     "FlipVectorEnv",
@@ -67,6 +76,7 @@ __all__ = [
 ]
 
 OBS_NAMES = ("y_m", "z_m", "roll_rad", "vy_mps", "vz_mps")
+OBS_UNITS = ("m", "m", "rad", "m/s", "m/s")  # of OBS_NAMES, for files read by other tools
 OBS_DIM = len(OBS_NAMES)  # what the flight computer observes, the actor's and ONNX's input
 # What the critic sees besides the observation under ``learn.critic_state`` (learn/critic.py):
 # the MDP's state that the paper's observation leaves out (DESIGN.md, "The flip MDP"), and
@@ -89,6 +99,7 @@ CRITIC_NAMES = (
 )
 CRITIC_BOUND = 1.0e3  # observation-space bound only
 _MAX_SPEED_MPS = 20.0  # observation bound only; the swing stays far below it
+RENDER_MODES = ("human", "rgb_array")
 
 
 # ---------------------------------------------------------------------------- the core
@@ -407,13 +418,26 @@ class FlipEnv(gym.Env):
 
     Args:
         scenario: the Scenario (default: the paper preset).
-        render_mode: no rendering; must be None.
+        render_mode: None, ``"rgb_array"`` (``render()`` returns a frame (480, 480, 3)
+            uint8) or ``"human"`` (a matplotlib window, drawn at every reset and step).
+        randomize: draw each episode's physics from the training ranges (``scenario.learn``).
+
+    Raises:
+        UserError: an unknown ``render_mode``, or ``"human"`` where matplotlib cannot open
+            a window (``flip.drawing.require_display``).
 
     Reward weights change at run time: ``env.unwrapped.set_reward_weights(w1, w2)`` or
     ``env.set_wrapper_attr("reward_weights", (w1, w2))`` through gymnasium's wrappers.
+
+    ``gym.make`` adds ``TimeLimit`` at the registered ``max_episode_steps`` (the paper
+    preset's t_max x control rate); the env itself truncates at its Scenario's count.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    # render_fps: one frame per control step; an instance sets its Scenario's rate
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": list(RENDER_MODES),
+        "render_fps": load_scenario("paper").flip.control_rate_hz,
+    }
 
     def __init__(
         self,
@@ -421,19 +445,35 @@ class FlipEnv(gym.Env):
         render_mode: str | None = None,
         randomize: bool = False,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode = {render_mode!r}: expected None (no rendering)")
-        self.render_mode = None
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise UserError(
+                f"render_mode = {render_mode!r}: expected None or one of "
+                f"{', '.join(repr(m) for m in RENDER_MODES)}"
+            )
+        if render_mode == "human":
+            from tetherperch.flip.drawing import require_display
+
+            require_display()
+        self.render_mode = render_mode
         self._core = FlipCore(
             scenario if scenario is not None else load_scenario("paper"), 1, randomize
         )
+        self.metadata = {**self.metadata, "render_fps": self._core.scenario.flip.control_rate_hz}
         self.observation_space, self.action_space = _spaces(self._core)
         self._seeded = False
+        self._frames = None  # flip.drawing.FlipFrames, made at the first frame
+        self._trail: list[np.ndarray] = []  # the CoM since the reset, for the frames
 
     @property
     def core(self) -> FlipCore:
         """The batched core (one env)."""
         return self._core
+
+    @property
+    def renderer(self):
+        """The ``flip.drawing.FlipFrames`` of the frames (None before the first frame): its
+        ``half_m`` and ``metres_per_px`` map pixels to metres."""
+        return self._frames
 
     @property
     def reward_weights(self) -> tuple[float, float]:
@@ -455,6 +495,9 @@ class FlipEnv(gym.Env):
             seed = _random_key(self.np_random)
         self._seeded = True
         obs = self._core.reset(seeds=None if seed is None else [seed])
+        self._trail = [self._core.state.pos_m[0].copy()]
+        if self.render_mode == "human":
+            self.render()
         return obs[0], self._info(self._core.state.disarmed, np.zeros(1, dtype=np.int8))
 
     def _info(self, disarmed, code, extra: dict | None = None) -> dict[str, Any]:
@@ -473,6 +516,10 @@ class FlipEnv(gym.Env):
     def step(self, action):
         """One control step; info has r1, r2, failure ('' or the cause), tension, energy."""
         obs, reward, term, trunc, info = self._core.step(np.asarray(action).reshape(1))
+        if self.render_mode is not None:
+            self._trail.append(self._core.state.pos_m[0].copy())
+        if self.render_mode == "human":
+            self.render()
         return (
             obs[0],
             float(reward[0]),
@@ -480,6 +527,42 @@ class FlipEnv(gym.Env):
             bool(trunc[0]),
             self._info(info["disarmed"], info["failure"], info),
         )
+
+    def render(self) -> np.ndarray | None:
+        """The current frame (H, W, 3) uint8 in ``"rgb_array"`` mode; ``"human"`` draws the
+        window and returns None; without a render mode, warns and returns None."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() without a render mode: make the env with render_mode='rgb_array' "
+                "or 'human'"
+            )
+            return None
+        from tetherperch.flip.drawing import FlipFrames, view_half_m
+
+        c = self._core
+        half = view_half_m(c.params, float(c.state.rope_budget_m[0]))  # fits this episode
+        if self._frames is None:
+            self._frames = FlipFrames(c.params, half, human=self.render_mode == "human")
+        self._frames.set_view(half)
+        s = c.state
+        status = FAILURE_CAUSES[int(c.failure[0])] or ("disarmed" if s.disarmed[0] else "")
+        caption = (
+            f"t = {s.time_s[0]:.2f} s   roll = {math.degrees(s.roll_rad[0]):.0f} deg"
+            f"   tension = {s.tension_n[0]:.1f} N\n{status}"
+        )
+        trail = np.array(self._trail) if self._trail else s.pos_m[:1]
+        self._frames.draw(s, trail, c.target[0], caption)
+        if self.render_mode == "human":
+            self._frames.show(self.metadata["render_fps"])
+            return None
+        return self._frames.rgb()
+
+    def close(self) -> None:
+        """Close the render window, if any."""
+        if self._frames is not None:
+            self._frames.close()
+            self._frames = None
+        super().close()
 
 
 # ----------------------------------------------------------------------- vector env
@@ -495,6 +578,10 @@ class FlipVectorEnv(VectorEnv):
     Args:
         num_envs: number of envs.
         scenario: the Scenario (default: the paper preset).
+        render_mode: must be None: it does not render (4096 frames a step is no use);
+            ``gym.make_vec(..., vectorization_mode="sync", render_mode="rgb_array")`` renders
+            each ``FlipEnv``.
+        randomize: as ``FlipEnv``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -511,7 +598,11 @@ class FlipVectorEnv(VectorEnv):
         **_: Any,
     ) -> None:
         if render_mode is not None:
-            raise ValueError(f"render_mode = {render_mode!r}: expected None (no rendering)")
+            raise UserError(
+                f"render_mode = {render_mode!r}: FlipVectorEnv does not render; expected None "
+                f"(for frames: gym.make_vec(..., vectorization_mode='sync', "
+                f"render_mode='rgb_array'))"
+            )
         self.core = FlipCore(
             scenario if scenario is not None else load_scenario("paper"), num_envs, randomize
         )

@@ -32,6 +32,8 @@ __all__ = [
 
 EVAL_SEED = 100_000  # evaluation seeds during training; the final 500 use 0..499
 CONFIRM_SEED = 200_000  # confirming evaluations: apart from both, so no batch is reused
+STRIKE_SEED = 300_000  # the strike check's randomised episodes: apart from all three
+STRIKE_PENALTY = 1000.0  # score(): more than any other miss can cost (at most 510)
 
 
 class CurriculumCallback(BaseCallback):
@@ -101,6 +103,10 @@ class EvalRecord:
     # episodes per batch behind these numbers: eval_episodes, or confirm_episodes when the
     # model met all five targets on the small batches (then on CONFIRM_SEED's episodes)
     episodes: int | None = None
+    # the strike check of a confirmed model: randomised episodes flown (0: none) and the
+    # propeller strikes among them (STRIKE_SEED's episodes, learn.strike_check_episodes)
+    strike_check_episodes: int = 0
+    strike_check_strikes: int = 0
 
 
 def shortfalls(ev: dict[str, Any], ref: dict[str, Any]) -> dict[str, float]:
@@ -109,7 +115,9 @@ def shortfalls(ev: dict[str, Any], ref: dict[str, Any]) -> dict[str, float]:
     base_success = max(ref["success_rate"], 1e-9)
     energy_goal = 0.9 * ref["energy_j"]
     return_goal = 1.18 * ref["return"]
-    strikes = ev["propeller_strikes"] + ev["rand_propeller_strikes"]
+    strikes = (
+        ev["propeller_strikes"] + ev["rand_propeller_strikes"] + ev.get("strike_check_strikes", 0)
+    )
 
     def gap(x: float) -> float:
         return float(min(1.0, max(0.0, x))) if np.isfinite(x) else 1.0
@@ -133,7 +141,9 @@ def score(ev: dict[str, Any], ref: dict[str, Any]) -> float:
     evaluation misses, minus twice the summed relative gaps to the missed targets
     (:func:`shortfalls`, at most 5 in all).
 
-    A model that meets more targets always wins (100 outweighs the rest); among those that
+    A model that strikes a propeller loses to every model that does not (minus 1000 more: a
+    strike is a crash, issue 19, so no return or success rate buys it back). Otherwise a
+    model that meets more targets always wins (100 outweighs the rest); among those that
     miss the same number, the one closer to its missed targets wins, so a hovering policy
     (0 % success: gaps of 1 on both success targets and on the energy) never beats one that
     disarms but misses, say, the randomised success by a few episodes. The return alone is
@@ -144,7 +154,8 @@ def score(ev: dict[str, Any], ref: dict[str, Any]) -> float:
     missed = sum(g > 0 for g in gaps.values())
     ratio = ev["return"] / ref["return"]
     ratio = float(np.clip(ratio, -5.0, 5.0)) if np.isfinite(ratio) else -5.0
-    return ratio - 100.0 * missed - 2.0 * sum(gaps.values())
+    struck = STRIKE_PENALTY if gaps["propeller"] > 0 else 0.0
+    return ratio - 100.0 * missed - 2.0 * sum(gaps.values()) - struck
 
 
 def summarise(evn, evr) -> dict[str, Any]:
@@ -189,6 +200,10 @@ class EvalCallback(BaseCallback):
             against the baseline on the same seeds) and kept only on those numbers; 0: never.
             64 of 64 randomised flips is no proof of 99 %: the winner of many small batches
             is often lucky on them.
+        strike_check_episodes: a model that meets all five on the confirming batches flies
+            this many randomised episodes more (seeds from ``STRIKE_SEED``); one propeller
+            strike among them misses the no-strike target (a strike is a crash; 500 episodes
+            cannot see a rate of 1 in 10 000). 0: no check.
     """
 
     def __init__(
@@ -201,10 +216,12 @@ class EvalCallback(BaseCallback):
         history: list[EvalRecord] | None = None,
         on_eval: Callable[[EvalRecord], None] | None = None,
         confirm_episodes: int = 0,
+        strike_check_episodes: int = 0,
     ) -> None:
         super().__init__()
         self.sc, self.ref, self.interval, self.episodes = sc, reference, interval, episodes
         self.confirm_episodes = int(confirm_episodes)
+        self.strike_check_episodes = int(strike_check_episodes)
         self._confirm_ref: dict[str, Any] | None = None  # the baseline on CONFIRM_SEED
         self.save_best, self.on_eval = save_best, on_eval
         self.history: list[EvalRecord] = list(history or [])
@@ -230,6 +247,8 @@ class EvalCallback(BaseCallback):
         ref, episodes = self.ref, self.episodes
         if self.confirm_episodes and score(s, ref) > self.best and meets_all(s, ref):
             s, ref, episodes = self._confirm(controller), self._confirm_ref, self.confirm_episodes
+            if self.strike_check_episodes and meets_all(s, ref):
+                s = {**s, **self._strike_check(controller)}
         self.eval_s += time.perf_counter() - t
         rec = EvalRecord(
             timesteps=int(self.num_timesteps),
@@ -247,6 +266,8 @@ class EvalCallback(BaseCallback):
             rand_propeller_strikes=s["rand_propeller_strikes"],
             score=score(s, ref),
             episodes=episodes,
+            strike_check_episodes=s.get("strike_check_episodes", 0),
+            strike_check_strikes=s.get("strike_check_strikes", 0),
         )
         self.history.append(rec)
         for k, v in asdict(rec).items():
@@ -268,6 +289,14 @@ class EvalCallback(BaseCallback):
             base = BaselineController.from_scenario(self.sc)
             self._confirm_ref = evaluate_pair(self.sc, base, self.confirm_episodes, CONFIRM_SEED)
         return evaluate_pair(self.sc, controller, self.confirm_episodes, CONFIRM_SEED)
+
+    def _strike_check(self, controller) -> dict[str, int]:
+        """Propeller strikes of ``controller`` in ``strike_check_episodes`` randomised flips."""
+        from tetherperch.flip.evaluate import evaluate_controller
+
+        n = self.strike_check_episodes
+        ev = evaluate_controller(self.sc, controller, n, STRIKE_SEED, record=None, randomize=True)
+        return {"strike_check_episodes": n, "strike_check_strikes": ev.failures["propeller_tether"]}
 
 
 class CheckpointCallback(BaseCallback):

@@ -3,33 +3,86 @@
 The graph maps observations ``obs`` (batch, 5) float32 — (y, z, roll, vy, vz) as in
 ``flip.env`` — to the deterministic action ``action`` (batch, 1) in [-1, 1]: the roll
 set-point change divided by ``flip.max_roll_step_rad``.
+
+The model carries what a flight computer needs to use it right, as ONNX ``metadata_props``
+(onnxruntime: ``InferenceSession(...).get_modelmeta().custom_metadata_map``), all strings,
+lists as JSON (:func:`onnx_metadata`): ``obs_names``, ``obs_units``, ``obs_low``,
+``obs_high`` (the observation in input order), ``action``, ``action_scale_rad_per_unit``,
+``hidden_units``, ``policy_format`` (the weights file's format), ``onnx_io``,
+``tetherperch_version`` (the exporter), ``trained_with`` (the versions in the weights file),
+``scenario_sha256`` and ``source``. They come from the policy file's own metadata
+(``learn.weights.PolicyMeta``), the one source of both.
 """
 
 from __future__ import annotations
 
+import io
+import json
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tetherperch.errors import UserError
-from tetherperch.io import atomic_path
+from tetherperch.io import write_bytes_atomic
 
-__all__ = ["MAX_ONNX_BYTES", "OnnxActor", "export_onnx", "onnx_actions"]
+if TYPE_CHECKING:
+    from tetherperch.learn.weights import PolicyMeta
+
+__all__ = ["MAX_ONNX_BYTES", "OnnxActor", "export_onnx", "onnx_actions", "onnx_metadata"]
 
 OPSET = 17
 MAX_ONNX_BYTES = 64 * 2**20  # the flip actor exports to ~0.3 MB; this bounds what is read
 _STANDARD_DOMAINS = {"", "ai.onnx"}  # no custom operators: they would load native code
 
 
-def export_onnx(actor, path: str | Path) -> Path:
-    """Write the actor's deterministic action as an ONNX model at ``path``.
+ONNX_IO = "obs (N, 5) float32 -> action (N, 1) float32 in [-1, 1]"
+
+
+def onnx_metadata(meta: PolicyMeta) -> dict[str, str]:
+    """The ONNX ``metadata_props`` of an actor with policy metadata ``meta`` (strings; lists
+    and objects as JSON)."""
+    from tetherperch import __version__
+    from tetherperch.flip.env import OBS_NAMES, OBS_UNITS
+
+    units = dict(zip(OBS_NAMES, OBS_UNITS, strict=True))
+    return {
+        "obs_names": json.dumps(list(meta.obs_names)),
+        "obs_units": json.dumps([units[n] for n in meta.obs_names]),
+        "obs_low": json.dumps(list(meta.obs_low)),
+        "obs_high": json.dumps(list(meta.obs_high)),
+        "action": meta.action,
+        "action_scale_rad_per_unit": repr(float(meta.max_roll_step_rad)),
+        "hidden_units": json.dumps(list(meta.hidden_units)),
+        "policy_format": meta.format,
+        "onnx_io": ONNX_IO,
+        "tetherperch_version": __version__,
+        "trained_with": json.dumps(meta.versions, sort_keys=True),
+        "scenario_sha256": meta.scenario_sha256,
+        "source": meta.source,
+    }
+
+
+def export_onnx(actor, path: str | Path, meta: PolicyMeta | None = None) -> Path:
+    """Write the actor's deterministic action as an ONNX model at ``path``, with its
+    metadata (:func:`onnx_metadata`).
+
+    Args:
+        actor: a ``SafeActor`` (``learn.weights.load_policy``) or a torch actor called
+            ``actor(obs, deterministic=True)``.
+        path: the ``.onnx`` file to write (atomically).
+        meta: the policy's metadata; default ``actor.meta``.
 
     Raises:
         UserError: ``path`` cannot be written (missing folder, not a .onnx name).
     """
+    import onnx
     import torch
 
+    meta = meta if meta is not None else getattr(actor, "meta", None)
+    if meta is None:
+        raise ValueError("export_onnx: the actor has no .meta; pass meta=policy_meta(...)")
     path = Path(path)
     if path.suffix != ".onnx":
         raise UserError(f"--onnx {str(path)!r}: expected a file name ending in .onnx")
@@ -45,18 +98,24 @@ def export_onnx(actor, path: str | Path) -> Path:
             return self.actor(obs, deterministic=True)
 
     module = Deterministic(actor).eval()
+    buf = io.BytesIO()
+    with torch.no_grad():
+        torch.onnx.export(
+            module,
+            (torch.zeros(1, 5),),
+            buf,
+            input_names=["obs"],
+            output_names=["action"],
+            dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
+            opset_version=OPSET,
+            dynamo=False,  # torch.export cannot trace SB3 distributions (2.13)
+        )
+    model = onnx.load_model_from_string(buf.getvalue())
+    model.doc_string = f"tetherperch flip actor (paper §III-B): {ONNX_IO}"
+    for key, value in onnx_metadata(meta).items():
+        model.metadata_props.add(key=key, value=value)
     try:
-        with atomic_path(path) as tmp, torch.no_grad():
-            torch.onnx.export(
-                module,
-                (torch.zeros(1, 5),),
-                str(tmp),
-                input_names=["obs"],
-                output_names=["action"],
-                dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
-                opset_version=OPSET,
-                dynamo=False,  # torch.export cannot trace SB3 distributions (2.13)
-            )
+        write_bytes_atomic(path, model.SerializeToString())
     except OSError as exc:
         raise UserError(f"--onnx {str(path)!r}: cannot write ({exc.strerror})") from None
     return path

@@ -264,6 +264,7 @@ def train(
     tensorboard: bool = True,
     figures: bool = True,
     on_eval=None,
+    figure_format: str = "png",
 ) -> TrainResult:
     """Train (or, ``resume=True``, continue training) a flip policy into ``out``.
 
@@ -277,6 +278,7 @@ def train(
         tensorboard: write TensorBoard logs to ``out/tb``.
         figures: write Fig. 4 and Fig. 6 at the end.
         on_eval: called with each EvalRecord.
+        figure_format: the figures' file format: png, pdf or svg.
 
     Raises:
         UserError: bad timesteps, or (resume) no readable checkpoint in ``out``.
@@ -335,6 +337,7 @@ def train(
         history,
         on_eval,
         confirm_episodes=lc.confirm_episodes,
+        strike_check_episodes=lc.strike_check_episodes,
     )
 
     def save() -> None:
@@ -395,8 +398,9 @@ def train(
     if figures and result.history:
         from tetherperch.report.learn_figures import plot_relative_reward, plot_reward_weights
 
+        fmt = figure_format
         plot_reward_weights(
-            RewardSchedule.from_scenario(sc), result, out / "fig4_reward_weights.png"
+            RewardSchedule.from_scenario(sc), result, out / f"fig4_reward_weights.{fmt}"
         )
-        plot_relative_reward(result, out / "fig6_reward_vs_baseline.png")
+        plot_relative_reward(result, out / f"fig6_reward_vs_baseline.{fmt}")
     return result

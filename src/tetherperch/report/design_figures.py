@@ -1,7 +1,8 @@
 """Figures of the kit design (§III-A, Fig. 3, Fig. 5): geometry, wrap time, reachable region.
 
-Each function takes computed results and a path and writes one PNG with
-:class:`matplotlib.figure.Figure` (no pyplot state), so they are safe in tests and threads.
+Each function takes computed results and a path and writes one figure (PNG, PDF or SVG, by
+the path's suffix) with :class:`matplotlib.figure.Figure` (no pyplot state), so they are safe
+in tests and threads.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from tetherperch.io import save_figure
 from tetherperch.physics import tether, wrapping
 from tetherperch.physics.tether import ReachableRegion
 
-__all__ = ["plot_fig3_geometry", "plot_reachable_region", "plot_wrap_time"]
+__all__ = ["kit_wrap_time", "plot_fig3_geometry", "plot_reachable_region", "plot_wrap_time"]
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
@@ -24,6 +25,23 @@ def _save(fig: Figure, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     save_figure(fig, path, dpi=130)
     return path
+
+
+def kit_wrap_time(
+    diameters: np.ndarray, wraps: np.ndarray, times: np.ndarray, diameter_m: float, n: int
+) -> float:
+    """The wrap time of a kit read off the Fig. 5 curves: the ``n``-wrap curve at
+    ``diameter_m`` (linear between grid diameters) [s]; nan where that curve is not drawn
+    there (no such wrap count, outside the grid, or the wraps do not complete)."""
+    j = np.flatnonzero(np.asarray(wraps) == n)
+    if j.size == 0:
+        return float("nan")
+    t = np.asarray(times, dtype=float)[:, j[0]]
+    drawn = np.isfinite(t)  # one run of diameters: thicker branches leave no rope to wrap
+    d = np.asarray(diameters, dtype=float)[drawn]
+    if d.size == 0 or not d.min() <= diameter_m <= d.max():
+        return float("nan")
+    return float(np.interp(diameter_m, d, t[drawn]))
 
 
 def plot_wrap_time(
@@ -34,6 +52,7 @@ def plot_wrap_time(
     *,
     title: str = "Wait from first contact to n wraps",
     reference: tuple[float, float, str] | None = None,
+    kit: tuple[float, int, str] | None = None,
 ) -> Path:
     """Fig. 5: wrap time against branch diameter, one line per wrap count.
 
@@ -41,9 +60,13 @@ def plot_wrap_time(
         diameters: branch diameters, shape (n_d,) [m].
         wraps: wrap counts, shape (n_w,).
         times: wrap times, shape (n_d, n_w) [s]; inf (wraps do not complete) is not drawn.
-        path: PNG to write.
+        path: the figure to write (png, pdf or svg, from the suffix).
         title: figure title.
-        reference: optional measured point (diameter [m], time [s], label), e.g. §V-A.
+        reference: optional measured point (diameter [m], time [s], label), e.g. the paper's
+            1.6 s for three wraps (§V-A); an open diamond.
+        kit: optional design point (diameter [m], wraps, label): a star on the curve of that
+            many wraps at that diameter (:func:`kit_wrap_time`), e.g. the paper's kit
+            (§V-A: d = 72 mm, three wraps); its line has the gid ``"kit"``.
 
     Returns:
         The path written.
@@ -55,16 +78,31 @@ def plot_wrap_time(
         raise ValueError(
             f"times has shape {t.shape}: expected (len(diameters), len(wraps)) = {(d.size, n.size)}"
         )
-    fig = Figure(figsize=(6.4, 4.4), layout="constrained")
+    fig = Figure(figsize=(6.8, 4.6), layout="constrained")
     ax = fig.add_subplot()
     for j, nw in enumerate(n):
         ax.plot(d * 1e3, np.where(np.isfinite(t[:, j]), t[:, j], np.nan), label=f"n = {nw:g}")
+    if kit is not None:
+        y = kit_wrap_time(d, n, t, kit[0], kit[1])
+        if np.isfinite(y):
+            ax.plot(kit[0] * 1e3, y, "k*", ms=13, label=kit[2], gid="kit", zorder=5)
     if reference is not None:
-        ax.plot(reference[0] * 1e3, reference[1], "k*", ms=11, label=reference[2])
+        ax.plot(
+            reference[0] * 1e3,
+            reference[1],
+            "D",
+            ms=7,
+            mfc="none",
+            mec="k",
+            mew=1.5,
+            label=reference[2],
+            gid="reference",
+            zorder=5,
+        )
     ax.set_xlabel("branch diameter d [mm]")
     ax.set_ylabel("wrap time, first contact to n wraps [s]")
     ax.set_ylim(bottom=0.0)
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=9, wrap=True)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)

@@ -2,22 +2,94 @@
 
 The drone's path is dashed; its roll at each point is a bar (the arms, rotor to rotor) drawn
 along the path; time is the grey shade of the bars, lighter early; the branch is a green
-circle at the origin.
+circle at the origin (drawn with ``flip.drawing``, as the env's frames are). The axes limits
+hold everything drawn, the bars' half length round it.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle
 
+from tetherperch.flip.drawing import add_branch, bounds, roll_bars
 from tetherperch.flip.evaluate import FlipTrajectory
 from tetherperch.io import save_figure
 
-__all__ = ["plot_flip_comparison", "plot_flip_trajectory"]
+__all__ = ["flip_comparison_figure", "plot_flip_comparison", "plot_flip_trajectory"]
+
+_PANEL_WIDTH_IN = 6.0
+_TEXT_HEIGHT_IN = 1.5  # two-line title, x label and tick labels around a panel
+
+
+@dataclass(frozen=True)
+class _Panel:
+    """What one Fig. 7 panel draws, in metres (y, z)."""
+
+    bars: np.ndarray  # (M, 2, 2) roll bars
+    grey: np.ndarray  # (M,) grey level of each bar, lighter early
+    path: np.ndarray  # (K, 2) the CoM while shown
+    start: np.ndarray  # (2,)
+    target: np.ndarray  # (2,) the final point
+    disarm: np.ndarray | None  # (2,) where it disarmed
+    branch_radius_m: float
+    margin_m: float  # the bars' half length: room round the drawing
+
+    def points(self) -> np.ndarray:
+        """Every drawn point, the branch's extremes included (N, 2)."""
+        r = self.branch_radius_m
+        branch = np.array([[-r, -r], [r, r]])
+        extra = [self.start, self.target] + ([] if self.disarm is None else [self.disarm])
+        return np.vstack([self.bars.reshape(-1, 2), self.path, np.array(extra), branch])
+
+
+def _panel(traj: FlipTrajectory, bar_every_s: float) -> _Panel:
+    t = traj.time_s
+    end = traj.disarm_time_s if np.isfinite(traj.disarm_time_s) else t[-1]
+    shown = t <= end + 0.5  # the flip and a moment of hanging after the disarm
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    pick = np.flatnonzero(shown)[:: max(1, round(bar_every_s / dt))]
+    half = 0.5 * traj.drone_diagonal_m / 2.0  # bars at half the real size, for legibility
+    shade = (t[pick] - t[0]) / max(end - t[0], 1e-9)
+    disarm = None
+    if np.isfinite(traj.disarm_time_s):
+        disarm = traj.pos_m[int(np.argmin(np.abs(t - traj.disarm_time_s)))]
+    return _Panel(
+        bars=roll_bars(traj.pos_m[pick], traj.roll_rad[pick], half),
+        grey=np.clip(0.8 - 0.75 * shade, 0.05, 0.8),
+        path=traj.pos_m[shown],
+        start=traj.pos_m[0],
+        target=np.asarray(traj.target_m, dtype=float),
+        disarm=disarm,
+        branch_radius_m=traj.branch_radius_m,
+        margin_m=half,
+    )
+
+
+def _figure(panels: list[_Panel], trajs, titles: list[str]) -> Figure:
+    """The panels side by side on shared limits that hold everything drawn; the figure's
+    height follows the drawing's aspect, so equal axes fill it and no text is cut."""
+    margin = max(p.margin_m for p in panels)
+    y_lo, y_hi, z_lo, z_hi = bounds(np.vstack([p.points() for p in panels]), margin)
+    aspect = (z_hi - z_lo) / (y_hi - y_lo)
+    height = _PANEL_WIDTH_IN * 0.85 * aspect + _TEXT_HEIGHT_IN
+    fig = Figure(figsize=(_PANEL_WIDTH_IN * len(panels), height), layout="constrained")
+    axes = fig.subplots(1, len(panels), sharex=True, sharey=True, squeeze=False)[0]
+    for ax, panel, traj, title in zip(axes, panels, trajs, titles, strict=True):
+        _draw(ax, panel, traj, title)
+        ax.set_xlim(y_lo, y_hi)
+        ax.set_ylim(z_lo, z_hi)
+    return fig
+
+
+def flip_comparison_figure(
+    trajs: list[FlipTrajectory], titles: list[str], bar_every_s: float = 0.06
+) -> Figure:
+    """Fig. 7-style panels of ``trajs`` side by side, on the same axes limits."""
+    return _figure([_panel(t, bar_every_s) for t in trajs], trajs, titles)
 
 
 def plot_flip_trajectory(
@@ -34,9 +106,7 @@ def plot_flip_trajectory(
     Returns:
         ``path``.
     """
-    fig = Figure(figsize=(6.4, 5.6), layout="constrained")
-    _draw(fig.add_subplot(), traj, title, bar_every_s)
-    save_figure(fig, path, dpi=120)
+    save_figure(flip_comparison_figure([traj], [title], bar_every_s), path, dpi=120)
     return path
 
 
@@ -44,57 +114,26 @@ def plot_flip_comparison(
     trajs: list[FlipTrajectory], titles: list[str], path: Path, bar_every_s: float = 0.06
 ) -> Path:
     """Fig. 7 (a) vs (b): trajectories side by side on the same axes limits."""
-    fig = Figure(figsize=(6.0 * len(trajs), 5.6), layout="constrained")
-    axes = fig.subplots(1, len(trajs), sharex=True, sharey=True, squeeze=False)[0]
-    for ax, traj, title in zip(axes, trajs, titles, strict=True):
-        _draw(ax, traj, title, bar_every_s)
-    save_figure(fig, path, dpi=120)
+    save_figure(flip_comparison_figure(trajs, titles, bar_every_s), path, dpi=120)
     return path
 
 
-def _draw(ax, traj: FlipTrajectory, title: str, bar_every_s: float) -> None:
+def _draw(ax, panel: _Panel, traj: FlipTrajectory, title: str) -> None:
     """One Fig. 7 panel on ``ax``."""
-    t = traj.time_s
-    end = traj.disarm_time_s if np.isfinite(traj.disarm_time_s) else t[-1]
-    shown = t <= end + 0.5  # the flip and a moment of hanging after the disarm
-    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    pick = np.flatnonzero(shown)[:: max(1, round(bar_every_s / dt))]
-    half = 0.5 * traj.drone_diagonal_m / 2.0  # bars at half the real size, for legibility
-    y, z, a = traj.pos_m[pick, 0], traj.pos_m[pick, 1], traj.roll_rad[pick]
-    ends = np.stack(
-        [
-            np.column_stack([y - half * np.cos(a), z - half * np.sin(a)]),
-            np.column_stack([y + half * np.cos(a), z + half * np.sin(a)]),
-        ],
-        axis=1,
-    )
-    shade = (t[pick] - t[0]) / max(end - t[0], 1e-9)
-    grey = np.clip(0.8 - 0.75 * shade, 0.05, 0.8)
-
     ax.add_collection(
         LineCollection(
-            ends,
-            colors=[(g, g, g) for g in grey],
+            panel.bars,
+            colors=[(g, g, g) for g in panel.grey],
             linewidths=2.5,
             label="drone (roll), grey = time",
         )
     )
-    ax.plot(
-        traj.pos_m[shown, 0],
-        traj.pos_m[shown, 1],
-        ls="--",
-        color="C0",
-        lw=1.2,
-        label="path of the CoM",
-    )
-    ax.add_patch(Circle((0.0, 0.0), traj.branch_radius_m, color="green", alpha=0.8, label="branch"))
-    ax.plot(*traj.pos_m[0], "o", color="0.6", ms=5, label="start")
-    ax.plot(*traj.target_m, "x", color="C3", ms=8, label="final point")
-    if np.isfinite(traj.disarm_time_s):
-        k = int(np.argmin(np.abs(t - traj.disarm_time_s)))
-        ax.plot(
-            *traj.pos_m[k], "v", color="C2", ms=7, label=f"disarm at {traj.disarm_time_s:.2f} s"
-        )
+    ax.plot(*panel.path.T, ls="--", color="C0", lw=1.2, label="path of the CoM")
+    add_branch(ax, panel.branch_radius_m, label="branch")
+    ax.plot(*panel.start, "o", color="0.6", ms=5, label="start")
+    ax.plot(*panel.target, "x", color="C3", ms=8, label="final point")
+    if panel.disarm is not None:
+        ax.plot(*panel.disarm, "v", color="C2", ms=7, label=f"disarm at {traj.disarm_time_s:.2f} s")
     status = (
         f"failure: {traj.failure}"
         if traj.failure
@@ -102,7 +141,6 @@ def _draw(ax, traj: FlipTrajectory, title: str, bar_every_s: float) -> None:
     )
     ax.set_title(f"{title}\n{status}")
     ax.set_aspect("equal")
-    ax.autoscale_view()
     ax.set_xlabel("y [m] (horizontal)")
     ax.set_ylabel("z [m] (up, branch axis at 0)")
     ax.grid(alpha=0.3)

@@ -12,6 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from tetherperch.io import save_figure
+from tetherperch.report.style import angle_label
 from tetherperch.report.ulog import FlightLog, break_at_gaps
 
 
@@ -77,7 +78,7 @@ def plot_attitude_thrust(log: FlightLog, path: Path) -> Path:
             color=line.get_color(),
             label=f"{name} set-point",
         )
-    ax.set_ylabel("angle [deg]")
+    ax.set_ylabel(angle_label("roll, pitch, yaw"))
     ax.legend(fontsize=7, ncol=3)
     axes[1].plot(log.setpoint_t_s, log.thrust_normalised, color="C3", lw=1.0)
     axes[1].set_ylabel("thrust set-point [0-1]")

@@ -6,7 +6,10 @@ animation.
   phase, the approach's set-points dashed, the weight's path faint.
 - Fig. 9: roll, pitch and collective thrust over the mission, phases shaded.
 - The animation: MuJoCo's offscreen renderer where it works (``MUJOCO_GL=egl`` here), else
-  a matplotlib side view of the recorded rope; written as an animated GIF.
+  a matplotlib side view of the recorded rope; written as an animated GIF on a light
+  background, the tether drawn thick and crimson, each frame's time and phase on it.
+
+Angles on the axes are in degrees (:data:`~tetherperch.report.style.ANGLE_UNIT`).
 """
 
 from __future__ import annotations
@@ -19,9 +22,17 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from tetherperch.io import save_figure
+from tetherperch.report.style import angle_label
 from tetherperch.twin.mission import PHASES, MissionRun
 
-__all__ = ["animate_mission", "plot_mission_attitude", "plot_mission_path"]
+__all__ = [
+    "TETHER_DRAWN_RADIUS_M",
+    "TETHER_RGB",
+    "animate_mission",
+    "frame_phases",
+    "plot_mission_attitude",
+    "plot_mission_path",
+]
 
 _COLOURS = {
     "approach": "tab:blue",
@@ -93,16 +104,56 @@ def plot_mission_attitude(run: MissionRun, path: Path, max_thrust_n: float) -> P
         sel = np.flatnonzero(s.phase == k)
         if sel.size:
             ax_t.text(s.t_s[sel[0]], 1.02, name, fontsize=8, va="bottom")
-    ax_r.set(ylabel="angle [deg]", title=_title(run))
+    ax_r.set(ylabel=angle_label("roll, pitch"), title=_title(run))
     ax_r.legend(fontsize=8)
     ax_t.set(xlabel="mission time [s]", ylabel="collective thrust [of full]", ylim=(0, 1.1))
     save_figure(fig, path, dpi=120)
     return path
 
 
+#: The animation's look: a light background, the tether thick and crimson (it is 3 mm thick:
+#: at true size it is a pixel or less), the weight gold, each frame's time and phase drawn on
+#: it. Colours as RGB in [0, 1].
+TETHER_RGB = (0.84, 0.08, 0.2)
+#: The tether's radius as drawn in MuJoCo's frames (the model's is ``tether.radius_m``).
+TETHER_DRAWN_RADIUS_M = 0.015
+_SKY_RGB = ((1.0, 1.0, 1.0), (0.9, 0.92, 0.95))  # top, horizon
+_FLOOR_RGB = ((0.86, 0.88, 0.9), (0.8, 0.82, 0.85))
+_FRAME_SIZE = (480, 360)
+
 #: Set when MuJoCo's renderer failed in this process: a second try after a failed GL
 #: context aborts the process (libc++abi), so it is not tried again.
 _RENDER_FAILED: list[str] = []
+
+
+def _render_model(sc, run: MissionRun):
+    """The twin's model as the animation draws it: a light sky and floor, the tether's
+    capsules thick and crimson (drawing only: the frames are recorded positions, nothing
+    is simulated on this model)."""
+    import mujoco
+
+    from tetherperch.twin.model import build_spec
+
+    spec = build_spec(sc, drone_pos_m=tuple(run.series.pos_m[0]))
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        width=256,
+        height=256,
+        rgb1=list(_SKY_RGB[0]),
+        rgb2=list(_SKY_RGB[1]),
+    )
+    floor = spec.texture("grid")
+    floor.rgb1, floor.rgb2 = list(_FLOOR_RGB[0]), list(_FLOOR_RGB[1])
+    # emissive: the tether keeps its colour on the side the light does not reach
+    spec.add_material(name="tether", rgba=[*TETHER_RGB, 1.0], emission=0.6, specular=0.0)
+    for i in range(sc.twin.segments):
+        seg = spec.geom(f"seg{i}")
+        seg.size[0] = max(seg.size[0], TETHER_DRAWN_RADIUS_M)
+        seg.material = "tether"
+        seg.rgba = [*TETHER_RGB, 1.0]  # a geom's own colour overrides its material's
+    return spec.compile()
 
 
 def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarray] | None:
@@ -113,11 +164,9 @@ def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarra
     try:
         import mujoco
 
-        from tetherperch.twin.model import build_model
-
-        tm = build_model(sc, drone_pos_m=tuple(run.series.pos_m[0]))
-        data = mujoco.MjData(tm.model)
-        renderer = mujoco.Renderer(tm.model, height=size[1], width=size[0])
+        model = _render_model(sc, run)
+        data = mujoco.MjData(model)
+        renderer = mujoco.Renderer(model, height=size[1], width=size[0])
         cam = mujoco.MjvCamera()
         cam.lookat[:] = [0.0, -0.8, 0.2]
         cam.distance, cam.azimuth, cam.elevation = 4.2, 0.0, -10.0
@@ -127,7 +176,7 @@ def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarra
         off = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION)
         for q in run.series.frame_qpos:
             data.qpos[:] = q
-            mujoco.mj_forward(tm.model, data)
+            mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera=cam)
             for flag in off:
                 renderer.scene.flags[flag] = False
@@ -139,8 +188,48 @@ def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarra
         return None
 
 
+def frame_phases(run: MissionRun) -> list[str]:
+    """The phase of each recorded frame (:data:`~tetherperch.twin.mission.PHASES`): the
+    phase of the sample nearest the frame's time."""
+    s = run.series
+    if s.t_s.size == 0:
+        return ["" for _ in s.frame_t_s]
+    k = np.abs(s.t_s[None, :] - np.asarray(s.frame_t_s)[:, None]).argmin(axis=1)
+    return [PHASES[int(p)] for p in s.phase[k]]
+
+
+def _font(size_px: int):
+    """DejaVu Sans (matplotlib ships it) at ``size_px``; Pillow's own font without it."""
+    from matplotlib import font_manager
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.truetype(font_manager.findfont("DejaVu Sans"), size_px)
+    except OSError:
+        return ImageFont.load_default(size_px)
+
+
+def _overlay(frame: np.ndarray, t_s: float, phase: str, font):
+    """The frame as a PIL image with its time and phase in a box at the top left, a swatch
+    of the phase's colour (Fig. 8's) beside the name."""
+    from matplotlib.colors import to_rgb
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(frame)
+    draw = ImageDraw.Draw(img)
+    text = f"t = {t_s:5.2f} s   {phase}"
+    _, y0, x1, y1 = draw.textbbox((10, 8), text, font=font)
+    draw.rectangle((4, 4, x1 + 24, y1 + 4), fill=(255, 255, 255), outline=(60, 60, 60))
+    draw.text((10, 8), text, fill=(0, 0, 0), font=font)
+    if phase in _COLOURS:
+        rgb = tuple(round(255 * c) for c in to_rgb(_COLOURS[phase]))
+        draw.rectangle((x1 + 6, y0, x1 + 18, y1), fill=rgb)
+    return img
+
+
 def animate_mission(sc, run: MissionRun, path: Path, renderer: str = "auto") -> tuple[Path, str]:
-    """An animated GIF of the mission at the recorded frame rate.
+    """An animated GIF of the mission at the recorded frame rate: a light background, the
+    tether thick and crimson, each frame's mission time and phase at the top left.
 
     Args:
         sc: the Scenario the run flew (MuJoCo rebuilds its model from it).
@@ -151,18 +240,19 @@ def animate_mission(sc, run: MissionRun, path: Path, renderer: str = "auto") -> 
     Returns:
         (``path``, the renderer used).
     """
-    from PIL import Image
-
     ft = run.series.frame_t_s
     fps = 1.0 / np.median(np.diff(ft)) if ft.size > 1 else 25.0
-    frames = _mujoco_frames(sc, run, (480, 360)) if renderer in ("auto", "mujoco") else None
+    frames = _mujoco_frames(sc, run, _FRAME_SIZE) if renderer in ("auto", "mujoco") else None
     used = "mujoco"
     if frames is None:
         used = "matplotlib"
         frames = _matplotlib_frames(sc, run)
-    images = [Image.fromarray(f) for f in frames]
+    font = _font(16)
+    phases = frame_phases(run)
+    images = [_overlay(f, float(t), p, font) for f, t, p in zip(frames, ft, phases, strict=True)]
     images[0].save(
         path,
+        format="GIF",
         save_all=True,
         append_images=images[1:],
         duration=round(1000.0 / fps),
@@ -176,7 +266,8 @@ def _matplotlib_frames(sc, run: MissionRun) -> list[np.ndarray]:
     """Side view (y-z) of the recorded rope, drone and branch, one RGB array per frame."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    fig = Figure(figsize=(4.8, 3.6), dpi=100)
+    fig = Figure(figsize=(_FRAME_SIZE[0] / 100, _FRAME_SIZE[1] / 100), dpi=100)
+    fig.subplots_adjust(left=0.12, right=0.97, bottom=0.13, top=0.88)  # the overlay on top
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     half = 0.5 * sc.drone.diagonal_m
@@ -189,13 +280,13 @@ def _matplotlib_frames(sc, run: MissionRun) -> list[np.ndarray]:
         ax.clear()
         ax.add_patch(Circle((0.0, 0.0), sc.branch.radius_m, color="tab:brown"))
         pts = s.rope_m[i]
-        ax.plot(pts[:, 1], pts[:, 2], "-", color="0.3", lw=1.0)
-        ax.plot(pts[-1, 1], pts[-1, 2], "o", color="goldenrod", ms=5)
+        ax.plot(pts[:, 1], pts[:, 2], "-", color=TETHER_RGB, lw=2.5)
+        ax.plot(pts[-1, 1], pts[-1, 2], "o", color="goldenrod", ms=6)
         k = int(np.argmin(np.abs(s.t_s - t)))
         p, roll = s.pos_m[k], s.roll_rad[k]
         arm = half * np.array([math.cos(roll), math.sin(roll)])
         ax.plot([p[1] - arm[0], p[1] + arm[0]], [p[2] - arm[1], p[2] + arm[1]], "k-", lw=3)
-        ax.set(xlim=lim_y, ylim=lim_z, aspect="equal", title=f"t = {t:5.2f} s")
+        ax.set(xlim=lim_y, ylim=lim_z, aspect="equal", xlabel="y [m]", ylabel="z [m]")
         ax.grid(alpha=0.3)
         fig.canvas.draw()
         out.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())

@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 
 from tetherperch.io import save_figure
 from tetherperch.mission import FlightPlan
+from tetherperch.report.style import angle_label
 
 __all__ = ["plot_plan"]
 
@@ -29,11 +30,13 @@ def _spans(plan: FlightPlan) -> list[tuple[str, float, float]]:
 
 
 def plot_plan(plan: FlightPlan, path: Path, title: str = "Flight plan") -> Path:
-    """Position, roll/pitch/yaw and normalised thrust over time, phases shaded and named.
+    """Position, roll/pitch/yaw (degrees) and normalised thrust over time, phases shaded
+    and named.
 
     Args:
         plan: the plan (either frame; the axis labels say which).
-        path: PNG to write.
+        path: the figure to write (png, pdf or svg, from the suffix; a temporary name of
+            :func:`~tetherperch.io.atomic_path` keeps it).
         title: figure title.
 
     Returns:
@@ -47,8 +50,8 @@ def plot_plan(plan: FlightPlan, path: Path, title: str = "Flight plan") -> Path:
         axes[0].plot(t, plan.pos_m[:, i], label=f"{name} ({world})")
     axes[0].set_ylabel("position [m]")
     for i, name in enumerate(("roll", "pitch", "yaw")):
-        axes[1].plot(t, plan.euler_rad[:, i], label=name)
-    axes[1].set_ylabel("attitude [rad]")
+        axes[1].plot(t, np.degrees(plan.euler_rad[:, i]), label=name)
+    axes[1].set_ylabel(angle_label("roll, pitch, yaw"))
     axes[2].plot(t, plan.thrust, color="k", label="collective thrust")
     axes[2].set_ylabel("thrust / max thrust")
     axes[2].set_ylim(-0.05, 1.05)
@@ -71,5 +74,5 @@ def plot_plan(plan: FlightPlan, path: Path, title: str = "Flight plan") -> Path:
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)
     fig.suptitle(f"{title} ({plan.frame})")
-    save_figure(fig, path, dpi=120, fmt="png")  # the name may be a temporary one
+    save_figure(fig, path, dpi=120)
     return path

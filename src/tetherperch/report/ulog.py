@@ -8,8 +8,10 @@ normalised thrust, Fig. 10 the battery drain. This module turns a ULog into the 
   whose validity flag (``xy_valid``, ``z_valid``) is false are NaN, never interpolated.
 - ``vehicle_attitude``: the attitude quaternion (w, x, y, z; body FRD to NED) and its roll,
   pitch, yaw [rad].
-- ``vehicle_attitude_setpoint``: roll, pitch, yaw set-points [rad] and the collective thrust
-  normalised to [0, 1] as PX4 takes it (``thrust`` in older logs, ``-thrust_body[2]`` in newer).
+- ``vehicle_attitude_setpoint``: roll, pitch, yaw set-points [rad] from the attitude
+  set-point ``q_d`` (PX4 v1.16 dropped the Euler fields; :func:`setpoint_euler`), and the
+  collective thrust normalised to [0, 1] as PX4 takes it (``thrust`` in older logs,
+  ``-thrust_body[2]`` in newer).
 - ``battery_status`` (where present): the pack voltage [V] of the first connected battery.
 
 Gaps: a pause between two position samples longer than ``gap_factor`` times the median
@@ -37,6 +39,7 @@ __all__ = [
     "log_integrity",
     "message_stream_end",
     "read_ulog",
+    "setpoint_euler",
     "voltage_drop_v_per_min",
 ]
 
@@ -70,6 +73,9 @@ class FlightLog:
     #: "corrupt" (pyulog skipped bytes it could not parse); see :func:`log_integrity`
     integrity: str = "complete"
     integrity_detail: str = ""  # one line saying where, empty when complete
+    #: where the set-point angles come from: "q_d", "euler" (roll_body, ...: a log without
+    #: q_d) or "q_d+euler" (q_d, and the Euler fields where q_d is unset or q_d_valid is 0)
+    setpoint_source: str = "q_d"
 
 
 def euler_from_quaternion(q_wxyz: np.ndarray) -> np.ndarray:
@@ -79,6 +85,44 @@ def euler_from_quaternion(q_wxyz: np.ndarray) -> np.ndarray:
     pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
     yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return np.stack([roll, pitch, yaw], axis=-1)
+
+
+_SETPOINT_EULER = ("roll_body", "pitch_body", "yaw_body")
+
+
+def setpoint_euler(sp: dict, path: str = "") -> tuple[np.ndarray, str]:
+    """Roll, pitch, yaw set-points (n, 3) [rad] of a ``vehicle_attitude_setpoint`` table and
+    where they come from (:attr:`FlightLog.setpoint_source`).
+
+    The quaternion ``q_d`` (w, x, y, z; FRD to NED) is what the attitude controller tracks
+    and the only attitude PX4 v1.16+ logs; the Euler fields (``roll_body``, ...) of older
+    logs are read only when ``q_d`` is absent, or for the samples that older logs flag with
+    ``q_d_valid`` = 0. A sample with neither is NaN.
+
+    Raises:
+        LogError: the table has neither ``q_d`` nor the Euler fields.
+    """
+    has_q = all(f"q_d[{i}]" in sp for i in range(4))
+    has_euler = all(k in sp for k in _SETPOINT_EULER)
+    euler = (
+        np.stack([np.asarray(sp[k], dtype=float) for k in _SETPOINT_EULER], axis=-1)
+        if has_euler
+        else None
+    )
+    if not has_q:
+        if euler is None:
+            raise LogError(
+                f"{path}: vehicle_attitude_setpoint has no attitude set-point; expected "
+                "q_d[0..3] (or roll_body, pitch_body, yaw_body in logs before PX4 v1.16)"
+            )
+        return euler, "euler"
+    q = np.stack([np.asarray(sp[f"q_d[{i}]"], dtype=float) for i in range(4)], axis=-1)
+    out = euler_from_quaternion(q)
+    bad = ~np.isfinite(q).all(axis=-1) | (np.linalg.norm(q, axis=-1) < 0.5)  # unset: zeros
+    if "q_d_valid" in sp:
+        bad |= np.asarray(sp["q_d_valid"]) == 0
+    out[bad] = euler[bad] if euler is not None else np.nan
+    return out, "q_d+euler" if (bad.any() and euler is not None) else "q_d"
 
 
 def find_gaps(t_s: np.ndarray, gap_factor: float = 5.0) -> np.ndarray:
@@ -227,6 +271,7 @@ def read_ulog(path: str | Path, gap_factor: float = 5.0) -> FlightLog:
             f"{p}: vehicle_attitude_setpoint has no thrust field; expected "
             f"'thrust' or 'thrust_body[2]'"
         )
+    sp_euler, sp_source = setpoint_euler(sp, p)
     bt = bv = None
     batteries = [d for d in ulog.data_list if d.name == "battery_status"]
     if batteries:
@@ -244,14 +289,12 @@ def read_ulog(path: str | Path, gap_factor: float = 5.0) -> FlightLog:
         quaternion_wxyz=q,
         euler_rad=euler_from_quaternion(q),
         setpoint_t_s=secs(sp),
-        setpoint_euler_rad=np.stack(
-            [np.asarray(sp[k], dtype=float) for k in ("roll_body", "pitch_body", "yaw_body")],
-            axis=-1,
-        ),
+        setpoint_euler_rad=sp_euler,
         thrust_normalised=thrust,
         battery_t_s=bt,
         battery_voltage_v=bv,
         gaps=find_gaps(pos_t, gap_factor),
         integrity=integrity,
         integrity_detail=detail,
+        setpoint_source=sp_source,
     )

@@ -2,13 +2,15 @@
 
 - ``sweep_heatmaps.png``: success rate and energy per perch over the two most-varied keys
   (mean over seeds and over every other key; more than ``MAX_CELLS`` distinct values on an
-  axis, as random sampling gives, are binned);
+  axis, as random sampling gives, are binned), the axes in words and units
+  (:data:`~tetherperch.report.style.CONFIG_LABELS`), the better end of both colour maps
+  yellow and on top, each cell's text black or white as its colour asks;
 - ``sweep_train_time.png``: the training wall time of each design point (train stage only);
 - ``sweep_pareto.png``: energy per perch against success (the twin's when it ran), one dot
   per design point, the non-dominated ones joined: less energy and more success are better.
 
-The aggregation is pure (:func:`cell_means`, :func:`point_means`, :func:`pareto_mask`); the
-plotting only draws it.
+``--format pdf`` or ``svg`` gives the same names with that suffix. The aggregation is pure
+(:func:`cell_means`, :func:`point_means`, :func:`pareto_mask`); the plotting only draws it.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from tetherperch.io import save_figure
+from tetherperch.report.style import config_label, text_colour
 from tetherperch.sweep.spec import SweepSpec
 
 __all__ = [
@@ -34,6 +37,7 @@ __all__ = [
 
 MAX_CELLS = 8
 Row = dict[str, Any]
+_ONE = "_one"  # the y key of a sweep that varies one key: a single row of cells
 
 
 def _num(v: Any) -> float:
@@ -112,9 +116,37 @@ def pareto_mask(success: np.ndarray, energy: np.ndarray) -> np.ndarray:
     return ~np.any(ge & strict, axis=1)
 
 
-def _heatmap(ax, fig, xs, ys, mean, ok, kx, ky, title, log: bool) -> None:
-    from matplotlib.colors import LogNorm
+#: The two heat maps: metric, title, colour bar label, log scale. Both colour maps put the
+#: better end (more success, less energy) at the bright yellow end and at the bar's top.
+_PANELS = (
+    (
+        "success_rate",
+        "success rate (mean over seeds and other keys)",
+        "success rate [0-1]; higher is better (yellow, top)",
+        False,
+    ),
+    (
+        "energy_per_perch_j",
+        "energy per perch [J] (attempt energy / success)",
+        "energy per perch [J], log; lower is better (yellow, top)",
+        True,
+    ),
+)
 
+
+def _cell_text(v: float, ok: float, log: bool) -> str:
+    if ok == 0:
+        return "invalid"
+    if math.isinf(v):
+        return "no perch"
+    return "n/a" if math.isnan(v) else f"{v:.0f}" if log else f"{v:.2f}"
+
+
+def _heatmap(ax, fig, xs, ys, mean, ok, kx, ky, panel) -> None:
+    from matplotlib.colors import LogNorm
+    from matplotlib.ticker import FuncFormatter
+
+    _, title, bar_label, log = panel
     shown = np.where(np.isfinite(mean), mean, np.nan)
     fin = shown[np.isfinite(shown)]
     norm = LogNorm(fin.min(), fin.max()) if log and fin.size and fin.min() > 0 else None
@@ -122,29 +154,41 @@ def _heatmap(ax, fig, xs, ys, mean, ok, kx, ky, title, log: bool) -> None:
         np.ma.masked_invalid(shown),
         origin="lower",
         aspect="auto",
-        cmap="viridis_r" if log else "viridis",
+        cmap="viridis_r" if log else "viridis",  # yellow: low energy, high success
         norm=norm,
     )
     if not log:
         im.set_clim(0.0, 1.0)
-    ax.set_facecolor("0.85")
+    empty = 0.85  # grey behind cells with no value
+    ax.set_facecolor(str(empty))
     for i in range(ys.size):
         for j in range(xs.size):
             v = mean[i, j]
-            text = (
-                "invalid"
-                if ok[i, j] == 0
-                else "no perch"
-                if math.isinf(v)
-                else ("n/a" if math.isnan(v) else f"{v:.2f}" if not log else f"{v:.0f}")
+            rgba = im.cmap(im.norm(v)) if math.isfinite(v) else (empty, empty, empty)
+            ax.text(
+                j,
+                i,
+                _cell_text(v, ok[i, j], log),
+                ha="center",
+                va="center",
+                fontsize=7,
+                color=text_colour(rgba),
             )
-            ax.text(j, i, text, ha="center", va="center", fontsize=7, color="k")
     ax.set_xticks(range(xs.size), [f"{v:.3g}" for v in xs])
-    ax.set_yticks(range(ys.size), [f"{v:.3g}" for v in ys])
-    ax.set_xlabel(kx)
-    ax.set_ylabel(ky)
+    ax.set_xlabel(config_label(kx))
+    if ky == _ONE:
+        ax.set_yticks([])
+    else:
+        ax.set_yticks(range(ys.size), [f"{v:.3g}" for v in ys])
+        ax.set_ylabel(config_label(ky))
     ax.set_title(title, fontsize=9)
-    fig.colorbar(im, ax=ax, shrink=0.85)
+    bar = fig.colorbar(im, ax=ax, shrink=0.85)
+    bar.set_label(bar_label, fontsize=8)
+    if log:
+        bar.ax.invert_yaxis()  # the better end (less energy) on top, as on the success bar
+        joules = FuncFormatter(lambda v, _: f"{v:.0f}")
+        bar.ax.yaxis.set_major_formatter(joules)
+        bar.ax.yaxis.set_minor_formatter(joules)
 
 
 def plot_heatmaps(rows: list[Row], keys: tuple[str, ...], path: Path) -> Path | None:
@@ -156,17 +200,12 @@ def plot_heatmaps(rows: list[Row], keys: tuple[str, ...], path: Path) -> Path | 
         return None
     kx = varied[0]
     ky = varied[1] if len(varied) > 1 else None
-    rows_ = rows if ky else [{**r, "_one": 0.0} for r in rows]
-    ky = ky or "_one"
+    rows_ = rows if ky else [{**r, _ONE: 0.0} for r in rows]
+    ky = ky or _ONE
     fig = Figure(figsize=(11, 4.4), layout="constrained")
-    for k, (metric, title, log) in enumerate(
-        [
-            ("success_rate", "success rate (mean over seeds and other keys)", False),
-            ("energy_per_perch_j", "energy per perch [J] (attempt energy / success)", True),
-        ]
-    ):
-        xs, ys, mean, ok = cell_means(rows_, kx, ky, metric)
-        _heatmap(fig.add_subplot(1, 2, k + 1), fig, xs, ys, mean, ok, kx, ky, title, log)
+    for k, panel in enumerate(_PANELS):
+        xs, ys, mean, ok = cell_means(rows_, kx, ky, panel[0])
+        _heatmap(fig.add_subplot(1, 2, k + 1), fig, xs, ys, mean, ok, kx, ky, panel)
     save_figure(fig, path, dpi=120)
     return path
 
@@ -236,11 +275,12 @@ def plot_pareto(rows: list[Row], keys: tuple[str, ...], path: Path) -> Path | No
     return path
 
 
-def plot_all(rows: list[Row], spec: SweepSpec, out: Path) -> list[Path]:
-    """Every figure that the table has data for; the paths written."""
+def plot_all(rows: list[Row], spec: SweepSpec, out: Path, fmt: str = "png") -> list[Path]:
+    """Every figure that the table has data for, as ``fmt`` files (png, pdf or svg); the
+    paths written."""
     made = [
-        plot_heatmaps(rows, spec.keys, out / "sweep_heatmaps.png"),
-        plot_train_time(rows, spec.keys, out / "sweep_train_time.png"),
-        plot_pareto(rows, spec.keys, out / "sweep_pareto.png"),
+        plot_heatmaps(rows, spec.keys, out / f"sweep_heatmaps.{fmt}"),
+        plot_train_time(rows, spec.keys, out / f"sweep_train_time.{fmt}"),
+        plot_pareto(rows, spec.keys, out / f"sweep_pareto.{fmt}"),
     ]
     return [p for p in made if p is not None]

@@ -145,6 +145,7 @@ def run_sweep(
     figures: bool = True,
     progress: Progress | None = None,
     fn: Callable[[Trial], dict[str, Any]] = run_trial,
+    figure_format: str = "png",
 ) -> SweepResult:
     """Run the sweep into ``out`` (``results.csv``, ``sweep.json``, figures, ``trials/``).
 
@@ -158,6 +159,7 @@ def run_sweep(
         figures: write the figures at the end.
         progress: told the number of trials, then each finished row (in the driver).
         fn: the trial function (tests replace it to make trials fail).
+        figure_format: the figures' file format: png, pdf or svg.
 
     Raises:
         UserError: see :func:`check_run` and ``results.check_resume``.
@@ -195,7 +197,7 @@ def run_sweep(
     if figures:
         from tetherperch.sweep.figures import plot_all
 
-        paths = plot_all(rows, spec, out)
+        paths = plot_all(rows, spec, out, figure_format)
     return SweepResult(
         out=out,
         table=out / TABLE,

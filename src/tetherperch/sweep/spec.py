@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from tetherperch.approach.trajectory import SWINGS
-from tetherperch.config import MAX_CONFIG_BYTES, ConfigError, Scenario, load_scenario
+from tetherperch.config import ALIASES, MAX_CONFIG_BYTES, ConfigError, Scenario, load_scenario
 from tetherperch.errors import UserError
 from tetherperch.io import read_small_text
 
@@ -45,9 +45,8 @@ __all__ = [
     "spec_hash",
 ]
 
-#: Keys a sweep may vary that are not Scenario fields: name -> (field, factor on the value).
-#: The paper states branches by diameter (Eq. 1-2); the Scenario stores the radius.
-ALIASES: dict[str, tuple[str, float]] = {"branch.diameter_m": ("branch.radius_m", 0.5)}
+# ALIASES (tetherperch.config): keys a sweep may vary that are other names of Scenario
+# fields, name -> (field, factor on the value), e.g. branch.diameter_m.
 CONTROLLERS: tuple[str, ...] = ("baseline", "policy")
 MAX_EPISODES = 100_000
 MAX_TRIALS = 1_000_000
@@ -343,7 +342,11 @@ def _base(data: dict[str, Any], r: _Reader, cli: tuple[str, str | None, tuple[st
     if not isinstance(sets, dict):
         raise r.fail("base.set", sets, "a [base.set] table of section.key = value")
     items = []
-    for k, v in _flat(sets).items():
+    flat = _flat(sets)
+    for alias, (target, _) in ALIASES.items():
+        if alias in flat and target in flat:  # --set items apply in turn: check the table
+            raise r.fail(f"base.set.{alias}", flat[alias], f"one of {alias} and {target}, not both")
+    for k, v in flat.items():
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise r.fail(f"base.set.{k}", v, "a number")
         if isinstance(v, int) and abs(v) > MAX_FLOAT_INT:

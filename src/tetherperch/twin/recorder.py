@@ -2,7 +2,9 @@
 
 :class:`Recorder` is filled by the phases (twin/phases.py) as they fly; :meth:`series`
 freezes it into a :class:`Series` of arrays (time first) that the figures, the CSV and the
-animation read.
+animation read, and the run's MCAP recording (record/twin.py) reads the rest: the attitude,
+the velocities, each rotor's thrust and, with the frames, the rope and the contacts at every
+sample.
 """
 
 from __future__ import annotations
@@ -50,6 +52,12 @@ class Series:
     frame_t_s: np.ndarray  # (F,) times of the kept frames
     frame_qpos: np.ndarray  # (F, nq) MuJoCo positions, for the animation
     rope_m: np.ndarray  # (F, N + 1, 3) the rope's end points (tether point ... weight)
+    quat_wxyz: np.ndarray  # (T, 4) the drone's attitude, MuJoCo's free-joint quaternion
+    vel_mps: np.ndarray  # (T, 3) CoM velocity, world frame
+    omega_rad_s: np.ndarray  # (T, 3) angular velocity, body frame
+    rotor_thrust_n: np.ndarray  # (T, R) each rotor's thrust being applied (actuator order)
+    sample_rope_m: np.ndarray  # (T, N + 1, 3) the rope at each sample (T = 0 without frames)
+    contacts: np.ndarray  # (C, 6) sample row, point xyz, geom ids (C = 0 without frames)
 
 
 def roll_rad(rot) -> float:
@@ -63,12 +71,15 @@ def pitch_rad(rot) -> float:
 
 
 class Recorder:
-    """Collects a run's samples and, when ``frame_rate_hz`` > 0, its frames."""
+    """Collects a run's samples and, when ``frame_rate_hz`` > 0, its frames and the rope and
+    contacts at every sample (what a recording shows; the batch's other runs skip them)."""
 
     def __init__(self, frame_rate_hz: float = 0.0) -> None:
         self.frame_rate_hz = frame_rate_hz
         self._rows: list[tuple] = []
         self._frames: list[tuple] = []
+        self._ropes: list[np.ndarray] = []
+        self._contacts: list[np.ndarray] = []
         self._roll = 0.0  # unwrapped roll
         self._roll_prev = 0.0
 
@@ -77,7 +88,8 @@ class Recorder:
     ) -> None:
         """One row now: the drone, its position set-point (None while the flip flies roll),
         the collective thrust and the flip's roll set-point."""
-        pos, _, rot, _ = sim.drone()
+        pos, vel, rot, omega = sim.drone()
+        q = sim.tm.free_qpos
         r = roll_rad(rot)
         self._roll += (r - self._roll_prev + math.pi) % (2.0 * math.pi) - math.pi
         self._roll_prev = r
@@ -93,15 +105,24 @@ class Recorder:
                 pitch_rad(rot),
                 thrust_n,
                 sim.weight_pos(),
+                tuple(sim.d.qpos[q + 3 : q + 7]),
+                vel,
+                omega,
+                sim.d.ctrl.copy(),
             )
         )
-        if self.frame_rate_hz > 0.0 and sim.time_s >= len(self._frames) / self.frame_rate_hz:
+        if self.frame_rate_hz <= 0.0:
+            return
+        if sim.time_s >= len(self._frames) / self.frame_rate_hz:
             self._frames.append((sim.time_s, sim.d.qpos.copy(), sim.rope_ends()))
+        self._ropes.append(sim.rope_ends())
+        self._contacts.append(_contact_rows(sim.d, len(self._rows) - 1))
 
     def series(self, nq: int, n_points: int) -> Series:
         """The samples and frames as arrays."""
-        cols = list(zip(*self._rows, strict=True)) if self._rows else [()] * 9
+        cols = list(zip(*self._rows, strict=True)) if self._rows else [()] * 13
         fr = self._frames
+        n_rotors = len(self._rows[0][12]) if self._rows else 0
         return Series(
             t_s=np.asarray(cols[0], dtype=float),
             phase=np.asarray(cols[1], dtype=int),
@@ -115,4 +136,21 @@ class Recorder:
             frame_t_s=np.array([f[0] for f in fr], dtype=float),
             frame_qpos=np.array([f[1] for f in fr], dtype=float).reshape(len(fr), nq),
             rope_m=np.array([f[2] for f in fr], dtype=float).reshape(len(fr), n_points, 3),
+            quat_wxyz=np.asarray(cols[9], dtype=float).reshape(-1, 4),
+            vel_mps=np.asarray(cols[10], dtype=float).reshape(-1, 3),
+            omega_rad_s=np.asarray(cols[11], dtype=float).reshape(-1, 3),
+            rotor_thrust_n=np.asarray(cols[12], dtype=float).reshape(len(self._rows), n_rotors),
+            sample_rope_m=np.array(self._ropes, dtype=float).reshape(-1, n_points, 3),
+            contacts=np.concatenate([np.zeros((0, 6)), *self._contacts]),
         )
+
+
+def _contact_rows(d, row: int) -> np.ndarray:
+    """(K, 6) the penetrating contacts of MuJoCo data ``d`` now: ``row``, point, geom ids."""
+    n = d.ncon
+    if n == 0:
+        return np.zeros((0, 6))
+    c = d.contact
+    keep = c.dist[:n] < 0.0
+    k = int(keep.sum())
+    return np.column_stack([np.full(k, float(row)), c.pos[:n][keep], c.geom[:n][keep]])

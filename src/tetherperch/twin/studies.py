@@ -27,7 +27,15 @@ from tetherperch.config import Scenario
 from tetherperch.physics import wrapping
 from tetherperch.twin.model import build_model, pose_rope, segment_lengths_m, set_rope_velocity
 
-__all__ = ["CapstanStudy", "WrapStudy", "capstan_study", "wrap_study"]
+__all__ = [
+    "CapstanStudy",
+    "DynamicCapstanStudy",
+    "WrapStudy",
+    "capstan_study",
+    "dynamic_capstan_study",
+    "rope_node_tensions",
+    "wrap_study",
+]
 
 
 def _quat_x(angle_rad: float) -> np.ndarray:
@@ -282,3 +290,325 @@ def capstan_study(
             break
     mu = t.friction_coefficient
     return CapstanStudy(math.pi, ratio_at_slip, math.exp(mu * math.pi), worst)
+
+
+# ---------------------------------------------------------------------------- dynamic capstan
+
+
+@dataclass(frozen=True)
+class DynamicCapstanStudy:
+    """The rope wound about 1.5 turns on the branch, the drone side pulled up a ramp while
+    the weight swings on a short free end: when the wound rope starts to slide, and at what
+    tension ratio (issue 17, part 3; :func:`dynamic_capstan_study`).
+
+    Series are per physics step from the start of the ramp (shape (K,)): ``t_s``, the
+    rope's slide round the branch ``slid_m``, ``t_drone_n`` and ``t_weight_n`` where the
+    rope meets and leaves the branch (MuJoCo's constraint forces), ``phi_rad`` (how far the
+    rope's direction turns over the capsules pressed on the branch), the weight's speed.
+    """
+
+    wound_rad: float  # the wrap angle the rope is laid with (pi + 2 pi: 1.5 turns)
+    free_end_m: float  # rope from the branch to the weight's centre as laid
+    swing_mps: float  # the weight's sideways speed given at the start of the ramp
+    pull_end_n: float  # the drone side's pull at the end of the ramp
+    mu: float  # tether.friction_coefficient
+    onset_s: float  # first step with the slide above the onset threshold (nan: never)
+    onset_ratio: float  # mean T_drone / mean T_weight over the window before the onset
+    onset_phi_rad: float  # mean phi over that window
+    max_ratio_held: float  # the highest window-mean ratio before the onset (all, if none)
+    phi_at_max_rad: float  # mean phi in that window
+    max_penetration_m: float  # deepest capsule centre inside the branch (<= 0: none)
+    finite: bool  # no bad acceleration, no NaN
+    t_s: np.ndarray
+    slid_m: np.ndarray
+    t_drone_n: np.ndarray
+    t_weight_n: np.ndarray
+    phi_rad: np.ndarray
+    weight_speed_mps: np.ndarray
+
+    @property
+    def slipped(self) -> bool:
+        return math.isfinite(self.onset_s)
+
+    @property
+    def capstan_ratio(self) -> float:
+        """exp(mu phi) at the onset's phi (at the laid wrap angle when it never slid)."""
+        phi = self.onset_phi_rad if self.slipped else self.wound_rad
+        return math.exp(self.mu * phi)
+
+    @property
+    def implied_mu(self) -> float:
+        """ln(ratio) / phi at the onset: the friction coefficient the slide implies (nan when
+        it never slid)."""
+        if not self.slipped or not self.onset_ratio > 0.0:
+            return math.nan
+        return math.log(self.onset_ratio) / self.onset_phi_rad
+
+
+def rope_node_tensions(sim) -> np.ndarray:
+    """(N + 1,) the rope's tension at each node [N] (> 0 pulls): 0 the tether point, i the
+    top of capsule i, N the weight's centre. A ball joint's is the force the parent exerts on
+    the child's subtree (``cfrc_int``), a junction's the connect force (``efc_force``), both
+    projected on the capsule's axis."""
+    import mujoco
+
+    m, d, tm = sim.m, sim.d, sim.tm
+    mujoco.mj_rnePostConstraint(m, d)
+    bodies = np.append(tm.segment_bodies, tm.weight_body)
+    axes = d.xmat[bodies].reshape(-1, 3, 3)[:, :, 2]  # each capsule's +z (to its top), world
+    axes[-1] = axes[-2]  # the weight: the last capsule's axis
+    force = d.cfrc_int[bodies, 3:].copy()
+    if m.neq:
+        kind = d.efc_type[: d.nefc]
+        eq_rows = np.flatnonzero(kind == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+        for k in range(m.neq):
+            rows = eq_rows[d.efc_id[eq_rows] == k]
+            if rows.size != 3:
+                continue
+            child = int(np.flatnonzero(bodies == m.eq_obj2id[k])[0])
+            force[child] = -d.efc_force[rows]  # J = J(body1) - J(body2): -f acts on body2
+    return np.einsum("ij,ij->i", force, axes)
+
+
+def _turning_rad(ends: np.ndarray, i: int, j: int) -> float:
+    """How far the rope's direction (in the y-z plane) turns from capsule i to capsule j."""
+    d = np.diff(ends[i : j + 2, 1:], axis=0)
+    a = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    return float(abs(a[-1] - a[0]))
+
+
+def _wound_nodes(
+    sc: Scenario, wound_rad: float, free_end_m: float
+) -> tuple[np.ndarray, int, int, float]:
+    """The rope of the dynamic capstan case: (nodes (N + 1, 3), first and last node of the
+    helix, its wrap angle).
+
+    The drone side hangs straight down on the branch's +y side, the rope winds
+    counter-clockwise seen from +x (over the top) on a helix whose capsule middles sit 1 mm
+    outside the branch, and leaves it on the -y side (polar angle pi + 2 pi k) hanging
+    straight down to the weight. The capsules are whole: the last ones (about
+    ``free_end_m``) hang free, as many before them as make the angle nearest ``wound_rad``
+    lie on the helix, the rest is the drone side.
+
+    Raises:
+        ValueError: the tether is too short for that wrap and free end with a drone side.
+    """
+    t = sc.tether
+    lengths = segment_lengths_m(sc)
+    n = lengths.size
+    # the free end: whole capsules from the weight up, the nearest to free_end_m
+    tail = np.cumsum(lengths[::-1])
+    n_free = int(np.argmin(np.abs(tail - free_end_m))) + 1
+    k_exit = n - n_free  # the node where the rope leaves the branch
+    rc = sc.branch.radius_m + t.radius_m + 0.001
+    # chords from the exit backwards until the angle is nearest wound_rad
+    turned, k_entry, big_r = 0.0, k_exit, rc
+    for k in range(k_exit - 1, -1, -1):
+        r = math.hypot(rc, 0.5 * float(lengths[k:k_exit].max()))
+        a = float(np.sum(2.0 * np.arcsin(0.5 * lengths[k:k_exit] / r)))
+        if abs(a - wound_rad) > abs(turned - wound_rad) and turned > 0.0:
+            break
+        turned, k_entry, big_r = a, k, r
+    if k_entry < 1 or turned < 0.5 * wound_rad:
+        raise ValueError(
+            f"tether.length_m = {t.length_m!r}: too short to wind {wound_rad:.3f} rad with "
+            f"{free_end_m!r} m free and a drone side (expected a longer tether)"
+        )
+    chord = 2.0 * np.arcsin(0.5 * lengths[k_entry:k_exit] / big_r)
+    psi_exit = math.pi + 2.0 * math.pi * math.floor(turned / (2.0 * math.pi))
+    psi = psi_exit - turned  # the entry's polar angle (from +y towards +z)
+    pitch = 4.0 * t.radius_m + 0.002  # x advance per turn: the turns lie side by side
+    helix = [np.array([0.0, big_r * math.cos(psi), big_r * math.sin(psi)])]
+    for c in chord:
+        psi += c
+        x = pitch * (psi - psi_exit + turned) / (2.0 * math.pi)
+        helix.append(np.array([x, big_r * math.cos(psi), big_r * math.sin(psi)]))
+    entry, exit_ = helix[0], helix[-1]
+    # the drone side arrives along the entry's tangent (straight up on the +y side)
+    a0 = psi_exit - turned
+    back = np.array([0.0, math.sin(a0), -math.cos(a0)])
+    arc = np.concatenate([[0.0], np.cumsum(lengths)])
+    drone_side = [entry + back * (arc[k_entry] - arc[i]) for i in range(k_entry)]
+    weight_side = [
+        exit_ + np.array([0.0, 0.0, -(arc[i] - arc[k_exit])]) for i in range(k_exit + 1, n + 1)
+    ]
+    nodes = np.array(drone_side + helix + weight_side)
+    # helix chords are a little longer than l where x advances: renormalise every link
+    for i in range(1, n + 1):
+        d = nodes[i] - nodes[i - 1]
+        nodes[i] = nodes[i - 1] + d * (lengths[i - 1] / np.linalg.norm(d))
+    return nodes, k_entry, k_exit, turned
+
+
+def dynamic_capstan_study(
+    sc: Scenario,
+    *,
+    wound_rad: float = 3.0 * math.pi,
+    free_end_m: float = 0.3,
+    swing_mps: float = 1.0,
+    pull_start_n: float | None = None,
+    pull_end_n: float = 20.0,
+    ramp_s: float = 0.3,
+    hold_s: float = 0.2,
+    settle_s: float = 0.2,
+    onset_m: float = 0.005,
+    window_s: float = 0.02,
+) -> DynamicCapstanStudy:
+    """The capstan in motion: the rope wound ``wound_rad`` on the branch, the weight swinging
+    on a free end of ``free_end_m``, the drone side pulled up a ramp (§III-A, [28]).
+
+    The drone, upside down so that the rope leaves its tether point upwards, hangs from the
+    branch's +y side; the rope winds over the top (:func:`_wound_nodes`) and leaves the -y
+    side to the weight. An upward force on the drone sets the drone side's pull: it holds at
+    ``pull_start_n`` (default twice the weight side's hanging load, well inside the capstan)
+    for ``settle_s`` while the rope settles, then the weight's free end is given a rigid
+    swing about the exit node at ``swing_mps`` (towards -y: away from the branch; 0: at
+    rest) and the pull ramps to ``pull_end_n`` over ``ramp_s`` and holds for ``hold_s``.
+    Euler-Eytelwein holds the rope while T_drone / T_weight < exp(mu phi).
+
+    Slip onset: the capsule in the middle of the helix has slid ``onset_m`` round the branch
+    since the ramp began. The ratio at the onset is mean T_drone / mean T_weight over the
+    ``window_s`` before it (the tensions ring at a few ms), each read where the rope meets
+    and leaves the capsules pressed on the branch (MuJoCo's constraint forces,
+    :func:`rope_node_tensions`).
+
+    Args:
+        sc: the Scenario (its twin section sets the rope and the contacts; the case runs at
+            ``twin.timestep_s`` with the Newton solver, as the flip).
+        wound_rad: the wrap angle to lay (whole capsules: the nearest reached).
+        free_end_m: rope from the branch to the weight (whole capsules: the nearest).
+        swing_mps: the weight's sideways speed at the start of the ramp [m/s].
+        pull_start_n, pull_end_n: the drone side's pull before and at the end of the ramp [N].
+        ramp_s, hold_s, settle_s: the phases [s].
+        onset_m: slide round the branch that counts as slip [m].
+        window_s: the averaging window before the onset [s].
+
+    Returns:
+        The :class:`DynamicCapstanStudy`.
+
+    Raises:
+        ValueError: a wrap angle, free end, pull or phase that is not a positive number, or
+            a tether too short for the wrap.
+    """
+    import mujoco
+
+    from tetherperch.twin.sim import TwinSim
+
+    for name, value in (
+        ("wound_rad", wound_rad),
+        ("free_end_m", free_end_m),
+        ("pull_end_n", pull_end_n),
+        ("ramp_s", ramp_s),
+        ("onset_m", onset_m),
+        ("window_s", window_s),
+    ):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} = {value!r}: expected a finite number > 0")
+    g, t = sc.world.gravity_mps2, sc.tether
+    lengths = segment_lengths_m(sc)
+    n = lengths.size
+    nodes, k_entry, k_exit, turned = _wound_nodes(sc, wound_rad, free_end_m)
+    free_end = float(lengths[k_exit:].sum())
+    drone_pos = nodes[0] - np.array([0.0, 0.0, sc.drone.attach_offset_m])
+    sim = TwinSim(sc, build_model(sc, drone_free=True, drone_pos_m=tuple(drone_pos)))
+    q = sim.tm.free_qpos
+    sim.d.qpos[q : q + 3] = drone_pos
+    sim.d.qpos[q + 3 : q + 7] = _quat_x(math.pi)
+    pose_rope(sim.tm, sim.d, nodes, drone_quat=_quat_x(math.pi))
+    mujoco.mj_forward(sim.m, sim.d)
+    t_low = (t.weight_mass_kg + t.linear_density_kg_m * free_end) * g
+    rope_drone = t.linear_density_kg_m * float(lengths[:k_entry].sum()) * g
+    start = 2.0 * t_low if pull_start_n is None else pull_start_n
+
+    def lift(pull_n: float) -> float:  # the drone side's pull at the branch is pull_n
+        return sc.drone.mass_kg * g - (pull_n - rope_drone)
+
+    dt = sim.timestep_s
+    worst, finite = -np.inf, True
+    for i in range(round(settle_s / dt)):
+        sim.push_drone([0.0, 0.0, lift(start)])
+        if not sim.step():
+            finite = False
+            break
+        if i % 20 == 0:
+            worst = max(worst, sim.penetration_m())
+    # the swing: the free end turned rigidly about the exit node (towards -y for v > 0)
+    ends = sim.rope_ends()
+    pivot = ends[k_exit]
+    arm = max(float(np.linalg.norm(ends[-1] - pivot)), 1e-6)
+    omega = np.zeros((n, 3))
+    omega[k_exit:, 0] = -swing_mps / arm  # about -x: the weight below the pivot moves to -y
+    top_vel = np.cross(omega, ends[:-1] - pivot)
+    sim.d.qvel[:] = 0.0
+    set_rope_velocity(sim.tm, sim.d, omega, top_vel)
+    mujoco.mj_forward(sim.m, sim.d)
+    probe = int(sim.tm.segment_bodies[(k_entry + k_exit) // 2])
+
+    def angle() -> float:
+        p = sim.d.xpos[probe]
+        return math.atan2(p[2], p[1])
+
+    last, turned_probe = angle(), 0.0
+    steps = round((ramp_s + hold_s) / dt)
+    rows = np.full((steps, 6), np.nan)
+    for i in range(steps):
+        now = i * dt
+        pull = start + (pull_end_n - start) * min(1.0, now / ramp_s)
+        sim.push_drone([0.0, 0.0, lift(pull)])
+        if not finite or not sim.step():
+            finite = False
+            break
+        if i % 20 == 0:
+            worst = max(worst, sim.penetration_m())
+        a = angle()
+        turned_probe += (a - last + math.pi) % (2.0 * math.pi) - math.pi
+        last = a
+        tens = rope_node_tensions(sim)
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(sim.m, sim.d, mujoco.mjtObj.mjOBJ_BODY, sim.tm.weight_body, vel, 0)
+        # the capsules next to the wrap as laid stay off the branch until the rope has slid
+        # a capsule's length: their tensions are the wrap's two ends, the turn between their
+        # directions the wrap angle the tension turns through
+        row = [
+            now + dt,
+            abs(turned_probe) * sim.rc_m,
+            tens[k_entry - 1],
+            tens[k_exit + 1],
+            _turning_rad(sim.rope_ends(), k_entry - 1, k_exit),
+        ]
+        rows[i] = [*row, float(np.linalg.norm(vel[3:]))]
+    finite = finite and bool(np.all(np.isfinite(sim.d.qpos)))
+    ts, slid, t_d, t_w, phi, speed = rows.T
+    hit = np.flatnonzero(slid > onset_m)
+    k = int(hit[0]) if hit.size else -1
+    w = max(1, round(window_s / dt))
+
+    def window(end: int) -> tuple[float, float]:
+        lo = max(0, end - w)
+        sl = slice(lo, end + 1)
+        return float(np.nanmean(t_d[sl]) / np.nanmean(t_w[sl])), float(np.nanmean(phi[sl]))
+
+    held = [window(j) for j in range(w, (k if k >= 0 else steps) + 1, max(1, w // 4))]
+    held = [h for h in held if math.isfinite(h[0])]
+    best = max(held, default=(math.nan, math.nan))
+    on_ratio, on_phi = window(k) if k >= 0 else (math.nan, math.nan)
+    return DynamicCapstanStudy(
+        wound_rad=turned,
+        free_end_m=free_end,
+        swing_mps=swing_mps,
+        pull_end_n=pull_end_n,
+        mu=t.friction_coefficient,
+        onset_s=float(ts[k]) if k >= 0 else math.nan,
+        onset_ratio=on_ratio,
+        onset_phi_rad=on_phi,
+        max_ratio_held=best[0],
+        phi_at_max_rad=best[1],
+        max_penetration_m=worst,
+        finite=finite,
+        t_s=ts,
+        slid_m=slid,
+        t_drone_n=t_d,
+        t_weight_n=t_w,
+        phi_rad=phi,
+        weight_speed_mps=speed,
+    )
