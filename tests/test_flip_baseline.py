@@ -9,8 +9,9 @@ import pytest
 
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.flip.baseline import BaselineController, baseline_rolls, sweep_roll_rate
+from tetherperch.flip.controllers import make_controller
 from tetherperch.flip.dynamics import FlipParams
-from tetherperch.flip.evaluate import evaluate_controller, make_controller
+from tetherperch.flip.evaluate import evaluate_controller
 from tetherperch.physics.energy import electrical_power_w
 
 

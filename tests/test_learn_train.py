@@ -33,8 +33,12 @@ def test_train_writes_outputs_and_resumes(tiny: Scenario, tmp_path, write_audit)
     from tetherperch.learn.train import read_state, train
 
     out = tmp_path / "run"
+    from tetherperch.report.learn_figures import training_figures
+
     res = train(tiny, out, timesteps=800, seed=3, progress=False, tensorboard=True)
     assert res.timesteps == 800 and not res.interrupted
+    assert not list(out.glob("fig*"))  # figures are the caller's (tetherperch train's)
+    training_figures(tiny, res, out)
     write_audit.check(out)  # policies, checkpoint, figures: written whole, then renamed
     for name in (
         "best_policy.safetensors",
@@ -59,7 +63,7 @@ def test_train_writes_outputs_and_resumes(tiny: Scenario, tmp_path, write_audit)
     log = res.weights_log
     assert log[0][1:] == (1.0, 0.0) and log[-1][1:] == pytest.approx((0.2, 0.8))
     # resume: same folder, more steps; the history goes on where it stopped
-    res2 = train(tiny, out, timesteps=1200, resume=True, progress=False, figures=False)
+    res2 = train(tiny, out, timesteps=1200, resume=True, progress=False)
     assert res2.timesteps == 1200 and res2.seed == 3
     assert [h["timesteps"] for h in res2.history] == [400, 800, 1200]
     assert read_state(out)["num_timesteps"] == 1200
@@ -80,12 +84,11 @@ def test_ctrl_c_saves_a_checkpoint_that_resumes(tiny: Scenario, tmp_path) -> Non
         timesteps=1200,
         progress=False,
         tensorboard=False,
-        figures=False,
         on_eval=interrupt,
     )
     assert res.interrupted and res.timesteps == 400
     assert read_state(out)["num_timesteps"] == 400
-    res2 = train(tiny, out, resume=True, progress=False, tensorboard=False, figures=False)
+    res2 = train(tiny, out, resume=True, progress=False, tensorboard=False)
     assert res2.timesteps == 1200 and not res2.interrupted  # the run's own total
 
 

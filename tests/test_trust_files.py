@@ -250,7 +250,7 @@ def run_folder(tmp_path_factory) -> Path:
 
     out = tmp_path_factory.mktemp("trust") / "run"
     sc = load_scenario("paper", sets=TINY)
-    train(sc, out, timesteps=300, seed=1, progress=False, tensorboard=False, figures=False)
+    train(sc, out, timesteps=300, seed=1, progress=False, tensorboard=False)
     return out
 
 

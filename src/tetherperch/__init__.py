@@ -1,8 +1,9 @@
 """tetherperch: design, plan, learn and check tethered perching of drones on branches.
 
 After "Learning Tethered Perching for Aerial Robots" (Hauf et al.). Importing the package
-registers the gymnasium environment ``tetherperch/Flip-v0`` (gymnasium only; torch and
-stable-baselines3 load when a command needs them).
+registers the gymnasium environment ``tetherperch/Flip-v0`` and the flip controllers by name
+(``baseline``, ``policy``; gymnasium only: torch and stable-baselines3 load when a command
+needs them).
 """
 
 from __future__ import annotations
@@ -32,3 +33,4 @@ __all__ = ["ConfigError", "Scenario", "__version__", "load_scenario"]
 __version__ = "0.1.0"
 
 register_envs()
+import tetherperch.learn  # noqa: E402, F401  (registers the "policy" controller with flip)

@@ -41,7 +41,6 @@ from tetherperch.guards import require_hover
 
 __all__ = [
     "COLUMNS",
-    "PLAN_CONTROLLERS",
     "FlightPlan",
     "PlanSummary",
     "euler_zyx",
@@ -52,8 +51,6 @@ __all__ = [
     "to_enu",
     "to_ned",
 ]
-
-PLAN_CONTROLLERS: tuple[str, ...] = ("baseline", "policy")
 
 #: The table of a plan, in the order of the CSV columns; ``phase`` is the only text column.
 COLUMNS: tuple[str, ...] = (
@@ -191,14 +188,15 @@ def nominal_flip_scenario(sc: Scenario) -> Scenario:
 
 
 def flip_controller(name: str, sc: Scenario):
-    """The flip controller ``name`` of :data:`PLAN_CONTROLLERS` for ``sc``.
+    """The flip controller ``name`` (``flip.controllers.controller_names``) for ``sc``.
 
     Raises:
         UserError: unknown name, or no trained policy to load.
     """
-    if name not in PLAN_CONTROLLERS:
-        raise UserError(f"--controller {name!r}: expected one of {', '.join(PLAN_CONTROLLERS)}")
-    from tetherperch.flip.evaluate import make_controller
+    from tetherperch.flip.controllers import controller_names, make_controller
+
+    if name not in controller_names():
+        raise UserError(f"--controller {name!r}: expected one of {', '.join(controller_names())}")
 
     if name == "baseline":
         return make_controller(name, sc)

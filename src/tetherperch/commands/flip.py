@@ -175,7 +175,7 @@ def _controller(name: str, sc: Scenario):
             return PolicyController.load(path)
         except UserError as exc:
             raise UserError(str(exc).replace("--controller policy:PATH", "--controller")) from None
-    from tetherperch.flip.evaluate import make_controller
+    from tetherperch.flip.controllers import make_controller
 
     return make_controller(name, sc)
 

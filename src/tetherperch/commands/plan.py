@@ -40,9 +40,10 @@ from tetherperch.commands.simulate import (
 )
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
+from tetherperch.flip.controllers import controller_names
 from tetherperch.guards import numerics_checked_after, require_finite
 from tetherperch.io import atomic_path, write_text_atomic
-from tetherperch.mission import COLUMNS, PLAN_CONTROLLERS, FlightPlan, plan_flight, to_ned
+from tetherperch.mission import COLUMNS, FlightPlan, plan_flight, to_ned
 
 FILES = {
     "enu_csv": "plan_enu.csv",
@@ -58,7 +59,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--controller",
         default="baseline",
-        help=f"flip controller: {' or '.join(PLAN_CONTROLLERS)} (default: baseline)",
+        help=f"flip controller: {' or '.join(controller_names())} (default: baseline)",
     )
     add_swing_argument(p)
     p.add_argument(

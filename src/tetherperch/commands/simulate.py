@@ -122,7 +122,7 @@ def _check(args: argparse.Namespace, sc: Scenario):
     require_twin("simulate")
     require_hover(sc)  # the mission flies the drone and the kit (§V-C)
     from tetherperch.approach import plan_approach
-    from tetherperch.flip.evaluate import make_controller
+    from tetherperch.flip.controllers import make_controller
 
     name = args.controller
     if name != "baseline" and name != "policy" and not name.startswith("policy:"):

@@ -102,8 +102,10 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         seed=args.seed,
         resume=args.resume is not None,
         progress=not args.no_progress and not args.json,
-        figure_format=args.format,
     )
+    from tetherperch.report.learn_figures import training_figures
+
+    training_figures(sc, res, res.out, args.format)  # Fig. 4 and Fig. 6
     best = max(res.history, key=lambda r: r["score"]) if res.history else None
     info = {
         "out": str(res.out),

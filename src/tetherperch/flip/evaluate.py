@@ -10,7 +10,6 @@ end at a failure or at t_max.
 from __future__ import annotations
 
 import csv
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,40 +18,17 @@ import numpy as np
 
 from tetherperch.config import Scenario
 from tetherperch.flip.checks import FAILURE_CAUSES
+from tetherperch.flip.controllers import Controller, make_controller
 from tetherperch.flip.dynamics import FlipState
 from tetherperch.flip.env import FlipCore
 
 __all__ = [
-    "CONTROLLERS",
     "EpisodeBatch",
     "FlipEvaluation",
     "FlipTrajectory",
     "evaluate_controller",
-    "make_controller",
     "run_episodes",
 ]
-
-Controller = Callable[[np.ndarray], np.ndarray]
-
-# Controllers known by name; "policy" is the shipped SAC policy (imports torch).
-CONTROLLERS: tuple[str, ...] = ("baseline", "policy")
-
-
-def make_controller(name: str, sc: Scenario) -> Controller:
-    """The controller called ``name`` for ``sc`` (``policy:PATH`` loads a trained policy).
-
-    Raises:
-        ValueError: unknown name.
-    """
-    if name == "baseline":
-        from tetherperch.flip.baseline import BaselineController
-
-        return BaselineController.from_scenario(sc)
-    if name == "policy" or name.startswith("policy:"):
-        from tetherperch.learn.policy import PolicyController
-
-        return PolicyController.load(name.partition(":")[2] or None)
-    raise ValueError(f"controller {name!r}: expected one of {', '.join(CONTROLLERS)}")
 
 
 @dataclass(frozen=True)
@@ -293,7 +269,7 @@ def evaluate_controller(
 
     Args:
         sc: the Scenario.
-        controller: a controller, or a name of :data:`CONTROLLERS`.
+        controller: a controller, or a name ``flip.controllers.make_controller`` knows.
         episodes: batch size (>= 1).
         seed: seed of the first episode.
         record: episode to keep as a trajectory (None: none).

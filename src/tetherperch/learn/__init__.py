@@ -8,6 +8,21 @@
 - ``export``: the actor as ONNX.
 
 Everything but ``schedule`` imports torch / stable-baselines3: import the modules on demand.
+Importing the package registers the ``policy`` controller (``policy:PATH``) with
+``flip.controllers`` (torch loads when one is made).
 """
 
 from __future__ import annotations
+
+from tetherperch.config import Scenario
+from tetherperch.flip.controllers import Controller, register_controller
+
+
+def _policy(sc: Scenario, path: str | None) -> Controller:
+    """The shipped policy (``path`` None) or a trained one from a file or run folder."""
+    from tetherperch.learn.policy import PolicyController
+
+    return PolicyController.load(path or None)
+
+
+register_controller("policy", _policy)

@@ -3,8 +3,10 @@
 ``train(sc, out)`` runs SAC on the batched ``FlipSB3VecEnv`` (randomised per episode unless
 ``learn.randomize = 0``) with the curriculum of Fig. 4, evaluates every
 ``learn.eval_interval`` steps (keeping the best model), checkpoints every
-``learn.checkpoint_interval`` steps and on Ctrl-C, and writes TensorBoard logs, Fig. 4 and
-Fig. 6. ``train(sc, out, resume=True)`` continues the run in ``out`` where it stopped.
+``learn.checkpoint_interval`` steps and on Ctrl-C, and writes TensorBoard logs.
+``train(sc, out, resume=True)`` continues the run in ``out`` where it stopped. Fig. 4 and
+Fig. 6 of a run are the caller's (``report.learn_figures.training_figures``; ``tetherperch
+train`` draws them).
 
 Output folder::
 
@@ -14,7 +16,6 @@ Output folder::
                         (``learn.checkpoint``; no pickle anywhere)
     training.json       evaluation history, applied weights, baseline reference, timings
     tb/                 TensorBoard logs
-    fig4_reward_weights.png, fig6_reward_vs_baseline.png
 """
 
 from __future__ import annotations
@@ -262,9 +263,7 @@ def train(
     resume: bool = False,
     progress: bool = True,
     tensorboard: bool = True,
-    figures: bool = True,
     on_eval=None,
-    figure_format: str = "png",
 ) -> TrainResult:
     """Train (or, ``resume=True``, continue training) a flip policy into ``out``.
 
@@ -276,9 +275,7 @@ def train(
         resume: continue the checkpoint in ``out``.
         progress: show a progress bar.
         tensorboard: write TensorBoard logs to ``out/tb``.
-        figures: write Fig. 4 and Fig. 6 at the end.
         on_eval: called with each EvalRecord.
-        figure_format: the figures' file format: png, pdf or svg.
 
     Raises:
         UserError: bad timesteps, or (resume) no readable checkpoint in ``out``.
@@ -395,12 +392,4 @@ def train(
         out / "training.json",
         {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(result).items()},
     )
-    if figures and result.history:
-        from tetherperch.report.learn_figures import plot_relative_reward, plot_reward_weights
-
-        fmt = figure_format
-        plot_reward_weights(
-            RewardSchedule.from_scenario(sc), result, out / f"fig4_reward_weights.{fmt}"
-        )
-        plot_relative_reward(result, out / f"fig6_reward_vs_baseline.{fmt}")
     return result

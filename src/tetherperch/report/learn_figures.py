@@ -97,3 +97,19 @@ def plot_relative_reward(result, path: Path) -> Path:
     ax.legend(fontsize=8)
     save_figure(fig, path, dpi=120)
     return path
+
+
+def training_figures(sc, result, out: Path, fmt: str = "png") -> tuple[Path, ...]:
+    """Fig. 4 and Fig. 6 of a training run in ``out`` (``fmt``: png, pdf or svg); none when
+    the run has no evaluation yet. ``sc``: the run's Scenario (its reward schedule)."""
+    from tetherperch.learn.schedule import RewardSchedule
+
+    if not result.history:
+        return ()
+    out = Path(out)
+    return (
+        plot_reward_weights(
+            RewardSchedule.from_scenario(sc), result, out / f"fig4_reward_weights.{fmt}"
+        ),
+        plot_relative_reward(result, out / f"fig6_reward_vs_baseline.{fmt}"),
+    )

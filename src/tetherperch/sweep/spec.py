@@ -28,11 +28,11 @@ import numpy as np
 from tetherperch.approach.trajectory import SWINGS
 from tetherperch.config import ALIASES, MAX_CONFIG_BYTES, ConfigError, Scenario, load_scenario
 from tetherperch.errors import UserError
+from tetherperch.flip.controllers import controller_names
 from tetherperch.io import read_small_text
 
 __all__ = [
     "ALIASES",
-    "CONTROLLERS",
     "EnergyStage",
     "FlipStage",
     "Stages",
@@ -47,7 +47,6 @@ __all__ = [
 
 # ALIASES (tetherperch.config): keys a sweep may vary that are other names of Scenario
 # fields, name -> (field, factor on the value), e.g. branch.diameter_m.
-CONTROLLERS: tuple[str, ...] = ("baseline", "policy")
 MAX_EPISODES = 100_000
 MAX_TRIALS = 1_000_000
 #: Seeds a trial may use: numpy's legacy ``RandomState`` takes [0, 2^32 - 1], and every
@@ -302,7 +301,7 @@ def _stages(data: dict[str, Any], r: _Reader, controller: str) -> Stages:
         ctrls = t.get("controllers", [controller])
         if not isinstance(ctrls, list) or not ctrls:
             raise r.fail("stages.flip.controllers", ctrls, "a non-empty list of controllers")
-        ctrls = tuple(r.choice("stages.flip.controllers", c, CONTROLLERS) for c in ctrls)
+        ctrls = tuple(r.choice("stages.flip.controllers", c, controller_names()) for c in ctrls)
         if len(set(ctrls)) != len(ctrls):
             raise r.fail("stages.flip.controllers", list(ctrls), "distinct controllers")
         if controller not in ctrls:
@@ -380,7 +379,7 @@ def parse_spec(
     name = sw.get("name", r.path.stem)
     if not isinstance(name, str) or not name:
         raise r.fail("sweep.name", name, "a non-empty string")
-    controller = r.choice("sweep.controller", sw.get("controller", "baseline"), CONTROLLERS)
+    controller = r.choice("sweep.controller", sw.get("controller", "baseline"), controller_names())
     grid = tuple(
         (k, _grid_values(k, v, r, _field_kind(k, r, "grid")))
         for k, v in _flat(r.table(data, "grid")).items()

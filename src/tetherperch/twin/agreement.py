@@ -141,11 +141,12 @@ def flip_agreement(
 ) -> Agreement:
     """Fly ``seeds`` as twin missions and their flips again in the MDP (module docstring).
 
-    ``controller`` by name, as :func:`~tetherperch.flip.evaluate.make_controller` takes it.
+    ``controller`` by name, as :func:`~tetherperch.flip.controllers.make_controller` takes it.
     """
+    from tetherperch.flip.controllers import make_controller
     from tetherperch.flip.dynamics import FlipParams, make_state
     from tetherperch.flip.env import failure_names
-    from tetherperch.flip.evaluate import make_controller, run_episodes
+    from tetherperch.flip.evaluate import run_episodes
     from tetherperch.twin.mission import mission_batch
 
     rows, _ = mission_batch(

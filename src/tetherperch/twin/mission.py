@@ -476,8 +476,8 @@ def mission_seed(
 ) -> tuple[dict, MissionRun | None]:
     """One mission of a batch (run in a worker by :func:`~tetherperch.twin.batch.map_seeds`):
     its row, and the whole run (with its frames) when ``keep``. ``controller`` by name, as
-    :func:`~tetherperch.flip.evaluate.make_controller` takes it."""
-    from tetherperch.flip.evaluate import make_controller
+    :func:`~tetherperch.flip.controllers.make_controller` takes it."""
+    from tetherperch.flip.controllers import make_controller
 
     r = mission_run(
         sc, make_controller(controller, sc), swing=swing, seed=seed, perturb=perturb, frames=keep

@@ -118,7 +118,7 @@ def perch_run(
 
 
 def _one(sc: Scenario, controller: str, keep: bool, seed: int) -> dict:
-    from tetherperch.flip.evaluate import make_controller
+    from tetherperch.flip.controllers import make_controller
 
     run = perch_run(sc, make_controller(controller, sc), seed=seed)
     return {
