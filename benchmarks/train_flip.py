@@ -48,6 +48,7 @@ def main() -> None:
 
     from tetherperch.commands.flip import evaluate, ratios
     from tetherperch.config import load_scenario
+    from tetherperch.learn.targets import TARGETS
     from tetherperch.learn.train import train
 
     sc = load_scenario("paper", sets=args.sets)
@@ -68,17 +69,16 @@ def main() -> None:
     # the check: `flip --controller policy --randomize --episodes 10000`
     many = evaluate(sc, f"policy:{res.best_path}", args.strike_episodes, 0, True)
     many_strikes = next(iter(many.values())).failures["propeller_tether"]
-    targets = {
-        "return >= 1.18x baseline": nom["ratios"]["mean_return"] >= 1.18,
-        "success >= baseline (nominal)": nom["policy"]["success_rate"]
-        >= nom["baseline"]["success_rate"],
-        "success >= 99 % (randomised)": rnd["policy"]["success_rate"] >= 0.99,
-        "energy <= 0.9x baseline": nom["ratios"]["mean_energy_j"] <= 0.9,
-        "no propeller strike": nom["policy"]["failures"]["propeller_tether"]
-        + rnd["policy"]["failures"]["propeller_tether"]
-        == 0,
-        f"no propeller strike in {args.strike_episodes} randomised": many_strikes == 0,
-    }
+    targets = TARGETS.met(
+        return_ratio=nom["ratios"]["mean_return"],
+        nominal_success_rate=nom["policy"]["success_rate"],
+        baseline_nominal_success_rate=nom["baseline"]["success_rate"],
+        randomised_success_rate=rnd["policy"]["success_rate"],
+        energy_ratio=nom["ratios"]["mean_energy_j"],
+        propeller_strikes=nom["policy"]["failures"]["propeller_tether"]
+        + rnd["policy"]["failures"]["propeller_tether"],
+    )
+    targets[f"no propeller strike in {args.strike_episodes} randomised"] = many_strikes == 0
     report = {
         "machine": f"{platform.processor() or platform.machine()}, torch threads "
         f"{lc.torch_threads}",

@@ -19,6 +19,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from tetherperch.config import Scenario
 from tetherperch.learn.schedule import RewardSchedule
+from tetherperch.learn.targets import TARGETS
 
 __all__ = [
     "CheckpointCallback",
@@ -110,11 +111,12 @@ class EvalRecord:
 
 
 def shortfalls(ev: dict[str, Any], ref: dict[str, Any]) -> dict[str, float]:
-    """How far an evaluation is from each of issue 4's five targets: 0 where it is met, else
+    """How far an evaluation is from each of the five targets (``learn.targets``): 0 where met, else
     the relative gap, capped at 1 (so that 0 % success counts as far off as it can be)."""
+    t = TARGETS
     base_success = max(ref["success_rate"], 1e-9)
-    energy_goal = 0.9 * ref["energy_j"]
-    return_goal = 1.18 * ref["return"]
+    energy_goal = t.energy_ratio * ref["energy_j"]
+    return_goal = t.return_ratio * ref["return"]
     strikes = (
         ev["propeller_strikes"] + ev["rand_propeller_strikes"] + ev.get("strike_check_strikes", 0)
     )
@@ -124,9 +126,11 @@ def shortfalls(ev: dict[str, Any], ref: dict[str, Any]) -> dict[str, float]:
 
     return {
         "success": gap((ref["success_rate"] - ev["success_rate"]) / base_success),
-        "rand_success": gap((0.99 - ev["rand_success_rate"]) / 0.99),
+        "rand_success": gap(
+            (t.randomised_success_rate - ev["rand_success_rate"]) / t.randomised_success_rate
+        ),
         "energy": gap(ev["energy_j"] / energy_goal - 1.0),
-        "propeller": gap(strikes / 10.0),
+        "propeller": gap((strikes - t.propeller_strikes) / 10.0),
         "return": gap((return_goal - ev["return"]) / abs(return_goal)),
     }
 

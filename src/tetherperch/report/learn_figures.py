@@ -9,6 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from tetherperch.io import save_figure
+from tetherperch.learn.targets import TARGETS
 
 __all__ = ["plot_relative_reward", "plot_reward_weights"]
 
@@ -89,7 +90,8 @@ def plot_relative_reward(result, path: Path) -> Path:
     ax.plot(t, fin, "o-", color="C1", ms=3, label="final weights (scored)")
     ax.plot(t, now, "s--", color="C0", ms=3, label="weights at that time (trained on)")
     ax.axhline(1.0, color="k", lw=0.8, label="baseline")
-    ax.axhline(1.18, color="C3", lw=0.8, ls=":", label="paper: +18 %")
+    goal = TARGETS.return_ratio
+    ax.axhline(goal, color="C3", lw=0.8, ls=":", label=f"paper: +{goal - 1:.0%}")
     ax.set_xlabel("environment steps")
     ax.set_ylabel("mean return / baseline's")
     ax.set_title("Reward relative to the baseline during training (cf. paper Fig. 6)")

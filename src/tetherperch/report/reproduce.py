@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from tetherperch.learn.targets import TARGETS
 from tetherperch.physics.design import PAPER_CONTACT_ANGLE_RAD, PAPER_WRAP_TIME_S
 
 if TYPE_CHECKING:
@@ -38,7 +39,7 @@ ABOUT = 0.10
 #: The contact angle agrees to this many radians.
 ANGLE_TOL_RAD = 1e-3
 #: §V-B: "a performance improvement of about 18 % above the baseline" (issue 4's target).
-PAPER_REWARD_RATIO = 1.18
+PAPER_REWARD_RATIO = TARGETS.return_ratio
 #: §V-C: "Sixteen out of these twenty-one attempts resulted in successful perching".
 PAPER_PERCHED = (16, 21)
 #: The twin's perched share agrees with the paper's 16/21 within this many percentage points.

@@ -195,9 +195,7 @@ def _train(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
 
     steps = trial.stages.train.timesteps or None
     out = Path(trial.folder) / "train"
-    res = train(
-        sc, out, timesteps=steps, seed=trial.seed, progress=False, tensorboard=False
-    )
+    res = train(sc, out, timesteps=steps, seed=trial.seed, progress=False, tensorboard=False)
     best = max(res.history, key=lambda r: r["score"]) if res.history else None
     ref = res.reference.get("return") or math.nan
     return {
