@@ -223,7 +223,7 @@ def fly(sc: Scenario, seed: int, controller: str, swing: str, hang_sample_s: flo
     """One mission as twin/mission.py flies it (``mission_run``'s phases, in its order), with
     the flip's (and the hang's first ``hang_sample_s``) series recorded by the slip probe."""
     from tetherperch.flip.evaluate import make_controller
-    from tetherperch.physics.design import design_summary
+    from tetherperch.kit.design import design_summary
     from tetherperch.twin.approach_record import flip_start
     from tetherperch.twin.mission import flip_leg, prepare_mission
     from tetherperch.twin.phases import SlipProbe, fly_approach, fly_flip, fly_to_flip, hang

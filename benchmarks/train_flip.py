@@ -15,6 +15,12 @@ scored with the final reward weights. Reports:
 
 The reference in the same run is the baseline controller (its return, success, energy) and
 the 5-minute training budget of the issue.
+
+``--seeds 0-9`` trains each seed in turn (one at a time, so the wall times mean something)
+and ends with issue 19's table: per seed the wall time to a model meeting every target
+(confirmed), and the median. ``--ship NOTES.json`` (one seed) writes the run as the shipped
+policy: ``src/tetherperch/policies/flip_sac.{safetensors,json,md}`` and
+``flip_sac_training.json``, the card's notes from NOTES.json (a list of Markdown lines).
 """
 
 from __future__ import annotations
@@ -27,36 +33,29 @@ import time
 from pathlib import Path
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--timesteps", type=int, default=None, help="default: learn.timesteps")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--episodes", type=int, default=500)
-    ap.add_argument(
-        "--strike-episodes",
-        type=int,
-        default=10_000,
-        help="randomised episodes (seeds 0..N-1) counted for propeller strikes (issue 19)",
-    )
-    ap.add_argument("--out", default=None, help="training folder (default: a temp folder)")
-    ap.add_argument("--set", dest="sets", action="append", default=[], help="section.key=value")
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args()
+def _seeds(text: str) -> list[int]:
+    """``"3"``, ``"0-9"`` or ``"1,4,7"`` as a list of seeds."""
+    out: list[int] = []
+    for part in text.split(","):
+        lo, sep, hi = part.partition("-")
+        out += list(range(int(lo), int(hi) + 1)) if sep else [int(lo)]
+    return out
 
+
+def run_seed(sc, seed: int, out: Path, args) -> dict:
+    """Train ``seed`` into ``out``, evaluate the kept model; the report of one run."""
     import stable_baselines3
     import torch
 
     from tetherperch.commands.flip import evaluate, ratios
-    from tetherperch.config import load_scenario
     from tetherperch.learn.targets import TARGETS
     from tetherperch.learn.train import train
 
-    sc = load_scenario("paper", sets=args.sets)
-    out = Path(args.out or tempfile.mkdtemp(prefix="train_flip_"))
     t0 = time.perf_counter()
-    res = train(sc, out, timesteps=args.timesteps, seed=args.seed, progress=False)
+    res = train(sc, out, timesteps=args.timesteps, seed=seed, progress=False)
     wall = time.perf_counter() - t0
     first = next((h for h in res.history if h["score"] >= 0), None)
+    best = max(res.history, key=lambda h: h["score"]) if res.history else None
     lc = sc.learn
     updates = max(0, res.timesteps - lc.learning_starts) // lc.n_envs * lc.gradient_steps
     table = {}
@@ -79,7 +78,8 @@ def main() -> None:
         + rnd["policy"]["failures"]["propeller_tether"],
     )
     targets[f"no propeller strike in {args.strike_episodes} randomised"] = many_strikes == 0
-    report = {
+    return {
+        "seed": seed,
         "machine": f"{platform.processor() or platform.machine()}, torch threads "
         f"{lc.torch_threads}",
         "versions": {
@@ -87,6 +87,7 @@ def main() -> None:
             "stable_baselines3": stable_baselines3.__version__,
         },
         "timesteps": res.timesteps,
+        "best_timesteps": None if best is None else best["timesteps"],
         "wall_s": wall,
         "env_s": res.env_s,
         "update_s": res.update_s,
@@ -104,13 +105,15 @@ def main() -> None:
         "strikes_in_strike_episodes": many_strikes,
         "out": str(out),
     }
-    if args.json:
-        print(json.dumps(report, indent=1, default=str))
-        return
+
+
+def _print_run(report: dict, episodes: int) -> None:
+    first = report["first_eval_meeting_targets"]
     print(
-        f"trained {res.timesteps} steps in {wall:.1f} s: env {res.env_s:.1f} s, updates "
-        f"{res.update_s:.1f} s ({report['updates_per_s']:.0f} updates/s), evaluation "
-        f"{res.eval_s:.1f} s, other {report['other_s']:.1f} s"
+        f"seed {report['seed']}: trained {report['timesteps']} steps in {report['wall_s']:.1f} "
+        f"s: env {report['env_s']:.1f} s, updates {report['update_s']:.1f} s "
+        f"({report['updates_per_s']:.0f} updates/s), evaluation {report['eval_s']:.1f} s, "
+        f"other {report['other_s']:.1f} s"
     )
     if first is None:
         print("no evaluation during training met every target")
@@ -119,8 +122,8 @@ def main() -> None:
             f"targets first met at {first['timesteps']} steps, {first['wall_s']:.1f} s "
             f"({first['wall_s'] / 300:.2f} of the 5-minute budget)"
         )
-    for where, t in table.items():
-        print(f"\n{where}, {args.episodes} episodes (seeds 0..{args.episodes - 1})")
+    for where, t in report["table"].items():
+        print(f"\n{where}, {episodes} episodes (seeds 0..{episodes - 1})")
         print(f"{'':24s}{'baseline':>12s}{'policy':>12s}{'ratio':>8s}")
         for k in ("success_rate", "mean_return", "mean_time_to_disarm_s", "mean_energy_j"):
             print(f"{k:24s}{t['baseline'][k]:12.3f}{t['policy'][k]:12.3f}{t['ratios'][k]:8.3f}")
@@ -129,8 +132,124 @@ def main() -> None:
             f"{t['policy']['failures']['propeller_tether']:12d}"
         )
     print()
-    for k, ok in targets.items():
+    for k, ok in report["targets_met"].items():
         print(f"{'met ' if ok else 'MISSED'}  {k}")
+
+
+def seeds_table(reports: list[dict]) -> dict:
+    """Issue 19's table: per seed the wall time to a model meeting every target, the median
+    over the seeds (a seed that never gets there counts as infinitely slow), and how many
+    got there within 60 s and 120 s."""
+    import statistics
+
+    times = [r["time_to_targets_s"] for r in reports]
+    met = [t for t in times if t is not None]
+    ranked = sorted(t if t is not None else float("inf") for t in times)
+    return {
+        "seeds": [r["seed"] for r in reports],
+        "time_to_targets_s": times,
+        "all_targets_met_by_the_kept_model": [all(r["targets_met"].values()) for r in reports],
+        "median_time_to_targets_s": statistics.median(ranked) if ranked else None,
+        "within_60_s": sum(t <= 60.0 for t in met),
+        "within_120_s": sum(t <= 120.0 for t in met),
+    }
+
+
+def ship(report: dict, notes: list[str]) -> None:
+    """Write ``report``'s run as the shipped policy, its card and its training history."""
+    import shutil
+
+    import gymnasium
+    import numpy
+
+    import tetherperch
+    from tetherperch.io import write_text_atomic
+    from tetherperch.learn.card import model_card
+
+    src = Path(report["out"])
+    dst = Path(tetherperch.__file__).parent / "policies"
+    first = report["first_eval_meeting_targets"]
+    info = {
+        "command": f"tetherperch train --seed {report['seed']} --out tetherperch-out/train",
+        **{k: report[k] for k in ("seed", "timesteps", "best_timesteps", "wall_s", "env_s")},
+        **{k: report[k] for k in ("update_s", "eval_s", "time_to_targets_s")},
+        "targets_first_met_timesteps": None if first is None else first["timesteps"],
+        "machine": report["machine_words"],
+        "versions": {
+            "tetherperch": tetherperch.__version__,
+            **report["versions"],
+            "gymnasium": gymnasium.__version__,
+            "numpy": numpy.__version__,
+        },
+        **{k: report[k] for k in ("table", "targets_met", "strike_episodes")},
+        "strikes_in_strike_episodes": report["strikes_in_strike_episodes"],
+        "notes": notes,
+    }
+    shutil.copyfile(src / "best_policy.safetensors", dst / "flip_sac.safetensors")
+    shutil.copyfile(src / "training.json", dst / "flip_sac_training.json")
+    write_text_atomic(dst / "flip_sac.json", json.dumps(info, indent=2) + "\n")
+    model_card(info, dst / "flip_sac.md")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--timesteps", type=int, default=None, help="default: learn.timesteps")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", default=None, help="several seeds, one after the other: 0-9")
+    ap.add_argument("--episodes", type=int, default=500)
+    ap.add_argument(
+        "--strike-episodes",
+        type=int,
+        default=10_000,
+        help="randomised episodes (seeds 0..N-1) counted for propeller strikes (issue 19)",
+    )
+    ap.add_argument("--out", default=None, help="training folder (default: a temp folder)")
+    ap.add_argument("--set", dest="sets", action="append", default=[], help="section.key=value")
+    ap.add_argument("--ship", metavar="NOTES.json", help="write the run as the shipped policy")
+    ap.add_argument(
+        "--machine",
+        default="this project's 2-core CPU machine, alone on it (one torch thread)",
+        help="the card's words for where it ran (--ship)",
+    )
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+
+    from tetherperch.config import load_scenario
+
+    sc = load_scenario("paper", sets=args.sets)
+    seeds = _seeds(args.seeds) if args.seeds else [args.seed]
+    if args.ship and len(seeds) != 1:
+        ap.error("--ship ships one run: give --seed, not --seeds")
+    notes = json.loads(Path(args.ship).read_text()) if args.ship else None
+    base = Path(args.out or tempfile.mkdtemp(prefix="train_flip_"))
+    reports = []
+    for seed in seeds:
+        out = base / f"seed{seed}" if len(seeds) > 1 else base
+        reports.append(run_seed(sc, seed, out, args))
+        if not args.json:
+            _print_run(reports[-1], args.episodes)
+    if args.ship:
+        ship({**reports[0], "machine_words": args.machine}, notes)
+    if len(reports) == 1:
+        if args.json:
+            print(json.dumps(reports[0], indent=1, default=str))
+        return
+    table = seeds_table(reports)
+    if args.json:
+        print(json.dumps({"runs": reports, "table": table}, indent=1, default=str))
+        return
+    print(f"\n{'seed':>5}{'to targets [s]':>16}{'kept meets all':>16}")
+    for seed, t, ok in zip(
+        table["seeds"],
+        table["time_to_targets_s"],
+        table["all_targets_met_by_the_kept_model"],
+        strict=True,
+    ):
+        print(f"{seed:>5}{'never' if t is None else f'{t:.0f}':>16}{ok!s:>16}")
+    print(
+        f"median {table['median_time_to_targets_s']:.0f} s; within 60 s: "
+        f"{table['within_60_s']}, within 120 s: {table['within_120_s']} of {len(reports)}"
+    )
 
 
 if __name__ == "__main__":

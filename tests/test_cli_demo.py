@@ -43,7 +43,7 @@ def test_demo_writes_every_stage(cli, tmp_path, write_audit) -> None:
     # §III-C's claims are checked at the paper's own 8 % (docs/assumptions.md), the energy
     # stage flies the kit's 13.3 %: the report's break-even is energy's at 0.08
     from tetherperch.config import load_scenario
-    from tetherperch.physics.energy import energy_budget
+    from tetherperch.kit.energy import energy_budget
 
     paper = energy_budget(load_scenario(), 0.08)
     assert claims["break_even"]["values"]["break_even_perch_share"] == pytest.approx(

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from tetherperch.config import ConfigError
+from tetherperch.kit.design import DesignSummary, design_summary
 from tetherperch.physics import wrapping
-from tetherperch.physics.design import DesignSummary, design_summary
 from tetherperch.physics.tether import reachable_region
 from tetherperch.report.design_figures import (
     plot_fig3_geometry,

@@ -9,16 +9,16 @@ import pytest
 
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
-from tetherperch.physics.energy import (
+from tetherperch.kit.energy import (
     break_even_perch_share,
     electrical_power_w,
     energy_budget,
     flight_time_s,
     hover_power_w,
-    ideal_induced_power_w,
     operating_time_s,
     usable_energy_j,
 )
+from tetherperch.physics.energy import ideal_induced_power_w
 
 
 def test_momentum_theory_closed_form() -> None:

@@ -10,8 +10,9 @@ import pytest
 
 from tetherperch.commands.design import produce
 from tetherperch.config import load_scenario
+from tetherperch.kit.design import design_summary
 from tetherperch.physics import tether
-from tetherperch.physics.design import PAPER_WRAP_TIME_S, design_summary
+from tetherperch.physics.design import PAPER_WRAP_TIME_S
 from tetherperch.report import design_figures
 from tetherperch.report.design_figures import kit_wrap_time
 

@@ -12,7 +12,7 @@ from tetherperch.flip.baseline import BaselineController, baseline_rolls, sweep_
 from tetherperch.flip.controllers import make_controller
 from tetherperch.flip.dynamics import FlipParams
 from tetherperch.flip.evaluate import evaluate_controller
-from tetherperch.physics.energy import electrical_power_w
+from tetherperch.kit.energy import electrical_power_w
 
 
 @pytest.fixture(scope="module")

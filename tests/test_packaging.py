@@ -32,10 +32,10 @@ def test_license_file_is_the_mit_license_pyproject_declares():
     assert 'THE SOFTWARE IS PROVIDED "AS IS", WITHOUT WARRANTY OF ANY KIND' in text
 
 
-def test_project_urls_are_declared():
-    urls = PROJECT["urls"]
-    assert set(urls) == {"Homepage", "Documentation", "Repository", "Issues"}
-    assert all(u.startswith("https://") for u in urls.values())
+def test_no_made_up_project_urls():
+    """No public home exists yet: no URL at all rather than one that sends users nowhere."""
+    urls = PROJECT.get("urls", {})
+    assert not any("example." in u for u in urls.values())
 
 
 def test_version_option_prints_the_installed_version():
@@ -89,12 +89,12 @@ def test_wheel_carries_py_typed_license_and_data(wheel):
         assert f"tetherperch/{data}" in names, data
 
 
-def test_wheel_metadata_names_the_license_and_urls(wheel):
+def test_wheel_metadata_names_the_license_and_the_urls_declared(wheel):
     info = f"tetherperch-{PROJECT['version']}.dist-info"
     meta = email.parser.Parser().parsestr(wheel.read(f"{info}/METADATA").decode())
     assert meta["License-Expression"] == "MIT"
-    urls = dict(u.split(", ", 1) for u in meta.get_all("Project-URL"))
-    assert urls == PROJECT["urls"]
+    urls = dict(u.split(", ", 1) for u in meta.get_all("Project-URL") or [])
+    assert urls == PROJECT.get("urls", {})
     entry = wheel.read(f"{info}/entry_points.txt").decode()
     assert "tetherperch = tetherperch.cli:main" in entry
 

@@ -10,7 +10,7 @@ import pytest
 
 from conftest import run_cli_in_process as run_cli
 from tetherperch.commands.reproduce import TRAINING_JSON, check, training_figures
-from tetherperch.physics.design import design_summary
+from tetherperch.kit.design import design_summary
 from tetherperch.report.reproduce import (
     AGREES,
     DIFFERS,

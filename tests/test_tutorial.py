@@ -68,8 +68,8 @@ def test_tutorial_runs_and_prints_what_it_shows():
     # the page's four steps left their results: a Scenario, a design, a budget, a flip
     from tetherperch import Scenario
     from tetherperch.flip.evaluate import FlipEvaluation
-    from tetherperch.physics.design import DesignSummary
-    from tetherperch.physics.energy import EnergyBudget
+    from tetherperch.kit.design import DesignSummary
+    from tetherperch.kit.energy import EnergyBudget
 
     assert isinstance(ns["sc"], Scenario) and ns["sc"].tether.length_m == 2.0
     assert isinstance(ns["kit"], DesignSummary) and ns["kit"].length_ok

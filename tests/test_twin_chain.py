@@ -14,7 +14,7 @@ import pytest
 
 from tetherperch.flip.dynamics import FlipParams, initial_state, make_state, rest_position
 from tetherperch.flip.env import FlipCore
-from tetherperch.physics.design import design_summary
+from tetherperch.kit.design import design_summary
 from tetherperch.twin.agreement import flip_agreement, mdp_class, twin_class
 from tetherperch.twin.approach_record import _leave_and_slack, approach_record
 

@@ -51,7 +51,7 @@ def test_three_wraps_within_3_percent_on_the_paper_rope(sc):
 def test_the_design_swing_speed_wraps_too(sc):
     """At the design's own contact speed (``approach.wrap_margin`` x the least taut-wrap
     speed) the rope's losses on the branch do not stall the wrap."""
-    from tetherperch.physics.design import design_summary
+    from tetherperch.kit.design import design_summary
 
     des = design_summary(sc)
     factor = des.contact_speed_used_mps / des.taut_contact_speed_mps

@@ -75,7 +75,7 @@ def test_segment_lengths_are_a_tapered_series_summing_to_the_tether():
 
 
 def test_spare_wrap_is_what_may_slide_before_the_capstan_fails():
-    from tetherperch.physics.design import design_summary
+    from tetherperch.kit.design import design_summary
 
     need = design_summary(SC).wraps_to_hold
     assert rope.spare_wrap_m(SC, need) == pytest.approx(0.0, abs=1e-12)

@@ -33,7 +33,7 @@ from tetherperch.approach.swing import pendulum_frequency_rad_s
 from tetherperch.approach.windup import WindupPlan, plan_windup
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.flip.dynamics import start_free_length_m
-from tetherperch.physics.design import design_summary
+from tetherperch.kit.design import design_summary
 
 __all__ = [
     "SWINGS",

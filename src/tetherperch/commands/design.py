@@ -22,7 +22,8 @@ from tetherperch.commands._output import (
 )
 from tetherperch.config import Scenario, load_scenario
 from tetherperch.guards import numerics_checked_after, require_finite
-from tetherperch.physics.design import PAPER_WRAP_TIME_S, DesignSummary, design_summary
+from tetherperch.kit.design import DesignSummary, design_summary
+from tetherperch.physics.design import PAPER_WRAP_TIME_S
 
 FIG_REGION = "design_reachable_region.png"
 FIG_WRAP_TIME = "design_wrap_time_fig5.png"

@@ -16,7 +16,7 @@ from tetherperch.commands._output import (
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
 from tetherperch.guards import numerics_checked_after, require_finite
-from tetherperch.physics.energy import EnergyBudget, energy_budget
+from tetherperch.kit.energy import EnergyBudget, energy_budget
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

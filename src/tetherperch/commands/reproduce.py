@@ -31,7 +31,7 @@ from tetherperch.commands._output import (
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
 from tetherperch.io import write_text_atomic
-from tetherperch.physics.energy import energy_budget
+from tetherperch.kit.energy import energy_budget
 from tetherperch.report.reproduce import (
     Commands,
     FigureEntry,

@@ -37,14 +37,13 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from tetherperch.config import Scenario, load_scenario
 from tetherperch.errors import UserError
-from tetherperch.flip import ENV_ID, register_envs, rewards
+from tetherperch.flip import ENV_ID, register_envs, rewards, rules
 from tetherperch.flip.baseline import baseline_rolls
 from tetherperch.flip.checks import FAILURE_CAUSES, check_failures
 from tetherperch.flip.dynamics import (
     FlipParams,
     FlipState,
     initial_state,
-    inverted_and_slow,
     rest_position,
     step,
 )
@@ -59,7 +58,7 @@ from tetherperch.flip.rng import (
     counter_uniforms,
     episode_hash,
 )
-from tetherperch.physics.energy import electrical_power_w
+from tetherperch.kit.energy import electrical_power_w
 
 __all__ = [
     "CRITIC_BOUND",
@@ -98,7 +97,6 @@ CRITIC_NAMES = (
     "attitude_lag_s",  # / learn.attitude_lag_max_s
 )
 CRITIC_BOUND = 1.0e3  # observation-space bound only
-_MAX_SPEED_MPS = 20.0  # observation bound only; the swing stays far below it
 RENDER_MODES = ("human", "rgb_array")
 
 
@@ -149,12 +147,7 @@ class FlipCore:
         self.failure = np.zeros(n_envs, dtype=np.int8)
         self.target = np.zeros((n_envs, 2))
         self.state: FlipState = initial_state(p, np.zeros((n_envs, 4)))
-        lim = scenario.tether.length_m + scenario.drone.diagonal_m
-        self.obs_low = np.array(
-            [-lim, -lim, -0.5 * math.pi, -_MAX_SPEED_MPS, -_MAX_SPEED_MPS], dtype=np.float32
-        )
-        self.obs_high = -self.obs_low
-        self.obs_high[2] = 1.5 * math.pi
+        self.obs_low, self.obs_high = rules.observation_bounds(scenario)
 
     # -- episodes
 
@@ -196,8 +189,8 @@ class FlipCore:
         self.state = _merge(self.state, idx, fresh)
         self.steps[idx] = 0
         self.target[idx] = rest_position(self.params, fresh.rope_budget_m)
-        self.d_target[idx] = _norm(fresh.pos_m - self.target[idx])
-        self.d_branch[idx] = _norm(fresh.pos_m)
+        self.d_target[idx] = rules.distance_m(fresh.pos_m, self.target[idx])
+        self.d_branch[idx] = rules.distance_m(fresh.pos_m, 0.0)
         for arr in (self.r2_last, self.energy_j, self.peak_tension_n):
             arr[idx] = 0.0
         self.r2_near[idx] = False
@@ -213,8 +206,8 @@ class FlipCore:
             raise ValueError(f"place: {state.n} states for {self.n} envs")
         self.state = state
         self.target = rest_position(self.params, state.rope_budget_m)
-        self.d_target = _norm(state.pos_m - self.target)
-        self.d_branch = _norm(state.pos_m)
+        self.d_target = rules.distance_m(state.pos_m, self.target)
+        self.d_branch = rules.distance_m(state.pos_m, 0.0)
         return self.observe()
 
     def _redraw(self, idx: np.ndarray, u: np.ndarray) -> None:
@@ -262,8 +255,7 @@ class FlipCore:
         if self.randomize:
             pos = np.where(self.dropped[sel, None], self._held_pos[sel], pos)
             self._held_pos[sel] = pos
-        obs = np.column_stack([pos, s.roll_rad[sel], s.vel_mps[sel]]).astype(np.float32)
-        return np.minimum(np.maximum(obs, self.obs_low), self.obs_high)
+        return rules.observation(pos, s.roll_rad[sel], s.vel_mps[sel], self.obs_low, self.obs_high)
 
     def critic_state(self) -> np.ndarray:
         """The state the critic sees besides the observation (N, len(CRITIC_NAMES)) float32.
@@ -315,7 +307,7 @@ class FlipCore:
         if not np.all(np.isfinite(a)):
             raise ValueError("action: expected finite numbers in [-1, 1]")
         prev = self.state
-        s = step(self._step_params, prev, np.clip(a, -1.0, 1.0) * p.max_roll_step_rad)
+        s = step(self._step_params, prev, rules.roll_step_rad(p, a))
         self.steps += 1
         if self.randomize:
             self._dropouts()
@@ -326,15 +318,10 @@ class FlipCore:
         code = check_failures(p, s)
         code = np.where(s.disarmed & (code != 1), 0, code).astype(np.int8)
         self.peak_tension_n = np.maximum(self.peak_tension_n, s.tension_n)
-        d_target = _norm(s.pos_m - self.target)
-        d_branch = _norm(s.pos_m)
-        speed = _norm(s.vel_mps)
-        arrive = (
-            ~s.disarmed
-            & (code == 0)
-            & (d_target < p.success_position_tolerance_m)
-            & inverted_and_slow(p, s.roll_rad, speed)
-        )
+        d_target = rules.distance_m(s.pos_m, self.target)
+        d_branch = rules.distance_m(s.pos_m, 0.0)
+        speed = rules.distance_m(s.vel_mps, 0.0)
+        arrive = ~s.disarmed & (code == 0) & rules.arrived(p, d_target, s.roll_rad, speed)
         if arrive.any():
             s = _disarm(s, arrive)
             self.disarm_time_s[arrive] = s.time_s[arrive]
@@ -373,11 +360,6 @@ class FlipCore:
             truncated,
             info,
         )
-
-
-def _norm(v: np.ndarray) -> np.ndarray:
-    """Lengths of the rows of (N, 2)."""
-    return np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])  # np.hypot is 5x slower
 
 
 def _merge(state: FlipState, idx: np.ndarray, fresh: FlipState) -> FlipState:

@@ -9,7 +9,7 @@ from matplotlib.figure import Figure
 
 from tetherperch.config import Scenario
 from tetherperch.io import save_figure
-from tetherperch.physics.energy import energy_budget, flight_time_s, operating_time_s
+from tetherperch.kit.energy import energy_budget, flight_time_s, operating_time_s
 
 
 def plot_operating_time(sc: Scenario, path: Path, added_mass_fraction: float | None = None) -> Path:

@@ -20,8 +20,8 @@ from tetherperch.physics.design import PAPER_CONTACT_ANGLE_RAD, PAPER_WRAP_TIME_
 
 if TYPE_CHECKING:
     from tetherperch.flip.evaluate import FlipEvaluation
-    from tetherperch.physics.design import DesignSummary
-    from tetherperch.physics.energy import EnergyBudget
+    from tetherperch.kit.design import DesignSummary
+    from tetherperch.kit.energy import EnergyBudget
 
 __all__ = [
     "ABOUT",

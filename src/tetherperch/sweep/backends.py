@@ -43,7 +43,7 @@ _PRELOAD = [
     "numpy",
     "scipy.integrate",
     "tetherperch.sweep.trials",
-    "tetherperch.physics.design",
+    "tetherperch.kit.design",
     "tetherperch.flip.evaluate",
     "tetherperch.approach",
 ]

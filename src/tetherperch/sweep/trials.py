@@ -82,13 +82,13 @@ class Trial:
 
 
 def _design_fields() -> list[str]:
-    from tetherperch.physics.design import DesignSummary
+    from tetherperch.kit.design import DesignSummary
 
     return [f.name for f in fields(DesignSummary)]
 
 
 def _energy_fields() -> list[str]:
-    from tetherperch.physics.energy import EnergyBudget
+    from tetherperch.kit.energy import EnergyBudget
 
     return [f.name for f in fields(EnergyBudget)] + ["approach_j", "approach_s"]
 
@@ -149,7 +149,7 @@ def _check(sc: Scenario, trial: Trial) -> None:
 
 
 def _design(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
-    from tetherperch.physics.design import design_summary
+    from tetherperch.kit.design import design_summary
 
     d = design_summary(sc)
     row = {f"design_{k}": v for k, v in asdict(d).items()}
@@ -165,7 +165,7 @@ def approach_energy(sc: Scenario) -> tuple[float, float]:
     design has no contact point.
     """
     from tetherperch.approach import plan_approach
-    from tetherperch.physics.energy import electrical_power_w
+    from tetherperch.kit.energy import electrical_power_w
 
     try:
         plan = plan_approach(sc)
@@ -178,7 +178,7 @@ def approach_energy(sc: Scenario) -> tuple[float, float]:
 
 
 def _energy(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
-    from tetherperch.physics.energy import energy_budget
+    from tetherperch.kit.energy import energy_budget
 
     kit = trial.stages.energy.added_mass == "kit"
     b = energy_budget(sc, sc.tether.kit_mass_kg / sc.drone.mass_kg if kit else None)

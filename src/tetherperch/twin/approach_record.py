@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tetherperch.config import Scenario
-from tetherperch.physics.design import design_summary
-from tetherperch.physics.energy import electrical_power_w
+from tetherperch.kit.design import design_summary
+from tetherperch.kit.energy import electrical_power_w
 from tetherperch.twin import rope
 from tetherperch.twin.batch import map_seeds
 from tetherperch.twin.outcome import Outcome

@@ -34,7 +34,7 @@ import numpy as np
 from tetherperch.approach import ApproachPlan, plan_approach
 from tetherperch.approach.windup import plan_windup, scaled_windup
 from tetherperch.config import Scenario
-from tetherperch.physics.design import design_summary
+from tetherperch.kit.design import design_summary
 from tetherperch.twin.approach_record import FlipStart, flip_start
 from tetherperch.twin.batch import map_seeds
 from tetherperch.twin.control import control_params

@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tetherperch.config import Scenario
+from tetherperch.flip import rules
 from tetherperch.flip.dynamics import (
-    inverted_and_slow,
     make_state,
     next_setpoint,
     rest_position,
@@ -370,8 +370,9 @@ def _observation(f: Flight, core, roll: float) -> np.ndarray:
     the roll, the velocity; clipped to the MDP's bounds."""
     pos, vel, _, _ = f.sim.drone()
     rel = np.asarray(pos[1:]) + f.sc.flip.position_noise_std_m * f.rng.standard_normal(2)
-    obs = np.array([[rel[0], rel[1], roll, vel[1], vel[2]]])
-    return np.clip(obs, core.obs_low, core.obs_high).astype(np.float32)
+    return rules.observation(
+        rel[None], [roll], np.asarray(vel[1:])[None], core.obs_low, core.obs_high
+    )
 
 
 def rest_target(f: Flight, core) -> np.ndarray:
@@ -386,10 +387,9 @@ def rest_target(f: Flight, core) -> np.ndarray:
 def _arrived(f: Flight, core, target: np.ndarray, roll: float) -> bool:
     """The MDP's disarm test (§III-B): near its rest point, roll near pi, slow."""
     pos, vel, _, _ = f.sim.drone()
-    tol = f.sc.flip.success_position_tolerance_m
-    near = math.hypot(pos[1] - target[0], pos[2] - target[1]) < tol
-    speed = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
-    return near and bool(inverted_and_slow(core.params, roll, speed))
+    d = rules.distance_m(np.asarray(pos[1:])[None], target)
+    speed = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)  # the twin's whole speed
+    return bool(rules.arrived(core.params, d, roll, speed)[0])
 
 
 def fly_flip(
@@ -413,7 +413,7 @@ def fly_flip(
             that; at least ``twin.slip_tolerance_m``).
     """
     from tetherperch.flip.env import FlipCore
-    from tetherperch.physics.energy import electrical_power_w
+    from tetherperch.kit.energy import electrical_power_w
 
     sim, fl = f.sim, f.sc.flip
     f.set_timestep(f.sc.twin.timestep_s)
@@ -439,7 +439,7 @@ def fly_flip(
             setpoint, thrust = float(schedule.roll_setpoint_rad[k]), float(schedule.thrust_n[k])
         else:
             action = np.asarray(command(_observation(f, core, roll.now))).reshape(-1)[0]
-            step = float(np.clip(action, -1.0, 1.0)) * fl.max_roll_step_rad
+            step = float(rules.roll_step_rad(core.params, action))
             setpoint = float(next_setpoint(np.float64(setpoint), np.float64(step)))
         f.rec.sample(sim, Phase.FLIP, None, thrust, setpoint)
         goal = roll_rot(setpoint)

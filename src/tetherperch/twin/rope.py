@@ -167,7 +167,7 @@ def spare_wrap_m(sc: Scenario, wound: float) -> float:
     """Rope that may slide off the branch before fewer turns stay wound than the capstan
     needs to hold the drone (``design_summary().wraps_to_hold``, Euler-Eytelwein) [m]; <= 0
     when the wrap is already too short."""
-    from tetherperch.physics.design import design_summary
+    from tetherperch.kit.design import design_summary
 
     need = design_summary(sc).wraps_to_hold
     rc = sc.branch.radius_m + sc.tether.radius_m

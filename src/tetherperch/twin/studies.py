@@ -3,7 +3,7 @@
 Two small cases, shared by the tests and the convergence table:
 
 - :func:`wrap_study`: the drone held still at the first-contact point of the design
-  (:func:`~tetherperch.physics.design.design_summary`), the rope straight and tangent to the
+  (:func:`~tetherperch.kit.design.design_summary`), the rope straight and tangent to the
   branch, the weight's part swinging at a margin above the least taut-wrap speed: the times
   at which the weight completes each wrap against the ODE of
   :mod:`tetherperch.physics.wrapping` (Fig. 5).
