@@ -58,6 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from tetherperch.config import ConfigError, Scenario, load_scenario
+from tetherperch.twin.studies import rope_node_tensions
 
 #: The study's seeds (paper preset, figure-of-eight, baseline, mujoco 4.0.1): the 10 that slip
 #: in the twin where the MDP perches, and the 10 perched ones with the fewest turns wound of
@@ -89,30 +90,6 @@ COLUMNS = (
 
 
 # ---------------------------------------------------------------------------- the measures
-
-
-def node_tensions(sim) -> np.ndarray:
-    """(N + 1,) tension at each node [N]: 0 the tether point, i the top of capsule i, N the
-    weight's centre; > 0 pulls. Ball joints: the force the parent exerts on the child's
-    subtree (``cfrc_int``); junctions: the connect force (``efc_force``); both on the
-    capsule's axis (its local +z points to its top)."""
-    import mujoco
-
-    m, d, tm = sim.m, sim.d, sim.tm
-    mujoco.mj_rnePostConstraint(m, d)
-    bodies = np.append(tm.segment_bodies, tm.weight_body)
-    axes = d.xmat[bodies].reshape(-1, 3, 3)[:, :, 2]  # each capsule's +z, world
-    axes[-1] = axes[-2]  # the weight: the last capsule's axis
-    force = d.cfrc_int[bodies, 3:].copy()
-    if m.neq:
-        eq_rows = np.flatnonzero(d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-        for k in range(m.neq):
-            rows = eq_rows[d.efc_id[eq_rows] == k]
-            if rows.size != 3:
-                continue
-            child = int(np.flatnonzero(bodies == m.eq_obj2id[k])[0])
-            force[child] = -d.efc_force[rows]  # J = J(body1) - J(body2): -f acts on body2
-    return np.einsum("ij,ij->i", force, axes)
 
 
 def branch_contacts(sim) -> tuple[np.ndarray, np.ndarray, int, float]:
@@ -176,7 +153,7 @@ def sample(sim, probe_slid_m: float, t0_s: float) -> tuple[tuple, np.ndarray]:
 
     ends = sim.rope_ends()
     n = len(ends) - 1
-    tens = node_tensions(sim)
+    tens = rope_node_tensions(sim)
     caps, angles, pairs, normal = branch_contacts(sim)
     vel = np.zeros(6)
     mujoco.mj_objectVelocity(sim.m, sim.d, mujoco.mjtObj.mjOBJ_BODY, sim.tm.weight_body, vel, 0)

@@ -207,6 +207,23 @@ def _drape(sc: Scenario) -> tuple[np.ndarray, int, int]:
     return angles, n_side, n_arc
 
 
+def _upside_down_on(sc: Scenario, nodes: np.ndarray):
+    """A twin with the drone upside down (pi about x: its tether point, body -z, above its
+    centre) at the rope's first node and the rope laid on ``nodes``, forward-computed."""
+    import mujoco
+
+    from tetherperch.twin.sim import TwinSim
+
+    drone_pos = nodes[0] - np.array([0.0, 0.0, sc.drone.attach_offset_m])
+    sim = TwinSim(sc, build_model(sc, drone_free=True, drone_pos_m=tuple(drone_pos)))
+    q = sim.tm.free_qpos
+    sim.d.qpos[q : q + 3] = drone_pos
+    sim.d.qpos[q + 3 : q + 7] = _quat_x(math.pi)
+    pose_rope(sim.tm, sim.d, nodes, drone_quat=_quat_x(math.pi))
+    mujoco.mj_forward(sim.m, sim.d)
+    return sim
+
+
 def capstan_study(
     sc: Scenario,
     *,
@@ -234,9 +251,6 @@ def capstan_study(
     Returns:
         The :class:`CapstanStudy`.
     """
-    import mujoco
-
-    from tetherperch.twin.sim import TwinSim
 
     g, t = sc.world.gravity_mps2, sc.tether
     rc = sc.branch.radius_m + t.radius_m
@@ -256,13 +270,7 @@ def capstan_study(
     )
     nodes = rel - [0.0, y_mid, 0.0] + [0.0, 0.0, lift_z]
     # the drone upside down (pi about x): its tether point (body -z) is above its centre
-    drone_pos = nodes[0] - np.array([0.0, 0.0, sc.drone.attach_offset_m])
-    sim = TwinSim(sc, build_model(sc, drone_free=True, drone_pos_m=tuple(drone_pos)))
-    q = sim.tm.free_qpos
-    sim.d.qpos[q : q + 3] = drone_pos
-    sim.d.qpos[q + 3 : q + 7] = _quat_x(math.pi)
-    pose_rope(sim.tm, sim.d, nodes, drone_quat=_quat_x(math.pi))
-    mujoco.mj_forward(sim.m, sim.d)
+    sim = _upside_down_on(sc, nodes)
     h_drone = float(lengths[:n_side].sum())
     h_weight = float(lengths[n_side + n_arc :].sum())
     t_low = (t.weight_mass_kg + t.linear_density_kg_m * h_weight) * g
@@ -492,8 +500,6 @@ def dynamic_capstan_study(
     """
     import mujoco
 
-    from tetherperch.twin.sim import TwinSim
-
     for name, value in (
         ("wound_rad", wound_rad),
         ("free_end_m", free_end_m),
@@ -509,13 +515,7 @@ def dynamic_capstan_study(
     n = lengths.size
     nodes, k_entry, k_exit, turned = _wound_nodes(sc, wound_rad, free_end_m)
     free_end = float(lengths[k_exit:].sum())
-    drone_pos = nodes[0] - np.array([0.0, 0.0, sc.drone.attach_offset_m])
-    sim = TwinSim(sc, build_model(sc, drone_free=True, drone_pos_m=tuple(drone_pos)))
-    q = sim.tm.free_qpos
-    sim.d.qpos[q : q + 3] = drone_pos
-    sim.d.qpos[q + 3 : q + 7] = _quat_x(math.pi)
-    pose_rope(sim.tm, sim.d, nodes, drone_quat=_quat_x(math.pi))
-    mujoco.mj_forward(sim.m, sim.d)
+    sim = _upside_down_on(sc, nodes)
     t_low = (t.weight_mass_kg + t.linear_density_kg_m * free_end) * g
     rope_drone = t.linear_density_kg_m * float(lengths[:k_entry].sum()) * g
     start = 2.0 * t_low if pull_start_n is None else pull_start_n
