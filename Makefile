@@ -30,6 +30,7 @@ demo: $(VENV)/.installed
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/lint-imports --no-cache
+	$(BIN)/mypy
 	$(MKDOCS)
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 

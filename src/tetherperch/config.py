@@ -15,6 +15,7 @@ import dataclasses
 import math
 import re
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
@@ -253,82 +254,52 @@ class LearnConfig:
     Fractions are of the run's total timesteps. See docs/learning.md, docs/assumptions.md.
     """
 
-    # Work bounds: MAX_STEPS steps (train's --timesteps bound), 256 envs, 4096 hidden units
-    # (3 nets of 2 layers: ~100 M weights), 10 M transitions in the buffer (~1.3 GB), batches
-    # of 16 k, 1000 updates a step, 100 k evaluation episodes (flip's --episodes bound).
-    # Curriculum (§III-B, Fig. 4): R1 alone, then a linear move to ~20 % R1 / 80 % R2, then
-    # exploration at the final weights. Every controller is scored with the final weights.
-    # 0.1 / 0.4: on R1 alone the policy is best at 10-15 k steps, then loses the position (R1
-    # pays for the roll only), so a longer imitation phase is spent undoing it (BENCHMARKS.md).
+    # Upper bounds keep a run's work finite (docs/assumptions.md, "Upper bounds").
+    # Curriculum, Fig. 4: R1 alone, a linear move, then the final weights (docs/assumptions.md).
     imitation_end_fraction: float = _p(0.1, ge=0.0, gt=None, le=1.0)
     transition_end_fraction: float = _p(0.4, ge=0.0, gt=None, le=1.0)
     final_weight_r1: float = _p(0.2, ge=0.0, gt=None, le=1e6)  # §III-B: "approximately 20 % R1"
     final_weight_r2: float = _p(0.8, ge=0.0, gt=None, le=1e6)  # "and 80 % R2"
-    # Domain randomisation per episode (§V-E: vary rope length and thrust), on in training.
-    randomize: int = _i(1, ge=0, le=1)
-    free_length_spread: float = _p(0.2, ge=0.0, gt=None, lt=1.0)  # +-20 % free tether
+    randomize: int = _i(1, ge=0, le=1)  # §V-E: per-episode draws in training (1: on)
+    free_length_spread: float = _p(0.2, ge=0.0, gt=None, lt=1.0)  # +-20 % free tether, §V-E
     thrust_spread: float = _p(0.2, ge=0.0, gt=None, lt=1.0)  # +-20 %: battery state, Fig. 9
-    mass_spread: float = _p(0.1, ge=0.0, gt=None, lt=1.0)  # +-10 %: 100-200 g sensors
-    position_noise_max_m: float = _p(0.02, ge=0.0, gt=None, unit="m", le=10.0)  # std up to 2 cm
-    attitude_lag_min_s: float = _p(0.02, unit="s", le=10.0)
+    mass_spread: float = _p(0.1, ge=0.0, gt=None, lt=1.0)  # +-10 %: 100-200 g sensors, §IV
+    position_noise_max_m: float = _p(0.02, ge=0.0, gt=None, unit="m", le=10.0)  # std, Fig. 8
+    attitude_lag_min_s: float = _p(0.02, unit="s", le=10.0)  # roll loop lag, Fig. 9
     attitude_lag_max_s: float = _p(0.10, unit="s", le=10.0)
     dropout_max_fraction: float = _p(0.10, ge=0.0, gt=None, lt=1.0)  # Fig. 8 mocap gaps
     dropout_max_burst_s: float = _p(0.3, ge=0.0, gt=None, unit="s", le=60.0)
-    # SAC (stable-baselines3). Sized for 2 CPU cores: updates, not the env, set wall time.
-    timesteps: int = _i(
-        120_000, le=MAX_STEPS
-    )  # ~5 min alone on this machine at 1 update per 4 steps
+    # SAC (stable-baselines3), sized for 2 CPU cores (docs/learning.md, BENCHMARKS.md).
+    timesteps: int = _i(120_000, le=MAX_STEPS)
     n_envs: int = _i(16, le=256)
     hidden_units: int = _i(64, le=4096)  # two hidden layers, actor and critics
     learning_rate: float = _p(1e-3, le=1.0)
-    # The rate falls linearly from learning_rate at transition_end_fraction to this at the end
-    # of the run (learn/schedule.py); equal to learning_rate: constant.
+    # linear fall from transition_end_fraction to the end (learn/schedule.py); = rate: constant
     learning_rate_final: float = _p(1e-3, le=1.0)
     batch_size: int = _i(256, le=16_384)
     buffer_size: int = _i(200_000, le=10_000_000)
     learning_starts: int = _i(2_000, ge=0, le=MAX_STEPS)
     gamma: float = _p(0.98, lt=1.0)
     tau: float = _p(0.01, le=1.0)
-    # per vector step of n_envs transitions: 1 update per 4 (robust kept models, BENCHMARKS.md)
-    gradient_steps: int = _i(4, le=1_000)
-    reward_scale: float = _p(0.01, le=1e6)  # rewards of ~10-30 per step to ~0.1-0.3 for the critic
-    # SAC's automatic entropy tuning: the coefficient's start value and the target entropy
-    # (SB3's "auto" is 1.0 and -dim(action) = -1). -3: a less noisy policy; the kept models
-    # disarm by 1.10 s far more often (BENCHMARKS.md).
+    gradient_steps: int = _i(4, le=1_000)  # per vector step of n_envs transitions: 1 per 4
+    reward_scale: float = _p(0.01, le=1e6)  # rewards of ~10-30 a step to ~0.1-0.3 for the critic
+    # SAC's entropy tuning: start value and target (docs/assumptions.md, "Reward scale and SAC")
     ent_coef_init: float = _p(1.0, le=1e6)
     target_entropy: float = _p(-3.0, gt=None, ge=-100.0, le=100.0)
-    # Fold the disarmed tail into the disarm step (learn/buffer.py): after the disarm every
-    # action is ignored, so the rewards of the hanging tail are the disarm's to claim.
+    # The hanging tail after a disarm folded into the disarm step (learn/buffer.py;
+    # docs/assumptions.md, "The disarmed tail of an episode"), and its discount (1: the score's).
     fold_disarmed_tail: int = _i(1, ge=0, le=1)
-    # Discount of the folded tail. 1: the tail counts as the score counts it (undiscounted),
-    # so a disarm is worth its share of the scored return, ~440 steps of hanging R1 and R2,
-    # not SAC's ~50-step horizon of it (gamma): with it and critic_state the runs stop
-    # drifting to hovering and keep fast, high-return models (BENCHMARKS.md, fourth session).
     tail_discount: float = _p(1.0, ge=0.0, gt=None, le=1.0)
-    # Asymmetric actor-critic (learn/critic.py): the critics also see the state the paper's
-    # observation leaves out (time, R2's running level and latch, roll set-point, the
-    # episode's draws); the actor, which flies, reads the observation only. The folded tail
-    # is R2's running level times the steps left: the critic needs both to value a disarm.
-    critic_state: int = _i(1, ge=0, le=1)
-    # Training cost per joule of electrical energy while armed (learn/buffer.py; 0: the
-    # paper's rewards alone). Scoring never includes it. 1 / J: hovering to t_max costs
-    # ~600, a tenth of the baseline's return; 0.14 s of earlier disarm gains ~10. With it
-    # the seed-0 model disarms in 100 % of 500 randomised flips (95 % without it and the
-    # 0.1 / 0.4 curriculum, BENCHMARKS.md).
+    critic_state: int = _i(1, ge=0, le=1)  # asymmetric critics (learn/critic.py; docs/learning.md)
+    # training cost per joule while armed, never in the score (docs/assumptions.md, "Energy cost")
     energy_weight: float = _p(1.0, ge=0.0, gt=None, unit="per J", le=1e6)
     torch_threads: int = _i(1, le=256)
-    # Evaluation during training (keep the best), checkpoints.
-    eval_interval: int = _i(
-        5_000, le=MAX_STEPS
-    )  # SAC's evaluations swing: more chances to keep a good one
+    # Keep the best (docs/assumptions.md, "Best checkpoint"): evaluations every eval_interval
+    # steps on eval_episodes, a confirmation on confirm_episodes, then the strike check's
+    # randomised episodes (0: none); checkpoints every checkpoint_interval steps.
+    eval_interval: int = _i(5_000, le=MAX_STEPS)
     eval_episodes: int = _i(64, le=100_000)
-    # A model that meets all five targets on those batches is evaluated again on this many
-    # nominal and randomised episodes (other seeds) before it is kept: 64 of 64 randomised
-    # flips is no proof of a 99 % success rate. 0: no confirmation.
     confirm_episodes: int = _i(500, ge=0, le=100_000)
-    # A confirmed model then flies this many randomised episodes (other seeds) and is kept
-    # only with no propeller strike among them: a strike is a crash, and 500 episodes cannot
-    # see a rate of 1 in 10 000 (issue 19). 0: no check.
     strike_check_episodes: int = _i(10_000, ge=0, le=100_000)
     checkpoint_interval: int = _i(20_000, le=MAX_STEPS)
 
@@ -624,7 +595,7 @@ def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any
     raise ConfigError(f"{name} = {_show(value)} ({source}): expected a number")
 
 
-def _bound_words(md: dict[str, Any], scale: float) -> str:
+def _bound_words(md: Mapping[str, Any], scale: float) -> str:
     """The bounds of a field's metadata, each times ``scale``: ``"> 0 and <= 2 m"``."""
     unit = f" {md['unit']}" if md.get("unit") else ""
     words = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}

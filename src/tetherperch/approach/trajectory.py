@@ -145,7 +145,7 @@ def sample_segments(
     (T,): each time in the segment that started last before it (the first before its
     start, the last after its end)."""
     idx = np.clip(np.searchsorted([s.t0_s for s in segs], t_s, side="right") - 1, 0, None)
-    out = tuple(np.zeros((t_s.size, 3)) for _ in range(3))
+    out = (np.zeros((t_s.size, 3)), np.zeros((t_s.size, 3)), np.zeros((t_s.size, 3)))
     for k, seg in enumerate(segs):
         sel = idx == k
         for order in range(3):

@@ -13,12 +13,15 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tetherperch.commands._output import print_json, print_table
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
 from tetherperch.sweep.spec import MAX_TRIALS
+
+if TYPE_CHECKING:
+    from rich.progress import TaskID
 
 DEFAULT_OUT = "tetherperch-out/sweep"
 #: Trials a sweep runs without --max-trials: 10^4 trials of the design and energy stages
@@ -78,7 +81,7 @@ class _Bar:
             TimeElapsedColumn(),
             console=Console(stderr=True),
         )
-        self.task = None
+        self.task: TaskID | None = None
 
     def start(self, total: int, skipped: int) -> None:
         resumed = f" ({skipped} done before)" if skipped else ""
@@ -88,7 +91,8 @@ class _Bar:
     def row(self, row: dict[str, Any]) -> None:
         self.failed += row.get("status") == "error"
         text = f"sweep {self.name}" + (f" [red]{self.failed} failed" if self.failed else "")
-        self.bar.update(self.task, advance=1, description=text)
+        if self.task is not None:
+            self.bar.update(self.task, advance=1, description=text)
 
     def stop(self) -> None:
         self.bar.stop()
@@ -100,7 +104,7 @@ def _best(rows: list[dict[str, Any]], keys: tuple[str, ...], n: int = 3) -> list
 
     energy = point_means(rows, "energy_per_perch_j")
     success = point_means(rows, "success_rate")
-    first = {}
+    first: dict[Any, dict[str, Any]] = {}
     for r in rows:
         first.setdefault(r["point"], r)
     best = sorted((e, p) for p, e in energy.items() if math.isfinite(e))[:n]

@@ -1,13 +1,18 @@
 """The flip-over MDP (paper §III-B): the drone, tied to the branch by the wrapped tether,
 rolls 180 degrees while it swings down under the branch, then cuts thrust and disarms.
 
-- ``dynamics``: batched planar (y-z) physics, the geometry checks, pure functions.
+- ``dynamics``: batched planar (y-z) physics, pure functions.
+- ``checks``: the failure causes (rotors or body on the rope, drone on the branch, capstan slip).
+- ``rules``: what the flight computer observes, the roll step of an action, the disarm test
+  (the MDP and the twin's flip both call them).
 - ``rewards``: R1 (imitation) and R2 (exploration) exactly as printed, and their weighted sum.
 - ``env``: the batched core, the gymnasium Env / VectorEnv (``tetherperch/Flip-v0``).
 - ``drawing``: the roll-plane drawing of the env's frames and of Fig. 7 (matplotlib on demand).
 - ``sb3``: the stable-baselines3 VecEnv over the same core (imports torch; load on demand).
 - ``baseline``: the constant-roll-rate baseline controller.
+- ``controllers``: controllers by name (a Protocol and a registry; learn registers its policy).
 - ``evaluate``: run a controller on a seeded batch; success rate, return, energy, tension.
+- ``randomize``, ``rng``: the per-episode domain draws and the counter-based random streams.
 """
 
 from __future__ import annotations

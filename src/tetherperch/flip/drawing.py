@@ -214,11 +214,10 @@ class FlipFrames:
         (self._trail,) = ax.plot([], [], ls="--", color="C0", lw=1.0)
         (self._target,) = ax.plot([], [], "x", color="0.4", ms=8)
         (self._tether,) = ax.plot([], [], color=TETHER_RGB, lw=1.5)
-        self._drone = ax.add_collection(
-            LineCollection(
-                np.zeros((3, 2, 2)), colors=[ARM_RGB, ROTOR_RGB, ROTOR_RGB], linewidths=[4, 3, 3]
-            )
+        self._drone = LineCollection(
+            list(np.zeros((3, 2, 2))), colors=[ARM_RGB, ROTOR_RGB, ROTOR_RGB], linewidths=[4, 3, 3]
         )
+        ax.add_collection(self._drone)
         self._text = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", fontsize=9)
 
     def set_view(self, half_m: float) -> None:

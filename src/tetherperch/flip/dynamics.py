@@ -69,11 +69,12 @@ def start_free_length_m(sc: Scenario) -> float:
 class FlipParams:
     """The numbers of the flip model, taken once from a Scenario (SI units)."""
 
-    mass_kg: float
+    # mass, drag and roll lag: one number, or one per env (N,) under randomisation (flip.env)
+    mass_kg: float | np.ndarray
     gravity_mps2: float
-    drag_per_mass_1_m: float  # drag coefficient / mass: a_drag = -k |v| v
+    drag_per_mass_1_m: float | np.ndarray  # drag coefficient / mass: a_drag = -k |v| v
     attach_offset_m: float  # attachment point below the CoM along body z
-    roll_lag_gain: float  # 1 - exp(-dt/tau): exact first-order lag per sub-step
+    roll_lag_gain: float | np.ndarray  # 1 - exp(-dt/tau): exact first-order lag per sub-step
     max_roll_rate_rad_s: float
     max_thrust_n: float
     thrust_n: float  # the flip's low thrust (§III-B)

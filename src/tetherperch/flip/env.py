@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -59,6 +59,9 @@ from tetherperch.flip.rng import (
     episode_hash,
 )
 from tetherperch.kit.energy import electrical_power_w
+
+if TYPE_CHECKING:
+    from tetherperch.flip.drawing import FlipFrames
 
 __all__ = [
     "CRITIC_BOUND",
@@ -416,7 +419,7 @@ class FlipEnv(gym.Env):
     """
 
     # render_fps: one frame per control step; an instance sets its Scenario's rate
-    metadata: ClassVar[dict[str, Any]] = {
+    metadata = {  # noqa: RUF012 (gymnasium declares it an instance attribute: no ClassVar)
         "render_modes": list(RENDER_MODES),
         "render_fps": load_scenario("paper").flip.control_rate_hz,
     }
@@ -443,7 +446,7 @@ class FlipEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": self._core.scenario.flip.control_rate_hz}
         self.observation_space, self.action_space = _spaces(self._core)
         self._seeded = False
-        self._frames = None  # flip.drawing.FlipFrames, made at the first frame
+        self._frames: FlipFrames | None = None  # made at the first frame
         self._trail: list[np.ndarray] = []  # the CoM since the reset, for the frames
 
     @property
@@ -460,7 +463,8 @@ class FlipEnv(gym.Env):
     @property
     def reward_weights(self) -> tuple[float, float]:
         """(w1, w2) of the total reward w1 R1 + w2 R2."""
-        return tuple(float(w) for w in self._core.weights[0])
+        w1, w2 = self._core.weights[0]
+        return float(w1), float(w2)
 
     @reward_weights.setter
     def reward_weights(self, value: tuple[float, float]) -> None:
@@ -523,9 +527,10 @@ class FlipEnv(gym.Env):
 
         c = self._core
         half = view_half_m(c.params, float(c.state.rope_budget_m[0]))  # fits this episode
-        if self._frames is None:
-            self._frames = FlipFrames(c.params, half, human=self.render_mode == "human")
-        self._frames.set_view(half)
+        frames = self._frames
+        if frames is None:
+            frames = self._frames = FlipFrames(c.params, half, human=self.render_mode == "human")
+        frames.set_view(half)
         s = c.state
         status = FAILURE_CAUSES[int(c.failure[0])] or ("disarmed" if s.disarmed[0] else "")
         caption = (
@@ -533,11 +538,11 @@ class FlipEnv(gym.Env):
             f"   tension = {s.tension_n[0]:.1f} N\n{status}"
         )
         trail = np.array(self._trail) if self._trail else s.pos_m[:1]
-        self._frames.draw(s, trail, c.target[0], caption)
+        frames.draw(s, trail, c.target[0], caption)
         if self.render_mode == "human":
-            self._frames.show(self.metadata["render_fps"])
+            frames.show(self.metadata["render_fps"])
             return None
-        return self._frames.rgb()
+        return frames.rgb()
 
     def close(self) -> None:
         """Close the render window, if any."""
@@ -566,7 +571,7 @@ class FlipVectorEnv(VectorEnv):
         randomize: as ``FlipEnv``.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    metadata = {  # noqa: RUF012 (gymnasium declares it an instance attribute: no ClassVar)
         "autoreset_mode": AutoresetMode.NEXT_STEP,
         "render_modes": [],
     }
@@ -615,7 +620,7 @@ class FlipVectorEnv(VectorEnv):
         if seed is None and not self._seeded:
             seed = [None] * self.num_envs
         if seed is not None:
-            seed = [_random_key(self._np_random) if s is None else s for s in seed]
+            seed = [_random_key(self.np_random) if s is None else s for s in seed]
             seed = [s for s, m in zip(seed, mask, strict=True) if m]
         self._seeded = True
         self.core.reset(mask, seed)

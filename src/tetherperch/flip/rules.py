@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from tetherperch.config import Scenario
 from tetherperch.flip.dynamics import FlipParams, inverted_and_slow
@@ -36,9 +37,7 @@ def observation_bounds(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
-def observation(
-    pos_m: np.ndarray, roll_rad: np.ndarray, vel_mps: np.ndarray, low, high
-) -> np.ndarray:
+def observation(pos_m: ArrayLike, roll_rad: ArrayLike, vel_mps: ArrayLike, low, high) -> np.ndarray:
     """The observation (N, 5) float32: the (y, z) position relative to the branch axis as the
     flight computer has it (noise and dropouts already applied by the caller), the roll, the
     (vy, vz) velocity; clipped to ``(low, high)``."""
@@ -53,7 +52,7 @@ def roll_step_rad(p: FlipParams, action) -> np.ndarray:
     return np.clip(np.asarray(action, dtype=float), -1.0, 1.0) * p.max_roll_step_rad
 
 
-def distance_m(a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+def distance_m(a_m: ArrayLike, b_m: ArrayLike) -> np.ndarray:
     """Distances (N,) between rows of (N, 2) points (b may broadcast)."""
     v = np.asarray(a_m, dtype=float) - np.asarray(b_m, dtype=float)
     return np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])  # np.hypot is 5x slower

@@ -12,6 +12,7 @@ w1, w2)`` or ``venv.set_attr("reward_weights", (w1, w2))`` (``indices`` supporte
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -36,7 +37,8 @@ class _SubEnv:
 
     @property
     def reward_weights(self) -> tuple[float, float]:
-        return tuple(float(w) for w in self._core.weights[self._i])
+        w1, w2 = self._core.weights[self._i]
+        return float(w1), float(w2)
 
     @reward_weights.setter
     def reward_weights(self, value: tuple[float, float]) -> None:
@@ -86,6 +88,7 @@ class FlipSB3VecEnv(VecEnv):
             )
         super().__init__(num_envs, obs_space, act_space)
         self._actions: np.ndarray | None = None
+        self.step_wall_s = 0.0  # wall time spent in step_wait (the env's share of a run)
         self._rng = np.random.default_rng()
         if seed is not None:
             self.seed(seed)
@@ -106,6 +109,13 @@ class FlipSB3VecEnv(VecEnv):
 
     def step_wait(self):
         """Step all envs; finished ones are reset at once (SB3 same-step autoreset)."""
+        t0 = time.perf_counter()
+        try:
+            return self._step()
+        finally:
+            self.step_wall_s += time.perf_counter() - t0
+
+    def _step(self):
         obs, reward, term, trunc, info = self.core.step(self._actions)
         obs = self._with_critic_state(obs)
         done = term | trunc

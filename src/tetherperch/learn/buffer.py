@@ -155,7 +155,8 @@ class RelabelReplayBuffer(ReplayBuffer):
         for k in self._ARRAYS:
             getattr(self, k)[...] = arrays[k]
         self.pos, self.full = pos, bool(arrays["full"])
-        self.weights = tuple(float(w) for w in arrays["weights"])
+        w1, w2 = arrays["weights"]
+        self.weights = (float(w1), float(w2))
 
     def forget_pending(self) -> None:
         """Drop the unfinished tails (after a resume, the envs start new episodes)."""

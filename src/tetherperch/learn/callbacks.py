@@ -5,6 +5,7 @@
   randomised, with the final weights; keeps the best model (SAC's evaluations swing), after a
   larger confirming evaluation when it meets all five targets; records the history of Fig. 6.
 - :class:`CheckpointCallback` saves a checkpoint (``learn.checkpoint``) at a fixed interval.
+- :class:`UpdateTimer` times SAC's updates (between a rollout's end and the next's start).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ __all__ = [
     "CurriculumCallback",
     "EvalCallback",
     "EvalRecord",
+    "UpdateTimer",
     "meets_all",
     "score",
     "shortfalls",
@@ -66,8 +68,9 @@ class CurriculumCallback(BaseCallback):
             return
         self.training_env.env_method("set_reward_weights", w1, w2)
         buf = getattr(self.model, "replay_buffer", None)
-        if hasattr(buf, "set_weights"):
-            buf.set_weights(w1, w2)
+        set_weights = getattr(buf, "set_weights", None)
+        if set_weights is not None:
+            set_weights(w1, w2)
         self.applied = (w1, w2)
         self.log.append((int(self.num_timesteps), w1, w2))
 
@@ -250,7 +253,8 @@ class EvalCallback(BaseCallback):
         s = evaluate_pair(self.sc, controller, self.episodes)
         ref, episodes = self.ref, self.episodes
         if self.confirm_episodes and score(s, ref) > self.best and meets_all(s, ref):
-            s, ref, episodes = self._confirm(controller), self._confirm_ref, self.confirm_episodes
+            s, episodes = self._confirm(controller), self.confirm_episodes
+            ref = self._confirm_ref if self._confirm_ref is not None else ref
             if self.strike_check_episodes and meets_all(s, ref):
                 s = {**s, **self._strike_check(controller)}
         self.eval_s += time.perf_counter() - t
@@ -301,6 +305,33 @@ class EvalCallback(BaseCallback):
         n = self.strike_check_episodes
         ev = evaluate_controller(self.sc, controller, n, STRIKE_SEED, record=None, randomize=True)
         return {"strike_check_episodes": n, "strike_check_strikes": ev.failures["propeller_tether"]}
+
+
+class UpdateTimer(BaseCallback):
+    """Wall time of SAC's updates: from the end of each rollout (SB3 then trains) to the
+    start of the next, or to the end of training."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.total_s = 0.0
+        self._since: float | None = None
+
+    def _close(self) -> None:
+        if self._since is not None:
+            self.total_s += time.perf_counter() - self._since
+            self._since = None
+
+    def _on_rollout_end(self) -> None:
+        self._since = time.perf_counter()
+
+    def _on_rollout_start(self) -> None:
+        self._close()
+
+    def _on_training_end(self) -> None:
+        self._close()
+
+    def _on_step(self) -> bool:
+        return True
 
 
 class CheckpointCallback(BaseCallback):

@@ -43,4 +43,6 @@ class AsymmetricSACPolicy(SACPolicy):
     """SB3's SAC policy with the actor on :class:`ActorObservation`, the critics on all."""
 
     def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None):
-        return super().make_actor(ActorObservation(self.observation_space))
+        space = self.observation_space
+        assert isinstance(space, gym.spaces.Box)  # SB3 built it from the env's Box
+        return super().make_actor(ActorObservation(space))

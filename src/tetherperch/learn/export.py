@@ -103,7 +103,8 @@ def export_onnx(actor, path: str | Path, meta: PolicyMeta | None = None) -> Path
         torch.onnx.export(
             module,
             (torch.zeros(1, 5),),
-            buf,
+            # torch writes to a file object as well (its stub names paths only)
+            buf,  # type: ignore[arg-type]
             input_names=["obs"],
             output_names=["action"],
             dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},

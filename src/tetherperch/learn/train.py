@@ -118,20 +118,6 @@ def _atomic_json(path: Path, obj: Any) -> None:
     write_text_atomic(path, json.dumps(obj, indent=1))
 
 
-class _Timer:
-    """Accumulates the wall time of the calls of a wrapped function."""
-
-    def __init__(self, fn) -> None:
-        self.fn, self.total = fn, 0.0
-
-    def __call__(self, *args, **kwargs):
-        t = time.perf_counter()
-        try:
-            return self.fn(*args, **kwargs)
-        finally:
-            self.total += time.perf_counter() - t
-
-
 def _make_env(sc: Scenario, seed: int):
     from tetherperch.flip.sb3 import FlipSB3VecEnv
 
@@ -143,7 +129,6 @@ def _make_env(sc: Scenario, seed: int):
         randomize=bool(lc.randomize),
         critic_state=bool(lc.critic_state),
     )
-    env.step_wait = _Timer(env.step_wait)  # env time of the benchmark
     return env
 
 
@@ -289,6 +274,7 @@ def train(
         CurriculumCallback,
         EvalCallback,
         EvalRecord,
+        UpdateTimer,
         evaluate_pair,
     )
     from tetherperch.learn.checkpoint import save_checkpoint, scenario_state
@@ -322,7 +308,7 @@ def train(
         history = [EvalRecord(**r) for r in state["history"]]
         weights_log = [tuple(w) for w in state["weights_log"]]
     meta = policy_meta(sc, (lc.hidden_units, lc.hidden_units), source=_source(seed))
-    model.train = _Timer(model.train)  # update time of the benchmark
+    timer = UpdateTimer()  # the SAC updates' share of the wall time
     curriculum = CurriculumCallback(RewardSchedule.from_scenario(sc), total)
     curriculum.log = list(weights_log)
     evaluator = EvalCallback(
@@ -353,7 +339,7 @@ def train(
         )
 
     callbacks = CallbackList(
-        [curriculum, evaluator, CheckpointCallback(lc.checkpoint_interval, save)]
+        [curriculum, evaluator, CheckpointCallback(lc.checkpoint_interval, save), timer]
     )
     interrupted = False
     try:
@@ -379,8 +365,8 @@ def train(
         total_timesteps=total,
         seed=seed,
         wall_s=evaluator.wall_offset_s + time.perf_counter() - evaluator._t0,
-        env_s=env.step_wait.total,
-        update_s=model.train.total,
+        env_s=env.step_wall_s,
+        update_s=timer.total_s,
         eval_s=evaluator.eval_s,
         interrupted=interrupted,
         best_path=out / BEST_POLICY,

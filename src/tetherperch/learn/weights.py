@@ -182,7 +182,8 @@ def _check_meta(meta: PolicyMeta) -> None:
 
 
 def _expected_shapes(meta: PolicyMeta) -> dict[str, tuple[int, ...]]:
-    shapes, width = {}, len(meta.obs_names)
+    shapes: dict[str, tuple[int, ...]] = {}
+    width = len(meta.obs_names)
     for i, h in enumerate(meta.hidden_units):
         shapes[f"latent_pi.{2 * i}.weight"], shapes[f"latent_pi.{2 * i}.bias"] = (h, width), (h,)
         width = h

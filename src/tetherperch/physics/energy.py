@@ -111,7 +111,8 @@ def battery_operating_time_s(
     p = np.asarray(perch_share, dtype=float)
     k = np.asarray(perches, dtype=float)
     energy = usable_energy_j - k * perch_energy_j
-    return np.clip(energy, 0.0, None) / ((1.0 - p) * flying_power_w + p * perched_power_w)
+    fly = np.asarray(flying_power_w, dtype=float)
+    return np.clip(energy, 0.0, None) / ((1.0 - p) * fly + p * perched_power_w)
 
 
 def break_even_share(

@@ -153,7 +153,8 @@ def wrap_rhs(
     phi = np.asarray(phi_rad, dtype=float)
     rate = np.asarray(rate_rad_s, dtype=float)
     length = _free_length(radius_m, free_length_m, phi)
-    return (radius_m * rate**2 + gravity_mps2 * np.sin(psi0_rad + phi)) / length
+    r = np.asarray(radius_m, dtype=float)
+    return (r * rate**2 + gravity_mps2 * np.sin(np.asarray(psi0_rad, dtype=float) + phi)) / length
 
 
 def wrap_tension_per_mass(

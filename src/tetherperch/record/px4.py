@@ -142,7 +142,9 @@ class Px4Rows:
 # ---------------------------------------------------------------------------- options
 
 
-def parse_branch_position(text: str, option: str = "--branch-position-ned") -> tuple[float, ...]:
+def parse_branch_position(
+    text: str, option: str = "--branch-position-ned"
+) -> tuple[float, float, float]:
     """``N,E,D`` [m] as three finite numbers within :data:`MAX_LOCAL_M`.
 
     Raises:
@@ -156,7 +158,7 @@ def parse_branch_position(text: str, option: str = "--branch-position-ned") -> t
         raise UserError(f"{option} {text!r}: {expected}") from None
     if len(values) != 3 or not all(math.isfinite(v) and abs(v) <= MAX_LOCAL_M for v in values):
         raise UserError(f"{option} {text!r}: {expected}")
-    return values
+    return values[0], values[1], values[2]
 
 
 def check_heading_deg(deg: float, option: str = "--branch-heading-deg") -> float:

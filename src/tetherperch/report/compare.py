@@ -101,12 +101,13 @@ def compare_to_plan(log: FlightLog, plan: PlanTrack, offset_s: float = 0.0) -> P
     diff = p_log[inside] - want
     valid_axis = np.isfinite(diff)
     with np.errstate(invalid="ignore"):
-        rms = tuple(
+        rms_k = [
             float(np.sqrt(np.mean(diff[valid_axis[:, k], k] ** 2)))
             if valid_axis[:, k].any()
             else float("nan")
             for k in range(3)
-        )
+        ]
+    rms = (rms_k[0], rms_k[1], rms_k[2])
     dist = np.sqrt(np.nansum(np.where(valid_axis, diff, 0.0) ** 2, axis=1))
     return PlanComparison(
         t_s=t_plan,

@@ -122,7 +122,7 @@ def _draw(ax, panel: _Panel, traj: FlipTrajectory, title: str) -> None:
     """One Fig. 7 panel on ``ax``."""
     ax.add_collection(
         LineCollection(
-            panel.bars,
+            list(panel.bars),
             colors=[(g, g, g) for g in panel.grey],
             linewidths=2.5,
             label="drone (roll), grey = time",

@@ -268,7 +268,7 @@ def _matplotlib_frames(sc, run: MissionRun) -> list[np.ndarray]:
 
     fig = Figure(figsize=(_FRAME_SIZE[0] / 100, _FRAME_SIZE[1] / 100), dpi=100)
     fig.subplots_adjust(left=0.12, right=0.97, bottom=0.13, top=0.88)  # the overlay on top
-    FigureCanvasAgg(fig)
+    canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     half = 0.5 * sc.drone.diagonal_m
     out = []
@@ -288,6 +288,6 @@ def _matplotlib_frames(sc, run: MissionRun) -> list[np.ndarray]:
         ax.plot([p[1] - arm[0], p[1] + arm[0]], [p[2] - arm[1], p[2] + arm[1]], "k-", lw=3)
         ax.set(xlim=lim_y, ylim=lim_z, aspect="equal", xlabel="y [m]", ylabel="z [m]")
         ax.grid(alpha=0.3)
-        fig.canvas.draw()
-        out.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+        canvas.draw()
+        out.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
     return out

@@ -520,8 +520,8 @@ class Report:
         lines.append("| --- | --- | --- | --- | --- |")
         for f in self.figures:
             file = f"[{f.file}]({f.file})" if f.file else "not made"
-            cells = (f.figure, file, f.shows, f"`{f.source}`", f.note)
-            lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
+            row = (f.figure, file, f.shows, f"`{f.source}`", f.note)
+            lines.append("| " + " | ".join(_cell(x) for x in row) + " |")
         m = self.missions
         swing = _SWING_NAMES.get(m.swing, m.swing)
         lines += ["", "## The twin's missions (§IV-V, the 16/21 of §V-C)", ""]

@@ -26,7 +26,7 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
-from typing import Any
+from typing import Any, cast
 
 from tetherperch.errors import UserError
 from tetherperch.sweep.trials import Trial, failed_row, run_trial
@@ -90,7 +90,7 @@ def run_local(trials: Iterable[Trial], jobs: int, on_row: OnRow, fn: TrialFn = r
                 proc.start()
                 send.close()
                 running[recv] = (proc, trial)
-            for conn in wait(list(running)):
+            for conn in cast("list[Connection]", wait(list(running))):
                 proc, trial = running.pop(conn)
                 try:
                     row = conn.recv()

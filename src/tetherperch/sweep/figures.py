@@ -211,7 +211,7 @@ def plot_heatmaps(rows: list[Row], keys: tuple[str, ...], path: Path) -> Path | 
 
 
 def _point_labels(rows: list[Row], keys: tuple[str, ...]) -> dict[int, str]:
-    out = {}
+    out: dict[int, str] = {}
     for r in rows:
         out.setdefault(
             int(r["point"]), "\n".join(f"{k.split('.')[-1]}={_num(r.get(k)):.3g}" for k in keys)

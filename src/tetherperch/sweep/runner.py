@@ -74,7 +74,7 @@ class SweepResult:
 
 def make_trials(spec: SweepSpec, out: Path) -> list[Trial]:
     """Every trial of the sweep, in table order (points x seeds, the seed varying fastest)."""
-    trials = []
+    trials: list[Trial] = []
     for p, values in enumerate(expand_points(spec)):
         for seed in spec.seeds:
             i = len(trials)

@@ -447,12 +447,12 @@ def expand_points(spec: SweepSpec) -> list[tuple[tuple[str, float], ...]]:
     rng = np.random.default_rng(spec.random_seed)
     draws = []
     for _ in range(spec.count):
-        one = []
+        one: list[tuple[str, float]] = []
         for k, lo, hi in spec.random:
-            integer = isinstance(lo, int) and isinstance(hi, int)
-            one.append(
-                (k, int(rng.integers(lo, hi + 1)) if integer else float(rng.uniform(lo, hi)))
-            )
+            if isinstance(lo, int) and isinstance(hi, int):
+                one.append((k, int(rng.integers(lo, hi + 1))))
+            else:
+                one.append((k, float(rng.uniform(lo, hi))))
         draws.append(tuple(one))
     combos = itertools.product(*[[(k, v) for v in vals] for k, vals in spec.grid])
     return [tuple(c) + d for c in combos for d in draws]

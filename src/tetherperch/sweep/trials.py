@@ -24,7 +24,7 @@ import socket
 import time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -177,10 +177,20 @@ def approach_energy(sc: Scenario) -> tuple[float, float]:
     return float(np.trapezoid(power, plan.t_s)), float(plan.t_s[-1] - plan.t_s[0])
 
 
+_S = TypeVar("_S")
+
+
+def _stage(stage: _S | None, name: str) -> _S:
+    """A stage the trial runs (the runner calls a stage's function only when it is set)."""
+    if stage is None:
+        raise ValueError(f"stages.{name}: not in this sweep")
+    return stage
+
+
 def _energy(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
     from tetherperch.kit.energy import energy_budget
 
-    kit = trial.stages.energy.added_mass == "kit"
+    kit = _stage(trial.stages.energy, "energy").added_mass == "kit"
     b = energy_budget(sc, sc.tether.kit_mass_kg / sc.drone.mass_kg if kit else None)
     e_j, t_s = approach_energy(sc)
     return {
@@ -193,7 +203,7 @@ def _energy(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
 def _train(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
     from tetherperch.learn.train import train
 
-    steps = trial.stages.train.timesteps or None
+    steps = _stage(trial.stages.train, "train").timesteps or None
     out = Path(trial.folder) / "train"
     res = train(sc, out, timesteps=steps, seed=trial.seed, progress=False, tensorboard=False)
     best = max(res.history, key=lambda r: r["score"]) if res.history else None
@@ -216,7 +226,7 @@ def _flip(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
     from tetherperch.flip.evaluate import evaluate_controller
     from tetherperch.learn.train import final_scenario
 
-    fs = trial.stages.flip
+    fs = _stage(trial.stages.flip, "flip")
     scored = final_scenario(sc)  # every controller scored with the final weights
     row: dict[str, Any] = {}
     for c in fs.controllers:
@@ -239,7 +249,7 @@ def _twin(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
     from tetherperch.approach import plan_approach
     from tetherperch.twin.mission import monte_carlo  # lazy: mujoco
 
-    ts = trial.stages.twin
+    ts = _stage(trial.stages.twin, "twin")
     try:
         plan_approach(sc, ts.swing)
     except ConfigError:

@@ -101,10 +101,6 @@ def flip_start(f: Flight) -> FlipStart:
     )
 
 
-#: A capsule whose middle lies this close to the rope's centre line on the branch touches it.
-_TOUCH_M = 0.0015
-
-
 def _leave_and_slack(ends: np.ndarray, rc_m: float, winding: int) -> tuple[float, float]:
     """Where the straight rope from the tether point would be tangent to the branch, on the
     side the winding leaves it (theta_A + winding acos(rc / |A|), wrapped to [0, 2 pi)), and
@@ -117,7 +113,7 @@ def _leave_and_slack(ends: np.ndarray, rc_m: float, winding: int) -> tuple[float
     psi = theta + winding * math.acos(rc_m / reach)
     straight = math.sqrt(max(reach**2 - rc_m**2, 0.0))
     mid = rope.middles(ends)
-    touch = np.flatnonzero(np.hypot(mid[:, 1], mid[:, 2]) <= rc_m + _TOUCH_M)
+    touch = np.flatnonzero(rope.on_branch(ends, rc_m, rope.TOUCH_M))
     if not touch.size:
         return psi % (2.0 * math.pi), math.nan
     k = int(touch[0])

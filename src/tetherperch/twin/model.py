@@ -322,6 +322,8 @@ def _rope(spec: mujoco.MjSpec, sc: Scenario, drone, top: np.ndarray) -> None:
             spec.add_exclude(bodyname1=f"seg{i - 1}", bodyname2=f"seg{i}")
         else:
             parent = _capsule(parent, sc, i, [0.0, 0.0, -lengths[i - 1]], "ball")
+    if parent is None:  # the loop ran at least once: segments >= 1 (config bounds)
+        raise ValueError("the rope has no capsule")
     weight = parent.add_body(name="weight", pos=[0.0, 0.0, -lengths[-1]])
     weight.add_geom(
         name="weight",

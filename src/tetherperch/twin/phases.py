@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -54,11 +55,6 @@ __all__ = [
     "hang",
     "rest_target",
 ]
-
-#: Capsules this close to the branch surface count as its wrapped part when telling the
-#: tether's drone side from its weight side in the strike test (the wound run and the rope
-#: just lifting off it).
-_NEAR_BRANCH_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -202,8 +198,8 @@ class ApproachResult:
 
 def _sides_touching(c, ends: np.ndarray, rc_m: float) -> bool:
     """The weight on the rope, or a capsule of the drone side on one of the weight side
-    (either side of the run of capsules within ``_NEAR_BRANCH_M`` of the branch)."""
-    near = np.flatnonzero(rope.on_branch(ends, rc_m, _NEAR_BRANCH_M))
+    (either side of the run of capsules within ``rope.NEAR_BRANCH_M`` of the branch)."""
+    near = np.flatnonzero(rope.on_branch(ends, rc_m, rope.NEAR_BRANCH_M))
     if near.size == 0:
         return False
     if np.any(c.weight_on < len(ends) - 3):  # the weight on a capsule not its neighbours
@@ -438,9 +434,10 @@ def fly_flip(
                 return end(None, True) if schedule.disarms else end(Outcome.NO_DISARM, False)
             setpoint, thrust = float(schedule.roll_setpoint_rad[k]), float(schedule.thrust_n[k])
         else:
-            action = np.asarray(command(_observation(f, core, roll.now))).reshape(-1)[0]
+            controller = cast(Callable[[np.ndarray], np.ndarray], command)  # not a schedule
+            action = np.asarray(controller(_observation(f, core, roll.now))).reshape(-1)[0]
             step = float(rules.roll_step_rad(core.params, action))
-            setpoint = float(next_setpoint(np.float64(setpoint), np.float64(step)))
+            setpoint = float(next_setpoint(np.array(setpoint), np.array(step)))
         f.rec.sample(sim, Phase.FLIP, None, thrust, setpoint)
         goal = roll_rot(setpoint)
         for _ in range(f.ticks_per_sample):

@@ -19,7 +19,9 @@ import numpy as np
 from tetherperch.config import Scenario
 
 __all__ = [
+    "NEAR_BRANCH_M",
     "ON_BRANCH_M",
+    "TOUCH_M",
     "drone_side_m",
     "longest_run",
     "middles",
@@ -31,9 +33,15 @@ __all__ = [
     "wrapped_rope_nodes",
 ]
 
-#: A capsule whose middle lies this close to the rope's centre line on the branch is on the
-#: branch (the wound run the slip test watches and the wrap measures).
+# How close to the rope's centre line on the branch (``rc_m``) a capsule's middle lies, in the
+# three senses the twin uses (``on_branch(ends, rc_m, tol_m)`` with each):
+#: lying on the branch: the wound run the slip test watches and the wrap measures;
 ON_BRANCH_M = 0.004
+#: touching it: where the drone's side of the rope first meets the branch (the flip start);
+TOUCH_M = 0.0015
+#: near it: the wound run and the rope just lifting off it, which the strike test counts as
+#: neither side when it tells the tether's drone side from its weight side.
+NEAR_BRANCH_M = 0.05
 
 #: Rope centre line this far outside the branch's surface when the wrapped start is built.
 _CLEARANCE_M = 0.001
