@@ -32,7 +32,17 @@ from tetherperch.io import write_text_atomic
 from tetherperch.learn.checkpoint import CHECKPOINT, STATE, find_checkpoint, scenario_from_state
 from tetherperch.learn.schedule import RewardSchedule, learning_rate_at
 
-__all__ = ["TrainResult", "final_scenario", "read_state", "sac_numbers", "train"]
+__all__ = [
+    "TrainResult",
+    "TrainingRun",
+    "final_scenario",
+    "finish",
+    "fit",
+    "open_run",
+    "read_state",
+    "sac_numbers",
+    "train",
+]
 
 _MAX_STEPS = 10**12  # a step count beyond this is an edited file, not a run
 
@@ -240,56 +250,64 @@ def _resume_into(model, out: Path, state: dict[str, Any]) -> None:
         model.replay_buffer.forget_pending()
 
 
-def train(
+@dataclass(frozen=True)
+class TrainingRun:
+    """An opened training run: its model, env, callbacks and the numbers it keeps."""
+
+    out: Path
+    sc: Scenario
+    seed: int
+    total: int
+    reference: dict[str, Any]
+    env: Any  # FlipSB3VecEnv
+    model: Any  # stable_baselines3.SAC
+    meta: Any  # learn.weights.PolicyMeta
+    evaluator: Any  # learn.callbacks.EvalCallback
+    curriculum: Any  # learn.callbacks.CurriculumCallback
+    timer: Any  # learn.callbacks.UpdateTimer
+
+    def wall_s(self) -> float:
+        """Wall time of the run so far, all sessions."""
+        return self.evaluator.wall_offset_s + time.perf_counter() - self.evaluator._t0
+
+
+def _total_steps(timesteps: int | None, state: dict[str, Any] | None, default: int) -> int:
+    total = int(timesteps if timesteps is not None else (state or {}).get("total_timesteps", 0))
+    total = total or default
+    if total < 1:
+        raise UserError(f"--timesteps {total}: expected a positive integer")
+    return total
+
+
+def open_run(
     sc: Scenario,
-    out: str | Path,
-    timesteps: int | None = None,
-    seed: int = 0,
-    resume: bool = False,
-    progress: bool = True,
-    tensorboard: bool = True,
+    out: Path,
+    timesteps: int | None,
+    seed: int,
+    resume: bool,
+    tensorboard: bool,
     on_eval=None,
-) -> TrainResult:
-    """Train (or, ``resume=True``, continue training) a flip policy into ``out``.
-
-    Args:
-        sc: the Scenario; ``sc.learn`` holds every training parameter.
-        out: output folder (see the module docstring); with ``resume`` the run's folder.
-        timesteps: total environment steps (default ``learn.timesteps``; on resume the run's).
-        seed: seed of SAC and of the env (ignored on resume: the run's own).
-        resume: continue the checkpoint in ``out``.
-        progress: show a progress bar.
-        tensorboard: write TensorBoard logs to ``out/tb``.
-        on_eval: called with each EvalRecord.
-
-    Raises:
-        UserError: bad timesteps, or (resume) no readable checkpoint in ``out``.
-    """
+) -> TrainingRun:
+    """A new run in ``out`` (the baseline's reference evaluated, SAC made), or the run in
+    ``out`` restored from its checkpoint (``resume``); nothing has trained yet."""
     import torch
-    from stable_baselines3.common.callbacks import CallbackList
 
     from tetherperch.flip.baseline import BaselineController
     from tetherperch.learn.callbacks import (
-        CheckpointCallback,
         CurriculumCallback,
         EvalCallback,
         EvalRecord,
         UpdateTimer,
         evaluate_pair,
     )
-    from tetherperch.learn.checkpoint import save_checkpoint, scenario_state
-    from tetherperch.learn.policy import BEST_POLICY, FINAL_POLICY
+    from tetherperch.learn.policy import BEST_POLICY
     from tetherperch.learn.weights import policy_meta
 
-    out = Path(out)
     state = read_state(out) if resume else None
     if state is not None:
         sc = _resumed_scenario(sc, state, out)
     lc = sc.learn
-    total = int(timesteps if timesteps is not None else (state or {}).get("total_timesteps", 0))
-    total = total or lc.timesteps
-    if total < 1:
-        raise UserError(f"--timesteps {total}: expected a positive integer")
+    total = _total_steps(timesteps, state, lc.timesteps)
     torch.set_num_threads(lc.torch_threads)
     scored = final_scenario(sc)
     tb = out / "tb" if tensorboard else None
@@ -308,7 +326,6 @@ def train(
         history = [EvalRecord(**r) for r in state["history"]]
         weights_log = [tuple(w) for w in state["weights_log"]]
     meta = policy_meta(sc, (lc.hidden_units, lc.hidden_units), source=_source(seed))
-    timer = UpdateTimer()  # the SAC updates' share of the wall time
     curriculum = CurriculumCallback(RewardSchedule.from_scenario(sc), total)
     curriculum.log = list(weights_log)
     evaluator = EvalCallback(
@@ -322,28 +339,42 @@ def train(
         confirm_episodes=lc.confirm_episodes,
         strike_check_episodes=lc.strike_check_episodes,
     )
-
-    def save() -> None:
-        save_checkpoint(
-            out,
-            model,
-            {
-                "seed": seed,
-                "total_timesteps": total,
-                "wall_s": evaluator.wall_offset_s + time.perf_counter() - evaluator._t0,
-                "history": [asdict(r) for r in evaluator.history],
-                "weights_log": curriculum.log,
-                "reference": reference,
-                "scenario": scenario_state(sc),
-            },
-        )
-
-    callbacks = CallbackList(
-        [curriculum, evaluator, CheckpointCallback(lc.checkpoint_interval, save), timer]
+    return TrainingRun(
+        out, sc, seed, total, reference, env, model, meta, evaluator, curriculum, UpdateTimer()
     )
-    interrupted = False
+
+
+def _save(run: TrainingRun) -> None:
+    """The run's checkpoint (``learn.checkpoint``): weights, optimizers, buffer, state."""
+    from tetherperch.learn.checkpoint import save_checkpoint, scenario_state
+
+    save_checkpoint(
+        run.out,
+        run.model,
+        {
+            "seed": run.seed,
+            "total_timesteps": run.total,
+            "wall_s": run.wall_s(),
+            "history": [asdict(r) for r in run.evaluator.history],
+            "weights_log": run.curriculum.log,
+            "reference": run.reference,
+            "scenario": scenario_state(run.sc),
+        },
+    )
+
+
+def fit(run: TrainingRun, progress: bool) -> bool:
+    """Train ``run`` to its total steps (checkpoints on the way), then evaluate the final
+    model if the last evaluation was not at the last step. Returns whether Ctrl-C cut it."""
+    from stable_baselines3.common.callbacks import CallbackList
+
+    from tetherperch.learn.callbacks import CheckpointCallback
+
+    checkpoints = CheckpointCallback(run.sc.learn.checkpoint_interval, lambda: _save(run))
+    callbacks = CallbackList([run.curriculum, run.evaluator, checkpoints, run.timer])
+    model, evaluator = run.model, run.evaluator
     try:
-        remaining = total - int(model.num_timesteps)
+        remaining = run.total - int(model.num_timesteps)
         if remaining > 0:
             model.learn(
                 remaining,
@@ -355,27 +386,64 @@ def train(
         if not evaluator.history or evaluator.history[-1].timesteps != model.num_timesteps:
             evaluator.evaluate()
     except KeyboardInterrupt:
-        interrupted = True
-    save()
+        return True
+    return False
+
+
+def finish(run: TrainingRun, interrupted: bool) -> TrainResult:
+    """Save the checkpoint and (unless interrupted) the final actor; write training.json."""
+    from tetherperch.learn.policy import BEST_POLICY, FINAL_POLICY
+
+    _save(run)
     if not interrupted:
-        _save_actor(model, meta, out / FINAL_POLICY)
+        _save_actor(run.model, run.meta, run.out / FINAL_POLICY)
     result = TrainResult(
-        out=out,
-        timesteps=int(model.num_timesteps),
-        total_timesteps=total,
-        seed=seed,
-        wall_s=evaluator.wall_offset_s + time.perf_counter() - evaluator._t0,
-        env_s=env.step_wall_s,
-        update_s=timer.total_s,
-        eval_s=evaluator.eval_s,
+        out=run.out,
+        timesteps=int(run.model.num_timesteps),
+        total_timesteps=run.total,
+        seed=run.seed,
+        wall_s=run.wall_s(),
+        env_s=run.env.step_wall_s,
+        update_s=run.timer.total_s,
+        eval_s=run.evaluator.eval_s,
         interrupted=interrupted,
-        best_path=out / BEST_POLICY,
-        history=[asdict(r) for r in evaluator.history],
-        weights_log=list(curriculum.log),
-        reference=reference,
+        best_path=run.out / BEST_POLICY,
+        history=[asdict(r) for r in run.evaluator.history],
+        weights_log=list(run.curriculum.log),
+        reference=run.reference,
     )
     _atomic_json(
-        out / "training.json",
+        run.out / "training.json",
         {k: (str(v) if isinstance(v, Path) else v) for k, v in asdict(result).items()},
     )
     return result
+
+
+def train(
+    sc: Scenario,
+    out: str | Path,
+    timesteps: int | None = None,
+    seed: int = 0,
+    resume: bool = False,
+    progress: bool = True,
+    tensorboard: bool = True,
+    on_eval=None,
+) -> TrainResult:
+    """Train (or, ``resume=True``, continue training) a flip policy into ``out``: open the
+    run (:func:`open_run`), :func:`fit` it, :func:`finish` it.
+
+    Args:
+        sc: the Scenario; ``sc.learn`` holds every training parameter.
+        out: output folder (see the module docstring); with ``resume`` the run's folder.
+        timesteps: total environment steps (default ``learn.timesteps``; on resume the run's).
+        seed: seed of SAC and of the env (ignored on resume: the run's own).
+        resume: continue the checkpoint in ``out``.
+        progress: show a progress bar.
+        tensorboard: write TensorBoard logs to ``out/tb``.
+        on_eval: called with each EvalRecord.
+
+    Raises:
+        UserError: bad timesteps, or (resume) no readable checkpoint in ``out``.
+    """
+    run = open_run(sc, Path(out), timesteps, seed, resume, tensorboard, on_eval)
+    return finish(run, fit(run, progress))
