@@ -387,6 +387,102 @@ def next_setpoint(setpoint_rad: np.ndarray, roll_step_rad: np.ndarray) -> np.nda
     return np.clip(setpoint_rad + roll_step_rad, _SETPOINT_MIN_RAD, _SETPOINT_MAX_RAD)
 
 
+def _attitude_into(sp, roll, c, s, droll, d2, cd, sd, t1, t2, gain, max_droll) -> None:
+    """One sub-step of the attitude loop in place: ``roll`` += ``droll`` and (c, s) turned by
+    it (``droll``, ``d2``, ``cd``, ``sd``, ``t1``, ``t2`` are written)."""
+    # Attitude loop: droll = clip((sp - roll) gain, +-max), a rate-limited first-order lag.
+    np.subtract(sp, roll, out=droll)
+    droll *= gain
+    np.maximum(droll, -max_droll, out=droll)
+    np.minimum(droll, max_droll, out=droll)
+    roll += droll
+    # Rotate (c, s) by droll: cd = 1 - d2 (1/2 - d2/24), sd = droll (1 - d2 (1/6 - d2/120)),
+    # exact to 1e-14 for droll < 0.1.
+    np.multiply(droll, droll, out=d2)
+    np.multiply(d2, -1.0 / 24.0, out=cd)
+    cd += 0.5
+    cd *= d2
+    np.subtract(1.0, cd, out=cd)
+    np.multiply(d2, -1.0 / 120.0, out=sd)
+    sd += 1.0 / 6.0
+    sd *= d2
+    np.subtract(1.0, sd, out=sd)
+    sd *= droll
+    np.multiply(s, sd, out=t1)
+    np.multiply(c, sd, out=t2)
+    c *= cd
+    c -= t1
+    s *= cd
+    s += t2
+
+
+def _kick_drift_into(p: FlipParams, py, pz, vy, vz, c, s, thrust_acc, kv, ay, az, qy, qz, t1):
+    """Forces, the first half kick and the drift of velocity Verlet in place: writes the
+    acceleration (``ay``, ``az``), the half-step velocity and the unprojected point q."""
+    half, dt = 0.5 * p.dt_s, p.dt_s
+    # Forces: a = thrust/m (-s, c) - g z - k |v| v (drag at the sub-step start).
+    np.multiply(vy, vy, out=kv)
+    kv += np.multiply(vz, vz, out=t1)
+    np.sqrt(kv, out=kv)
+    kv *= p.drag_per_mass_1_m
+    np.multiply(s, -thrust_acc, out=ay)
+    ay -= np.multiply(kv, vy, out=t1)
+    np.multiply(c, thrust_acc, out=az)
+    az -= p.gravity_mps2
+    az -= np.multiply(kv, vz, out=t1)
+    # Velocity Verlet: v += a dt/2; q = p + v dt.
+    vy += np.multiply(ay, half, out=t1)
+    vz += np.multiply(az, half, out=t1)
+    np.multiply(vy, dt, out=qy)
+    qy += py
+    np.multiply(vz, dt, out=qz)
+    qz += pz
+
+
+def _project_into(
+    p: FlipParams, g, budget, gy, gz, ny, nz, mu, raw, qy, qz, py, pz, vy, vz, ay, az, t1
+):
+    """RATTLE's position projection of the unilateral rope along the old gradient n, the
+    velocity it implies and the second half kick, in place; returns where the rope is taut
+    (``mu`` holds the projection's velocity change)."""
+    half, dt = 0.5 * p.dt_s, p.dt_s
+    # Unilateral rope, position: q -= mu n_old, mu = max(g - budget, 0) / (grad . n_old).
+    g -= budget
+    taut = g > 0.0
+    np.multiply(gy, ny, out=mu)
+    mu += np.multiply(gz, nz, out=raw)
+    np.maximum(g, 0.0, out=g)
+    np.divide(g, mu, out=mu)
+    np.subtract(qy, np.multiply(mu, ny, out=raw), out=py)
+    np.subtract(qz, np.multiply(mu, nz, out=raw), out=pz)
+    # ... and the half-step velocity it implies, then the second half kick.
+    mu *= 1.0 / dt
+    vy -= np.multiply(mu, ny, out=raw)
+    vz -= np.multiply(mu, nz, out=raw)
+    vy += np.multiply(ay, half, out=t1)
+    vz += np.multiply(az, half, out=t1)
+    return taut
+
+
+def _stop_outward_into(off, dt, droll, c, s, vy, vz, ny, nz, vn, t1, t2, taut) -> None:
+    """The taut rope's velocity constraint in place: ``vn``, the attachment point's outward
+    speed along n (pull only), is taken off the velocity."""
+    # Velocity: a taut rope stops the attachment point moving outwards (pull only);
+    # A moves with v + (off droll/dt) (c, s).
+    np.multiply(droll, off / dt, out=t1)
+    np.multiply(t1, c, out=t2)
+    t2 += vy
+    np.multiply(t2, ny, out=vn)
+    np.multiply(t1, s, out=t2)
+    t2 += vz
+    t2 *= nz
+    vn += t2
+    np.maximum(vn, 0.0, out=vn)
+    vn *= taut
+    vy -= np.multiply(vn, ny, out=t1)
+    vz -= np.multiply(vn, nz, out=t1)
+
+
 def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> FlipState:
     """Advance N flips by one control step.
 
@@ -401,7 +497,6 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
     """
     p = params
     dt = p.dt_s
-    half = 0.5 * dt
     r, off = p.branch_radius_m, p.attach_offset_m
     roll = state.roll_rad.copy()
     c, s = body_axes(roll)
@@ -430,81 +525,17 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
         next_setpoint(state.roll_setpoint_rad, roll_step_rad),
     )
     for _ in range(p.substeps):
-        # Attitude loop: droll = clip((sp - roll) gain, +-max), a rate-limited first-order lag.
-        np.subtract(sp, roll, out=droll)
-        droll *= gain
-        np.maximum(droll, -max_droll, out=droll)
-        np.minimum(droll, max_droll, out=droll)
-        roll += droll
-        # Rotate (c, s) by droll: cd = 1 - d2 (1/2 - d2/24), sd = droll (1 - d2 (1/6 - d2/120)),
-        # exact to 1e-14 for droll < 0.1.
-        np.multiply(droll, droll, out=d2)
-        np.multiply(d2, -1.0 / 24.0, out=cd)
-        cd += 0.5
-        cd *= d2
-        np.subtract(1.0, cd, out=cd)
-        np.multiply(d2, -1.0 / 120.0, out=sd)
-        sd += 1.0 / 6.0
-        sd *= d2
-        np.subtract(1.0, sd, out=sd)
-        sd *= droll
-        np.multiply(s, sd, out=t1)
-        np.multiply(c, sd, out=t2)
-        c *= cd
-        c -= t1
-        s *= cd
-        s += t2
-        # Forces: a = thrust/m (-s, c) - g z - k |v| v (drag at the sub-step start).
-        np.multiply(vy, vy, out=kv)
-        kv += np.multiply(vz, vz, out=t1)
-        np.sqrt(kv, out=kv)
-        kv *= p.drag_per_mass_1_m
-        np.multiply(s, -thrust_acc, out=ay)
-        ay -= np.multiply(kv, vy, out=t1)
-        np.multiply(c, thrust_acc, out=az)
-        az -= p.gravity_mps2
-        az -= np.multiply(kv, vz, out=t1)
-        # Velocity Verlet: v += a dt/2; q = p + v dt.
-        vy += np.multiply(ay, half, out=t1)
-        vz += np.multiply(az, half, out=t1)
-        np.multiply(vy, dt, out=qy)
-        qy += py
-        np.multiply(vz, dt, out=qz)
-        qz += pz
+        _attitude_into(sp, roll, c, s, droll, d2, cd, sd, t1, t2, gain, max_droll)
+        _kick_drift_into(p, py, pz, vy, vz, c, s, thrust_acc, kv, ay, az, qy, qz, t1)
         # Rope at the attachment point A = q + off (s, -c): g = l - r psi and its gradient.
         _attach_into(qy, qz, s, c, off, t1, t2)
         _rope_into(t1, t2, theta, r, r2, lsq, raw, g, psi, gy, gz)
-        # Unilateral rope, position: q -= mu n_old, mu = max(g - budget, 0) / (grad . n_old).
-        g -= budget
-        taut = g > 0.0
-        np.multiply(gy, ny, out=mu)
-        mu += np.multiply(gz, nz, out=raw)
-        np.maximum(g, 0.0, out=g)
-        np.divide(g, mu, out=mu)
-        np.subtract(qy, np.multiply(mu, ny, out=raw), out=py)
-        np.subtract(qz, np.multiply(mu, nz, out=raw), out=pz)
-        # ... and the half-step velocity it implies, then the second half kick.
-        mu *= 1.0 / dt
-        vy -= np.multiply(mu, ny, out=raw)
-        vz -= np.multiply(mu, nz, out=raw)
-        vy += np.multiply(ay, half, out=t1)
-        vz += np.multiply(az, half, out=t1)
+        taut = _project_into(
+            p, g, budget, gy, gz, ny, nz, mu, raw, qy, qz, py, pz, vy, vz, ay, az, t1
+        )
         ny, gy = gy, ny
         nz, gz = gz, nz
-        # Velocity: a taut rope stops the attachment point moving outwards (pull only);
-        # A moves with v + (off droll/dt) (c, s).
-        np.multiply(droll, off / dt, out=t1)
-        np.multiply(t1, c, out=t2)
-        t2 += vy
-        np.multiply(t2, ny, out=vn)
-        np.multiply(t1, s, out=t2)
-        t2 += vz
-        t2 *= nz
-        vn += t2
-        np.maximum(vn, 0.0, out=vn)
-        vn *= taut
-        vy -= np.multiply(vn, ny, out=t1)
-        vz -= np.multiply(vn, nz, out=t1)
+        _stop_outward_into(off, dt, droll, c, s, vy, vz, ny, nz, vn, t1, t2, taut)
         impulse += mu
         impulse += vn
     # The tangent angle at the final (projected) point, so that the free length budget + r psi
