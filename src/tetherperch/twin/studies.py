@@ -448,6 +448,87 @@ def _wound_nodes(
     return nodes, k_entry, k_exit, turned
 
 
+def _require_positive(**values: float) -> None:
+    """ValueError naming the first value that is not a finite number > 0."""
+    for name, value in values.items():
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} = {value!r}: expected a finite number > 0")
+
+
+def _swing_free_end(sim, k_exit: int, swing_mps: float) -> None:
+    """Give the rope's free end a rigid swing about its exit node at ``swing_mps`` (towards
+    -y for > 0: the weight below the pivot moves away from the branch); the rest at rest."""
+    import mujoco
+
+    ends = sim.rope_ends()
+    pivot = ends[k_exit]
+    arm = max(float(np.linalg.norm(ends[-1] - pivot)), 1e-6)
+    omega = np.zeros((len(ends) - 1, 3))
+    omega[k_exit:, 0] = -swing_mps / arm  # about -x
+    top_vel = np.cross(omega, ends[:-1] - pivot)
+    sim.d.qvel[:] = 0.0
+    set_rope_velocity(sim.tm, sim.d, omega, top_vel)
+    mujoco.mj_forward(sim.m, sim.d)
+
+
+def _ramp_rows(sim, rows: np.ndarray, lifts: list[float], k_entry: int, k_exit: int):
+    """Step the case with the drone lifted by ``lifts[i]`` at step i, writing per step (time,
+    slide round the branch, T_drone, T_weight, the turn phi between them, the weight's
+    speed) into ``rows``; returns (all steps finite, the deepest penetration seen)."""
+    import mujoco
+
+    dt = sim.timestep_s
+    probe = int(sim.tm.segment_bodies[(k_entry + k_exit) // 2])
+
+    def angle() -> float:
+        p = sim.d.xpos[probe]
+        return math.atan2(p[2], p[1])
+
+    last, turned_probe, worst = angle(), 0.0, -np.inf
+    for i, lift in enumerate(lifts):
+        sim.push_drone([0.0, 0.0, lift])
+        if not sim.step():
+            return False, worst
+        if i % 20 == 0:
+            worst = max(worst, sim.penetration_m())
+        a = angle()
+        turned_probe += (a - last + math.pi) % (2.0 * math.pi) - math.pi
+        last = a
+        tens = rope_node_tensions(sim)
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(sim.m, sim.d, mujoco.mjtObj.mjOBJ_BODY, sim.tm.weight_body, vel, 0)
+        # the capsules next to the wrap as laid stay off the branch until the rope has slid
+        # a capsule's length: their tensions are the wrap's two ends, the turn between their
+        # directions the wrap angle the tension turns through
+        rows[i] = [
+            i * dt + dt,
+            abs(turned_probe) * sim.rc_m,
+            tens[k_entry - 1],
+            tens[k_exit + 1],
+            _turning_rad(sim.rope_ends(), k_entry - 1, k_exit),
+            float(np.linalg.norm(vel[3:])),
+        ]
+    return True, worst
+
+
+def _onset(rows: np.ndarray, onset_m: float, w: int):
+    """(the onset's row or -1, the ratio and phi over the ``w`` rows before it, the best
+    (ratio, phi) held before it) of a case's rows."""
+    _, slid, t_d, t_w, phi, _ = rows.T
+    hit = np.flatnonzero(slid > onset_m)
+    k = int(hit[0]) if hit.size else -1
+
+    def window(end: int) -> tuple[float, float]:
+        sl = slice(max(0, end - w), end + 1)
+        return float(np.nanmean(t_d[sl]) / np.nanmean(t_w[sl])), float(np.nanmean(phi[sl]))
+
+    held = [window(j) for j in range(w, (k if k >= 0 else len(rows)) + 1, max(1, w // 4))]
+    held = [h for h in held if math.isfinite(h[0])]
+    best = max(held, default=(math.nan, math.nan))
+    on_ratio, on_phi = window(k) if k >= 0 else (math.nan, math.nan)
+    return k, on_ratio, on_phi, best
+
+
 def dynamic_capstan_study(
     sc: Scenario,
     *,
@@ -498,21 +579,16 @@ def dynamic_capstan_study(
         ValueError: a wrap angle, free end, pull or phase that is not a positive number, or
             a tether too short for the wrap.
     """
-    import mujoco
-
-    for name, value in (
-        ("wound_rad", wound_rad),
-        ("free_end_m", free_end_m),
-        ("pull_end_n", pull_end_n),
-        ("ramp_s", ramp_s),
-        ("onset_m", onset_m),
-        ("window_s", window_s),
-    ):
-        if not (math.isfinite(value) and value > 0.0):
-            raise ValueError(f"{name} = {value!r}: expected a finite number > 0")
+    _require_positive(
+        wound_rad=wound_rad,
+        free_end_m=free_end_m,
+        pull_end_n=pull_end_n,
+        ramp_s=ramp_s,
+        onset_m=onset_m,
+        window_s=window_s,
+    )
     g, t = sc.world.gravity_mps2, sc.tether
     lengths = segment_lengths_m(sc)
-    n = lengths.size
     nodes, k_entry, k_exit, turned = _wound_nodes(sc, wound_rad, free_end_m)
     free_end = float(lengths[k_exit:].sum())
     sim = _upside_down_on(sc, nodes)
@@ -532,66 +608,16 @@ def dynamic_capstan_study(
             break
         if i % 20 == 0:
             worst = max(worst, sim.penetration_m())
-    # the swing: the free end turned rigidly about the exit node (towards -y for v > 0)
-    ends = sim.rope_ends()
-    pivot = ends[k_exit]
-    arm = max(float(np.linalg.norm(ends[-1] - pivot)), 1e-6)
-    omega = np.zeros((n, 3))
-    omega[k_exit:, 0] = -swing_mps / arm  # about -x: the weight below the pivot moves to -y
-    top_vel = np.cross(omega, ends[:-1] - pivot)
-    sim.d.qvel[:] = 0.0
-    set_rope_velocity(sim.tm, sim.d, omega, top_vel)
-    mujoco.mj_forward(sim.m, sim.d)
-    probe = int(sim.tm.segment_bodies[(k_entry + k_exit) // 2])
-
-    def angle() -> float:
-        p = sim.d.xpos[probe]
-        return math.atan2(p[2], p[1])
-
-    last, turned_probe = angle(), 0.0
+    _swing_free_end(sim, k_exit, swing_mps)
     steps = round((ramp_s + hold_s) / dt)
     rows = np.full((steps, 6), np.nan)
-    for i in range(steps):
-        now = i * dt
-        pull = start + (pull_end_n - start) * min(1.0, now / ramp_s)
-        sim.push_drone([0.0, 0.0, lift(pull)])
-        if not finite or not sim.step():
-            finite = False
-            break
-        if i % 20 == 0:
-            worst = max(worst, sim.penetration_m())
-        a = angle()
-        turned_probe += (a - last + math.pi) % (2.0 * math.pi) - math.pi
-        last = a
-        tens = rope_node_tensions(sim)
-        vel = np.zeros(6)
-        mujoco.mj_objectVelocity(sim.m, sim.d, mujoco.mjtObj.mjOBJ_BODY, sim.tm.weight_body, vel, 0)
-        # the capsules next to the wrap as laid stay off the branch until the rope has slid
-        # a capsule's length: their tensions are the wrap's two ends, the turn between their
-        # directions the wrap angle the tension turns through
-        row = [
-            now + dt,
-            abs(turned_probe) * sim.rc_m,
-            tens[k_entry - 1],
-            tens[k_exit + 1],
-            _turning_rad(sim.rope_ends(), k_entry - 1, k_exit),
-        ]
-        rows[i] = [*row, float(np.linalg.norm(vel[3:]))]
+    if finite:
+        pulls = [start + (pull_end_n - start) * min(1.0, i * dt / ramp_s) for i in range(steps)]
+        finite, ramp_worst = _ramp_rows(sim, rows, [lift(f) for f in pulls], k_entry, k_exit)
+        worst = max(worst, ramp_worst)
     finite = finite and bool(np.all(np.isfinite(sim.d.qpos)))
     ts, slid, t_d, t_w, phi, speed = rows.T
-    hit = np.flatnonzero(slid > onset_m)
-    k = int(hit[0]) if hit.size else -1
-    w = max(1, round(window_s / dt))
-
-    def window(end: int) -> tuple[float, float]:
-        lo = max(0, end - w)
-        sl = slice(lo, end + 1)
-        return float(np.nanmean(t_d[sl]) / np.nanmean(t_w[sl])), float(np.nanmean(phi[sl]))
-
-    held = [window(j) for j in range(w, (k if k >= 0 else steps) + 1, max(1, w // 4))]
-    held = [h for h in held if math.isfinite(h[0])]
-    best = max(held, default=(math.nan, math.nan))
-    on_ratio, on_phi = window(k) if k >= 0 else (math.nan, math.nan)
+    k, on_ratio, on_phi, best = _onset(rows, onset_m, max(1, round(window_s / dt)))
     return DynamicCapstanStudy(
         wound_rad=turned,
         free_end_m=free_end,
