@@ -17,6 +17,7 @@ import json
 import shlex
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -263,7 +264,56 @@ def produce(
     if skip_twin is None:
         skip_twin = check(sc, episodes, seed, missions)
     running = running or start_missions(sc, missions, skip_twin)
-    seeds = running.seeds
+    got = _gather(sc, out, episodes, seed, running, step, design, energy, flip, fmt)
+    step("Fig. 8 and 9 of the first twin mission, report.md")
+    if running.seeds:
+        twin = twin_missions(MISSION_CONTROLLER, MISSION_SWING, got.rows)
+    else:
+        twin = skipped_missions(MISSION_CONTROLLER, MISSION_SWING, skip_twin)
+    figures = _figures(sc, out, got.design, got.fig4, got.fig6_note, got.first, twin, fmt)
+    report = Report(
+        scenario=sc.name,
+        command=made_by
+        or f"tetherperch reproduce --episodes {episodes} --seed {seed} "
+        f"--missions {missions}{options}",
+        wall_s=time.perf_counter() - t0,
+        claims=_claims(sc, got, twin, episodes, seed, missions, options),
+        figures=figures,
+        missions=twin,
+        notes=(
+            *([got.fig6_note] if got.fig6_note else []),
+            *(
+                [
+                    "Fig. 8 and Fig. 9: not made, and 16/21 not compared: no twin missions "
+                    f"({skip_twin})."
+                ]
+                if skip_twin
+                else []
+            ),
+        ),
+    )
+    write_text_atomic(out / REPORT_JSON, json.dumps(_clean(report.to_dict()), indent=2) + "\n")
+    write_text_atomic(out / REPORT_MD, report.markdown())
+    return report
+
+
+@dataclass(frozen=True)
+class _Gathered:
+    """What the report's stages produced: the design, energy and flip results, the training
+    figures, and the twin missions' rows (with the first run kept for Fig. 8 and 9)."""
+
+    design: Any
+    energy: Any
+    flip: dict[str, Any]
+    fig4: Any
+    fig6_note: str
+    rows: list[dict[str, Any]]
+    first: Any
+
+
+def _gather(sc, out, episodes, seed, running, step, design, energy, flip, fmt) -> _Gathered:
+    """Run (or take from the caller) each stage, writing its figures into ``out``; the twin
+    missions are collected as they finish (``running`` is closed on return)."""
     try:
         step("design: Eq. 1-2, Fig. 3 geometry, Fig. 5 wrap time")
         if design is None:
@@ -293,22 +343,21 @@ def produce(
         step("Fig. 4 and 6: the shipped run's reward weights and history")
         fig4, fig6_note = training_figures(sc, out, _policies_dir(), fmt)
         rows, first = [], None
+        seeds = running.seeds
         for i, (row, run) in enumerate(running.ordered()):
             step(f"{MISSION_STEP}{MISSION_SWING}, {MISSION_CONTROLLER}): {i + 1} of {len(seeds)}")
             rows.append(row)
             first = run if run is not None else first
     finally:
         running.close()
-    step("Fig. 8 and 9 of the first twin mission, report.md")
-    if seeds:
-        twin = twin_missions(MISSION_CONTROLLER, MISSION_SWING, rows)
-    else:
-        twin = skipped_missions(MISSION_CONTROLLER, MISSION_SWING, skip_twin)
-    figures = _figures(sc, out, design, fig4, fig6_note, first, twin, fmt)
+    return _Gathered(design, energy, flip, fig4, fig6_note, rows, first)
+
+
+def _claims(sc, got: _Gathered, twin, episodes, seed, missions, options):
+    """The paper's claims against ours, with the commands that show each of our numbers."""
     flip_cmd = f"tetherperch flip --controller both --episodes {episodes} --seed {seed}{options}"
     # §III-C's claims are for its 8 % (energy.added_mass_fraction), not the kit's real mass.
     paper_f = sc.energy.added_mass_fraction
-    paper_energy = energy_budget(sc, paper_f)
     commands = Commands(
         design=f"tetherperch design --json{options}",
         energy=f"tetherperch energy --json --added-mass-fraction {paper_f:g}{options}",
@@ -316,41 +365,16 @@ def produce(
         missions=f"tetherperch simulate --runs {max(missions, 1)} --swing {MISSION_SWING} "
         f"--controller {MISSION_CONTROLLER} --json{options}",
     )
-    claims = build_claims(
-        design,
-        paper_energy,
-        flip,
+    return build_claims(
+        got.design,
+        energy_budget(sc, paper_f),
+        got.flip,
         twin,
         radius_m=sc.branch.radius_m,
         wrap_margin=sc.approach.wrap_margin,
         commands=commands,
         shipped_scenario=not options,
     )
-    notes = (
-        *([fig6_note] if fig6_note else []),
-        *(
-            [
-                "Fig. 8 and Fig. 9: not made, and 16/21 not compared: no twin missions "
-                f"({skip_twin})."
-            ]
-            if skip_twin
-            else []
-        ),
-    )
-    report = Report(
-        scenario=sc.name,
-        command=made_by
-        or f"tetherperch reproduce --episodes {episodes} --seed {seed} "
-        f"--missions {missions}{options}",
-        wall_s=time.perf_counter() - t0,
-        claims=claims,
-        figures=figures,
-        missions=twin,
-        notes=notes,
-    )
-    write_text_atomic(out / REPORT_JSON, json.dumps(_clean(report.to_dict()), indent=2) + "\n")
-    write_text_atomic(out / REPORT_MD, report.markdown())
-    return report
 
 
 def _figures(
