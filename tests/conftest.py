@@ -63,13 +63,16 @@ def run_cli(*args: str, cwd: Path | None = None, timeout: float = 300) -> Run:
     return Run(proc.returncode, proc.stdout, proc.stderr)
 
 
-def run_cli_in_process(*args: str, cwd: Path | None = None, timeout: float = 300) -> Run:
+def run_cli_in_process(
+    *args: str, cwd: Path | None = None, timeout: float = 300, columns: int = 120
+) -> Run:
     """Run ``tetherperch.cli.main(ARGS)`` in this interpreter with stdout and stderr captured,
     as the console script would: the exit code of ``main`` or of its ``SystemExit``, and an
     exception that escapes ``main`` as Python's own exit code 1 with its traceback on stderr
     (so "no traceback" assertions still see one). It saves the interpreter start and the
     imports of numpy, torch and MuJoCo per call (about 1.3 s of the suite's ~150 CLI runs).
-    ``timeout`` is accepted for the subprocess runner's signature and not enforced."""
+    ``timeout`` is accepted for the subprocess runner's signature and not enforced;
+    ``columns``: the terminal width rich sees."""
     import contextlib
     import io
     import traceback
@@ -78,8 +81,8 @@ def run_cli_in_process(*args: str, cwd: Path | None = None, timeout: float = 300
 
     out, err = io.StringIO(), io.StringIO()
     here = Path.cwd()
-    columns = os.environ.get("COLUMNS")
-    os.environ["COLUMNS"] = "120"  # rich's table width, as the subprocess runner sets it
+    saved = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = str(columns)  # rich's table width (the subprocess runner's: 120)
     try:
         if cwd is not None:
             os.chdir(cwd)
@@ -93,10 +96,10 @@ def run_cli_in_process(*args: str, cwd: Path | None = None, timeout: float = 300
                 code = 1
     finally:
         os.chdir(here)
-        if columns is None:
+        if saved is None:
             os.environ.pop("COLUMNS", None)
         else:
-            os.environ["COLUMNS"] = columns
+            os.environ["COLUMNS"] = saved
     return Run(int(code), out.getvalue(), err.getvalue())
 
 

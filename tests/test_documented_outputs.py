@@ -22,10 +22,7 @@ Commands run in this interpreter through ``tetherperch.cli.main``.
 
 from __future__ import annotations
 
-import contextlib
 import difflib
-import io
-import os
 import re
 import shlex
 from dataclasses import dataclass
@@ -155,31 +152,14 @@ class Ran:
 
 
 def run_main(args: tuple[str, ...], cwd: Path) -> Ran:
-    """``tetherperch.cli.main(args)`` in ``cwd`` with a 100-column terminal, output captured;
-    an exception that escapes ``main`` is exit code 1 with the exception in the output."""
-    from tetherperch.cli import main
+    """``tetherperch.cli.main(args)`` in ``cwd`` with a ``COLUMNS``-wide terminal, output
+    captured (conftest's in-process runner); an exception that escapes ``main`` is exit
+    code 1 with its traceback in the output."""
+    from conftest import run_cli_in_process
 
-    out, err = io.StringIO(), io.StringIO()
-    here, columns = Path.cwd(), os.environ.get("COLUMNS")
-    os.environ["COLUMNS"] = COLUMNS
-    try:
-        os.chdir(cwd)
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                code = main(list(args))
-            except SystemExit as stop:
-                code = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
-            except Exception as exc:  # shown in the failure, as a traceback would be
-                err.write(f"{type(exc).__name__}: {exc}\n")
-                code = 1
-    finally:
-        os.chdir(here)
-        if columns is None:
-            os.environ.pop("COLUMNS", None)
-        else:
-            os.environ["COLUMNS"] = columns
-    text = (out.getvalue() + err.getvalue()).replace(str(cwd.resolve()), ".")
-    return Ran(int(code), text.replace(str(cwd), "."))
+    run = run_cli_in_process(*args, cwd=cwd, columns=int(COLUMNS))
+    text = (run.stdout + run.stderr).replace(str(cwd.resolve()), ".")
+    return Ran(run.code, text.replace(str(cwd), "."))
 
 
 def _listing(folder: Path) -> set[Path]:
