@@ -177,3 +177,16 @@ def test_monte_carlo_json_counts_every_run(cli) -> None:
     rtf = sum(x["sim_s"] for x in runs) / sum(x["wall_s"] for x in runs)
     assert d["real_time_factor"] == pytest.approx(rtf)
     assert json.loads(json.dumps(d))
+
+
+def test_means_over_the_runs_that_reached_a_quantity() -> None:
+    """One rule for the twin's wrap-time means (missions, the angle study, the report):
+    runs without a full turn (nan) are left out; none reached: nan."""
+    import math
+
+    from tetherperch.twin.outcome import mean_of_reached
+
+    assert mean_of_reached([1.0, math.nan, 3.0]) == 2.0
+    assert math.isnan(mean_of_reached([math.nan, math.nan]))
+    assert math.isnan(mean_of_reached([]))
+    assert mean_of_reached(iter([0.5])) == 0.5

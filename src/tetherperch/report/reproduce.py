@@ -109,8 +109,9 @@ class TwinMissions:
     def mean_wrap_time_s(self) -> float:
         """Mean wrap time over the runs with a full turn (nan: none), as
         ``summarize_missions``."""
-        t = [x for x in self.wrap_time_s if math.isfinite(x)]
-        return sum(t) / len(t) if t else math.nan
+        from tetherperch.twin.outcome import mean_of_reached
+
+        return mean_of_reached(self.wrap_time_s)
 
     @property
     def mean_wraps(self) -> float:

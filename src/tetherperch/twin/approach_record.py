@@ -27,7 +27,7 @@ from tetherperch.kit.design import design_summary
 from tetherperch.kit.energy import electrical_power_w
 from tetherperch.twin import rope
 from tetherperch.twin.batch import map_seeds
-from tetherperch.twin.outcome import Outcome
+from tetherperch.twin.outcome import Outcome, mean_of_reached
 from tetherperch.twin.phases import Flight, fly_approach, fly_to_flip
 from tetherperch.twin.recorder import Phase, roll_rad
 
@@ -212,7 +212,6 @@ def angle_case(
     for r in recs:
         if r.outcome is not None:
             fails[str(r.outcome)] = fails.get(str(r.outcome), 0) + 1
-    wt = [r.wrap_time_s for r in recs if math.isfinite(r.wrap_time_s)]
     return AngleCase(
         contact_angle_rad=float(angle_rad),
         wrap_margin=float(margin),
@@ -221,7 +220,7 @@ def angle_case(
         runs=len(recs),
         wrapped=sum(r.wrapped for r in recs),
         outcomes=fails,
-        mean_wrap_time_s=float(np.mean(wt)) if wt else math.nan,
+        mean_wrap_time_s=mean_of_reached(r.wrap_time_s for r in recs),
         mean_wound_turns=float(np.mean([r.wound_turns for r in recs])) if recs else math.nan,
         mean_energy_j=float(np.mean([r.energy_j for r in recs])) if recs else math.nan,
         mean_peak_speed_mps=float(np.mean([r.peak_speed_mps for r in recs])) if recs else math.nan,

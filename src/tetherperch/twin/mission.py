@@ -39,7 +39,7 @@ from tetherperch.twin.approach_record import FlipStart, flip_start
 from tetherperch.twin.batch import map_seeds
 from tetherperch.twin.control import control_params
 from tetherperch.twin.model import TwinModel, build_model
-from tetherperch.twin.outcome import MISSION_OUTCOMES, Outcome
+from tetherperch.twin.outcome import MISSION_OUTCOMES, Outcome, mean_of_reached
 from tetherperch.twin.phases import (
     Flight,
     FlipSchedule,
@@ -521,7 +521,6 @@ def summarize_missions(rows: list[dict]) -> dict:
     ``real_time_factor`` (total simulated over total wall time; one core per run)."""
     n = len(rows)
     counts = {k: sum(r["outcome"] == k for r in rows) for k in MISSION_OUTCOMES}
-    wt = [r["wrap_time_s"] for r in rows if math.isfinite(r["wrap_time_s"])]
     wall = sum(r["wall_s"] for r in rows)
     pen = [r["max_penetration_m"] for r in rows if "max_penetration_m" in r]
     return {
@@ -530,7 +529,7 @@ def summarize_missions(rows: list[dict]) -> dict:
         "outcomes": counts,
         "mean_wraps": float(np.mean([r["wraps"] for r in rows])) if n else math.nan,
         "mean_wound_turns": float(np.mean([r["wound_turns"] for r in rows])) if n else math.nan,
-        "mean_wrap_time_s": float(np.mean(wt)) if wt else math.nan,
+        "mean_wrap_time_s": mean_of_reached(r["wrap_time_s"] for r in rows),
         "max_penetration_m": float(max(pen)) if pen else math.nan,
         "real_time_factor": sum(r["sim_s"] for r in rows) / wall if wall > 0 else math.nan,
     }

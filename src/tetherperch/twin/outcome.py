@@ -7,9 +7,13 @@ JSON and the sweep's ``outcome_<name>`` columns carry.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterable
 from enum import StrEnum
 
-__all__ = ["MISSION_OUTCOMES", "PERCH_OUTCOMES", "Outcome"]
+import numpy as np
+
+__all__ = ["MISSION_OUTCOMES", "PERCH_OUTCOMES", "Outcome", "mean_of_reached"]
 
 
 class Outcome(StrEnum):
@@ -40,3 +44,10 @@ PERCH_OUTCOMES: tuple[str, ...] = tuple(
         Outcome.UNSTABLE,
     )
 )
+
+
+def mean_of_reached(values: Iterable[float]) -> float:
+    """The mean over the runs that reached a quantity (nan marks a run that did not: no full
+    turn for a wrap time, no disarm for a disarm time); nan when none did."""
+    reached = [float(v) for v in values if math.isfinite(v)]
+    return float(np.mean(reached)) if reached else math.nan
