@@ -40,6 +40,7 @@ __all__ = [
     "WorldConfig",
     "available_presets",
     "load_scenario",
+    "parse_set",
 ]
 
 
@@ -669,7 +670,7 @@ def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
     return replace(sc, **changes)
 
 
-def _parse_set(item: str) -> dict[str, Any]:
+def parse_set(item: str) -> dict[str, Any]:
     """``section.key=value`` -> ``{section: {key: value}}`` with a TOML-parsed value."""
     if "=" not in item or "." not in item.split("=", 1)[0]:
         raise ConfigError(f"--set {item!r}: expected section.key=value, e.g. tether.wraps=2")
@@ -708,7 +709,7 @@ def load_scenario(
         text = _read_config(path)
         sc = _apply(sc, _read_toml_text(text, repr(str(path))), repr(str(path)))
     for item in sets:
-        sc = _apply(sc, _parse_set(item), "--set")
+        sc = _apply(sc, parse_set(item), "--set")
     return validate(sc)
 
 

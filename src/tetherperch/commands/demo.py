@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tetherperch.commands._output import _clean, out_dir, stage_progress
+from tetherperch.commands._output import json_safe, out_dir, stage_progress
 from tetherperch.config import Scenario
 from tetherperch.io import write_text_atomic
 
@@ -254,12 +254,12 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
                 progress.update(task, description=label)
                 results[key] = stage(sc, out, args, ctx)
                 write_text_atomic(
-                    out / f"{key}.json", json.dumps(_clean(results[key]), indent=2) + "\n"
+                    out / f"{key}.json", json.dumps(json_safe(results[key]), indent=2) + "\n"
                 )
                 progress.advance(task)
         finally:
             ctx.missions.close()
-    write_text_atomic(out / "summary.json", json.dumps(_clean(results), indent=2) + "\n")
+    write_text_atomic(out / "summary.json", json.dumps(json_safe(results), indent=2) + "\n")
     print_table(
         f"tetherperch demo: {sc.name} preset ({time.perf_counter() - t0:.1f} s)",
         _summary_rows(results),

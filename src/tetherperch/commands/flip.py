@@ -144,7 +144,7 @@ def twin_summaries(
 UNDEFINED_FIELDS = ("mean_time_to_disarm_s",)
 
 
-def _check(controller: str, episodes: int, seed: int, sc: Scenario) -> None:
+def check_flip_args(controller: str, episodes: int, seed: int, sc: Scenario) -> None:
     """Raise UserError (or ConfigError) before anything runs or is written."""
     from tetherperch.flip.dynamics import FlipParams
 
@@ -190,7 +190,7 @@ def evaluate(
     sc: Scenario, controller: str, episodes: int, seed: int, randomize: bool = False
 ) -> dict[str, Any]:
     """Evaluations by name (``{"baseline": FlipEvaluation, ...}``), final weights."""
-    _check(controller, episodes, seed, sc)
+    check_flip_args(controller, episodes, seed, sc)
     from tetherperch.flip.evaluate import evaluate_controller
 
     scored = scored_scenario(sc)
@@ -295,7 +295,7 @@ def _twin_rows(summary: dict[str, Any] | None) -> list[tuple[str, str]]:
 
 def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Evaluate the controller(s) and print the summary (table, or --json)."""
-    _check(args.controller, args.episodes, args.seed, sc)
+    check_flip_args(args.controller, args.episodes, args.seed, sc)
     _check_twin(args.twin, args.jobs, sc)
     if args.record is not None:
         _check_record(args.record, args.controller)

@@ -31,7 +31,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from tetherperch.commands._output import _clean, add_common_output, out_dir, print_json, print_table
+from tetherperch.commands._output import (
+    add_common_output,
+    json_safe,
+    out_dir,
+    print_json,
+    print_table,
+)
 from tetherperch.commands.simulate import (
     add_record_argument,
     add_swing_argument,
@@ -120,7 +126,7 @@ def _frame_dict(plan: FlightPlan) -> dict[str, Any]:
 def write_json(enu: FlightPlan, ned: FlightPlan, path: Path) -> Path:
     """Summary plus both frames, column-oriented (one list per column)."""
     obj = {"summary": enu.summary.to_dict(), "enu": _frame_dict(enu), "ned": _frame_dict(ned)}
-    write_text_atomic(path, json.dumps(_clean(obj)) + "\n")
+    write_text_atomic(path, json.dumps(json_safe(obj)) + "\n")
     return path
 
 

@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from tetherperch.commands._output import (
-    _clean,
     figure_file,
+    json_safe,
     literal,
     out_dir,
     print_json,
@@ -100,7 +100,7 @@ def scenario_options(args: argparse.Namespace) -> str:
 def check(sc: Scenario, episodes: int, seed: int, missions: int) -> str:
     """Raise UserError/ConfigError before anything is written; return why the twin is skipped
     ("" when it runs)."""
-    from tetherperch.commands.flip import _check as check_flip
+    from tetherperch.commands.flip import check_flip_args as check_flip
 
     check_flip("both", episodes, seed, sc)
     import importlib.util
@@ -292,7 +292,7 @@ def produce(
             ),
         ),
     )
-    write_text_atomic(out / REPORT_JSON, json.dumps(_clean(report.to_dict()), indent=2) + "\n")
+    write_text_atomic(out / REPORT_JSON, json.dumps(json_safe(report.to_dict()), indent=2) + "\n")
     write_text_atomic(out / REPORT_MD, report.markdown())
     return report
 

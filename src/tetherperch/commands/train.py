@@ -76,7 +76,7 @@ def _scenario(args: argparse.Namespace, sc: Scenario) -> Scenario:
     any that differ from the run's (and a --config or --preset that changes a field)."""
     if args.resume is None:
         return sc
-    from tetherperch.config import _parse_set
+    from tetherperch.config import parse_set
     from tetherperch.learn.checkpoint import scenario_from_state
     from tetherperch.learn.train import read_state
 
@@ -84,7 +84,7 @@ def _scenario(args: argparse.Namespace, sc: Scenario) -> Scenario:
     if args.config or args.preset != "paper":
         return sc  # train names the first field where it differs from the run's
     for item in args.sets:
-        stored = stored.with_values(**_parse_set(item))
+        stored = stored.with_values(**parse_set(item))
     return stored
 
 

@@ -74,6 +74,8 @@ __all__ = [
     "FlipCore",
     "FlipEnv",
     "FlipVectorEnv",
+    "env_spaces",
+    "random_key",
     "register_envs",
 ]
 
@@ -385,13 +387,13 @@ def failure_names(codes: np.ndarray) -> np.ndarray:
     return np.asarray(FAILURE_CAUSES, dtype=object)[np.asarray(codes, dtype=int)]
 
 
-def _spaces(core: FlipCore) -> tuple[gym.spaces.Box, gym.spaces.Box]:
+def env_spaces(core: FlipCore) -> tuple[gym.spaces.Box, gym.spaces.Box]:
     obs = gym.spaces.Box(core.obs_low, core.obs_high, dtype=np.float32)
     act = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
     return obs, act
 
 
-def _random_key(rng: np.random.Generator) -> int:
+def random_key(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**63))
 
 
@@ -444,7 +446,7 @@ class FlipEnv(gym.Env):
             scenario if scenario is not None else load_scenario("paper"), 1, randomize
         )
         self.metadata = {**self.metadata, "render_fps": self._core.scenario.flip.control_rate_hz}
-        self.observation_space, self.action_space = _spaces(self._core)
+        self.observation_space, self.action_space = env_spaces(self._core)
         self._seeded = False
         self._frames: FlipFrames | None = None  # made at the first frame
         self._trail: list[np.ndarray] = []  # the CoM since the reset, for the frames
@@ -478,7 +480,7 @@ class FlipEnv(gym.Env):
         """Start an episode (seed: see the module docstring)."""
         super().reset(seed=seed)
         if seed is None and not self._seeded:
-            seed = _random_key(self.np_random)
+            seed = random_key(self.np_random)
         self._seeded = True
         obs = self._core.reset(seeds=None if seed is None else [seed])
         self._trail = [self._core.state.pos_m[0].copy()]
@@ -594,7 +596,7 @@ class FlipVectorEnv(VectorEnv):
             scenario if scenario is not None else load_scenario("paper"), num_envs, randomize
         )
         self.num_envs = num_envs
-        self.single_observation_space, self.single_action_space = _spaces(self.core)
+        self.single_observation_space, self.single_action_space = env_spaces(self.core)
         self.observation_space = gym.vector.utils.batch_space(
             self.single_observation_space, num_envs
         )
@@ -620,7 +622,7 @@ class FlipVectorEnv(VectorEnv):
         if seed is None and not self._seeded:
             seed = [None] * self.num_envs
         if seed is not None:
-            seed = [_random_key(self.np_random) if s is None else s for s in seed]
+            seed = [random_key(self.np_random) if s is None else s for s in seed]
             seed = [s for s, m in zip(seed, mask, strict=True) if m]
         self._seeded = True
         self.core.reset(mask, seed)

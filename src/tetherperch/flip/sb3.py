@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from tetherperch.config import Scenario, load_scenario
 from tetherperch.flip.checks import FAILURE_CAUSES
-from tetherperch.flip.env import CRITIC_BOUND, CRITIC_NAMES, FlipCore, _random_key, _spaces
+from tetherperch.flip.env import CRITIC_BOUND, CRITIC_NAMES, FlipCore, env_spaces, random_key
 
 __all__ = ["FlipSB3VecEnv"]
 
@@ -77,7 +77,7 @@ class FlipSB3VecEnv(VecEnv):
             scenario if scenario is not None else load_scenario("paper"), num_envs, randomize
         )
         self._subs = [_SubEnv(self.core, i) for i in range(num_envs)]
-        obs_space, act_space = _spaces(self.core)
+        obs_space, act_space = env_spaces(self.core)
         self.critic_state = bool(critic_state)
         if self.critic_state:
             k = len(CRITIC_NAMES)
@@ -95,7 +95,7 @@ class FlipSB3VecEnv(VecEnv):
 
     def reset(self) -> np.ndarray:
         """Reset all envs; uses and clears the seeds set by ``seed()``."""
-        seeds = [_random_key(self._rng) if s is None else s for s in self._seeds]
+        seeds = [random_key(self._rng) if s is None else s for s in self._seeds]
         self.core.reset(seeds=seeds)
         obs = self._with_critic_state(self.core.observe())
         self._reset_seeds()

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike
 
 from tetherperch.constants import STANDARD_GRAVITY_MPS2
 from tetherperch.physics import wrapping
-from tetherperch.physics.wrapping import _array
+from tetherperch.physics.wrapping import checked_array
 
 __all__ = [
     "MAX_WRAPS_TO_HOLD",
@@ -85,10 +85,10 @@ def contact_height(
     Returns:
         Height [m], broadcast over the inputs.
     """
-    l1 = _array("l1_m", l1_m)
-    l2 = _array("l2_m", l2_m)
-    half = 0.5 * _array("diameter_m", diameter_m, strict=True)
-    theta = _array("theta_rad", theta_rad, low=-np.inf)
+    l1 = checked_array("l1_m", l1_m)
+    l2 = checked_array("l2_m", l2_m)
+    half = 0.5 * checked_array("diameter_m", diameter_m, strict=True)
+    theta = checked_array("theta_rad", theta_rad, low=-np.inf)
     return np.sqrt(l2**2 + half**2) + l1 * np.sin(theta) + half * np.cos(theta)
 
 
@@ -108,7 +108,7 @@ def contact_speed(
     Returns:
         v [m/s], broadcast over the inputs.
     """
-    g = _array("gravity_mps2", gravity_mps2, strict=True)
+    g = checked_array("gravity_mps2", gravity_mps2, strict=True)
     return np.sqrt(2.0 * g * contact_height(l1_m, l2_m, diameter_m, theta_rad))
 
 
@@ -167,10 +167,10 @@ def contact_geometry(
         The :class:`ContactGeometry`; ``l2_m`` is nan where the weight's side is too short
         to reach over the top.
     """
-    theta = _array("theta_rad", theta_rad, high=0.5 * np.pi)
-    length = _array("tether_length_m", tether_length_m, strict=True)
-    r = 0.5 * _array("diameter_m", diameter_m, strict=True)
-    frac = _array("contact_fraction", contact_fraction, strict=True, high=1.0)
+    theta = checked_array("theta_rad", theta_rad, high=0.5 * np.pi)
+    length = checked_array("tether_length_m", tether_length_m, strict=True)
+    r = 0.5 * checked_array("diameter_m", diameter_m, strict=True)
+    frac = checked_array("contact_fraction", contact_fraction, strict=True, high=1.0)
     theta, length, r, frac = np.broadcast_arrays(theta, length, r, frac)
     drone_side = frac * length
     l1 = length - drone_side
@@ -277,10 +277,10 @@ def optimal_contact_angle(
         raise ValueError(
             f"objective = {objective!r}: expected one of {', '.join(ContactObjective)}"
         ) from None
-    length = _array("tether_length_m", tether_length_m, strict=True)
-    d = _array("diameter_m", diameter_m, strict=True)
-    frac = _array("contact_fraction", contact_fraction, strict=True, high=1.0)
-    g = float(_array("gravity_mps2", gravity_mps2, strict=True))
+    length = checked_array("tether_length_m", tether_length_m, strict=True)
+    d = checked_array("diameter_m", diameter_m, strict=True)
+    frac = checked_array("contact_fraction", contact_fraction, strict=True, high=1.0)
+    g = float(checked_array("gravity_mps2", gravity_mps2, strict=True))
     length, d, frac = (a[..., None] for a in np.broadcast_arrays(length, d, frac))
 
     def f(theta):
@@ -329,8 +329,8 @@ def capstan_ratio(friction_coefficient: ArrayLike, wraps: ArrayLike) -> np.ndarr
     Returns:
         T_load / T_hold that the wraps can sustain, broadcast over the inputs.
     """
-    mu = _array("friction_coefficient", friction_coefficient)
-    n = _array("wraps", wraps)
+    mu = checked_array("friction_coefficient", friction_coefficient)
+    n = checked_array("wraps", wraps)
     return np.exp(mu * 2.0 * np.pi * n)
 
 
@@ -375,9 +375,9 @@ def exact_wraps_to_hold(
 ) -> np.ndarray:
     """The real n with hold exp(mu 2 pi n) = load, ln(load / hold) / (2 pi mu) (capstan);
     0 where the weight alone holds (load <= hold), inf where no n does (mu = 0)."""
-    load = _array("load_n", load_n, strict=True)
-    hold = _array("hold_n", hold_n, strict=True)
-    mu = _array("friction_coefficient", friction_coefficient)
+    load = checked_array("load_n", load_n, strict=True)
+    hold = checked_array("hold_n", hold_n, strict=True)
+    mu = checked_array("friction_coefficient", friction_coefficient)
     load, hold, mu = np.broadcast_arrays(load, hold, mu)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         exact = np.log(load / hold) / (2.0 * np.pi * mu)
@@ -398,8 +398,8 @@ def holding_margin(
     Returns:
         The margin (dimensionless), broadcast over the inputs.
     """
-    load = _array("load_n", load_n, strict=True)
-    hold = _array("hold_n", hold_n, strict=True)
+    load = checked_array("load_n", load_n, strict=True)
+    hold = checked_array("hold_n", hold_n, strict=True)
     return hold * capstan_ratio(friction_coefficient, wraps) / load
 
 
@@ -463,16 +463,16 @@ def reachable_region(
     Returns:
         The :class:`ReachableRegion`.
     """
-    d = _array("diameters_m", diameters_m, strict=True).reshape(-1)
-    length = _array("tether_lengths_m", tether_lengths_m, strict=True).reshape(-1)
-    n = _array("wraps", wraps, strict=True).reshape(-1)
-    g = float(_array("gravity_mps2", gravity_mps2, strict=True))
-    factor = float(_array("speed_factor", speed_factor, strict=True))
+    d = checked_array("diameters_m", diameters_m, strict=True).reshape(-1)
+    length = checked_array("tether_lengths_m", tether_lengths_m, strict=True).reshape(-1)
+    n = checked_array("wraps", wraps, strict=True).reshape(-1)
+    g = float(checked_array("gravity_mps2", gravity_mps2, strict=True))
+    factor = float(checked_array("speed_factor", speed_factor, strict=True))
     shape = (d.size, length.size, n.size)
     dd, ll, nn = d[:, None, None], length[None, :, None], n[None, None, :]
     length_ok = np.broadcast_to(ll >= min_tether_length(dd, nn), shape)
-    load = _array("drone_mass_kg", drone_mass_kg, strict=True) * g
-    hold = _array("weight_mass_kg", weight_mass_kg, strict=True) * g
+    load = checked_array("drone_mass_kg", drone_mass_kg, strict=True) * g
+    hold = checked_array("weight_mass_kg", weight_mass_kg, strict=True) * g
     holds = np.broadcast_to(holding_margin(load, hold, friction_coefficient, nn) >= 1.0, shape)
     opt = optimal_contact_angle(ll[..., 0], dd[..., 0], g, contact_fraction=contact_fraction)
     theta = np.broadcast_to(opt.contact_angle_rad[..., None], shape)
@@ -483,12 +483,14 @@ def reachable_region(
     rr = np.broadcast_to(0.5 * dd, shape)
     taut = np.where(valid, wrapping.taut_wrap_speed(rr, l1, nn, th, g), np.inf)
     if taut_margin is not None:
-        margin = float(_array("taut_margin", taut_margin, strict=True))
+        margin = float(checked_array("taut_margin", taut_margin, strict=True))
         used = np.where(valid & np.isfinite(taut), margin * taut, np.nan)
     elif contact_speed_mps is None:
         used = np.where(valid, factor * eq1, np.nan)
     else:
-        used = np.full(shape, float(_array("contact_speed_mps", contact_speed_mps, strict=True)))
+        used = np.full(
+            shape, float(checked_array("contact_speed_mps", contact_speed_mps, strict=True))
+        )
     time = np.full(shape, np.inf)
     n_full = np.broadcast_to(nn, shape)
     run = valid & np.isfinite(used)  # no taut-wrap speed: the rope runs out, no wrap time

@@ -46,6 +46,7 @@ from tetherperch.constants import STANDARD_GRAVITY_MPS2
 
 __all__ = [
     "WrapTrajectory",
+    "checked_array",
     "taut_wrap_speed",
     "wrap_energy_per_mass",
     "wrap_rhs",
@@ -66,7 +67,7 @@ _PANELS_PER_WRAP = 8
 # ---------------------------------------------------------------------------- input checks
 
 
-def _array(
+def checked_array(
     name: str,
     value: ArrayLike,
     *,
@@ -91,15 +92,15 @@ def _array(
 
 
 def _positive(name: str, value: ArrayLike) -> np.ndarray:
-    return _array(name, value, strict=True)
+    return checked_array(name, value, strict=True)
 
 
 def _nonnegative(name: str, value: ArrayLike) -> np.ndarray:
-    return _array(name, value)
+    return checked_array(name, value)
 
 
 def _angle(name: str, value: ArrayLike) -> np.ndarray:
-    return _array(name, value, high=0.5 * np.pi, unit=" rad (§III-A: theta in [0, pi/2])")
+    return checked_array(name, value, high=0.5 * np.pi, unit=" rad (§III-A: theta in [0, pi/2])")
 
 
 # ---------------------------------------------------------------------------- the model
