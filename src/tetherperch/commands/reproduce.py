@@ -177,11 +177,13 @@ def training_figures(
     Returns:
         (the Fig. 4 entry, a note on Fig. 6: "" when it was drawn).
     """
-    from types import SimpleNamespace
-
     from tetherperch.learn.policy import SHIPPED_POLICY
     from tetherperch.learn.schedule import RewardSchedule
-    from tetherperch.report.learn_figures import plot_relative_reward, plot_reward_weights
+    from tetherperch.report.learn_figures import (
+        TrainingHistory,
+        plot_relative_reward,
+        plot_reward_weights,
+    )
 
     files = sorted(p.name for p in policies.iterdir() if not p.name.startswith("_"))
     card = _read_json(policies / Path(SHIPPED_POLICY).with_suffix(".json").name)
@@ -189,7 +191,7 @@ def training_figures(
     schedule = RewardSchedule.from_scenario(sc)
     fig4_file, fig6_file = figure_file(FIG4, fmt), figure_file(FIG6, fmt)
     if history.keys() >= _HISTORY_KEYS and history["history"]:
-        result = SimpleNamespace(**history)
+        result = TrainingHistory.from_json(history)
         plot_reward_weights(schedule, result, out / fig4_file)
         plot_relative_reward(result, out / fig6_file)
         fig4 = FigureEntry(

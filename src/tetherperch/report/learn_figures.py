@@ -3,7 +3,9 @@ baseline during training (Fig. 6), from a :class:`~tetherperch.learn.train.Train
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -11,7 +13,30 @@ from matplotlib.figure import Figure
 from tetherperch.io import save_figure
 from tetherperch.learn.targets import TARGETS
 
-__all__ = ["plot_relative_reward", "plot_reward_weights"]
+__all__ = ["TrainingHistory", "plot_relative_reward", "plot_reward_weights", "training_figures"]
+
+
+@dataclass(frozen=True)
+class TrainingHistory:
+    """What Fig. 4 and Fig. 6 read of a run: a ``learn.train.TrainResult`` has the same
+    fields, and a run's ``training.json`` holds them (:meth:`from_json`)."""
+
+    timesteps: int  # reached
+    total_timesteps: int  # asked for
+    history: list[dict[str, Any]]  # the evaluations during training (EvalRecord fields)
+    weights_log: list[tuple[int, float, float]]  # (steps, w1, w2) as applied
+    reference: dict[str, Any]  # the baseline's evaluation
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> TrainingHistory:
+        """From a ``training.json`` object."""
+        return cls(
+            int(d["timesteps"]),
+            int(d["total_timesteps"]),
+            list(d["history"]),
+            [(int(w[0]), float(w[1]), float(w[2])) for w in d["weights_log"]],
+            dict(d["reference"]),
+        )
 
 
 def plot_reward_weights(schedule, result, path: Path) -> Path:
