@@ -12,6 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from test_learn_train import TINY
 from tetherperch.cli import COMMANDS, FIGURE_COMMANDS
 from tetherperch.io import FIGURE_FORMATS, save_figure
 
@@ -24,14 +25,9 @@ branch.diameter_m = [0.06, 0.08]
 tether.length_m = [1.4, 1.6]
 [stages.design]
 """
+# the tiny training of test_learn_train, no confirmation or strike check: seconds
 TINY_TRAINING = [
-    "learn.n_envs=4",
-    "learn.hidden_units=16",
-    "learn.batch_size=32",
-    "learn.learning_starts=100",
-    "learn.buffer_size=5000",
-    "learn.eval_interval=400",
-    "learn.eval_episodes=4",
+    *TINY,
     "learn.confirm_episodes=0",
     "learn.strike_check_episodes=0",
 ]

@@ -45,14 +45,11 @@ def _common(sc: Scenario) -> dict:
 def contact_kinds(tm, geoms: np.ndarray) -> np.ndarray:
     """(C,) the :data:`CONTACT_KINDS` index of each contact's geom pair ``geoms`` (C, 2) in
     the twin ``tm`` (a ``TwinModel``), as float (a column of :attr:`Recording.contacts`)."""
-    other, branch, hub, rotor, rope = range(5)
-    cls = np.full(tm.model.ngeom, other, dtype=np.int8)
-    cls[tm.branch_geom] = branch
-    cls[tm.hub_geom] = hub
-    cls[tm.rotor_geoms] = rotor
-    cls[tm.segment_geoms] = rope
-    if tm.weight_geom >= 0:
-        cls[tm.weight_geom] = rope
+    from tetherperch.twin import sim
+
+    branch, hub, rotor, rope = sim.BRANCH, sim.HUB, sim.ROTOR, sim.CAPSULE
+    cls = sim.geom_kinds(tm)
+    cls[cls == sim.WEIGHT] = rope  # the weight counts as the rope
     a, b = cls[geoms[:, 0]], cls[geoms[:, 1]]
     lo, hi = np.minimum(a, b), np.maximum(a, b)
     kinds = np.full(len(a), float(CONTACT_KINDS.index("other")))

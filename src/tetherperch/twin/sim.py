@@ -19,10 +19,33 @@ from tetherperch.config import Scenario
 from tetherperch.twin import rope
 from tetherperch.twin.model import TwinModel, pose_rope
 
-__all__ = ["Contacts", "TwinSim"]
+__all__ = [
+    "BRANCH",
+    "CAPSULE",
+    "HUB",
+    "OTHER",
+    "ROTOR",
+    "WEIGHT",
+    "Contacts",
+    "TwinSim",
+    "geom_kinds",
+]
 
-# geom classes of the contact table
-_OTHER, _BRANCH, _ROTOR, _HUB, _CAPSULE, _WEIGHT = range(6)
+#: The kinds of the twin's geoms (:func:`geom_kinds`).
+OTHER, BRANCH, ROTOR, HUB, CAPSULE, WEIGHT = range(6)
+
+
+def geom_kinds(tm: TwinModel) -> np.ndarray:
+    """(ngeom,) int8 the kind of each geom of the twin ``tm`` (a ``TwinModel``): one of
+    OTHER, BRANCH, ROTOR, HUB, CAPSULE, WEIGHT."""
+    cls = np.full(tm.model.ngeom, OTHER, dtype=np.int8)
+    cls[tm.branch_geom] = BRANCH
+    cls[tm.rotor_geoms] = ROTOR
+    cls[tm.hub_geom] = HUB
+    cls[tm.segment_geoms] = CAPSULE
+    if tm.weight_geom >= 0:
+        cls[tm.weight_geom] = WEIGHT
+    return cls
 
 
 @dataclass(frozen=True)
@@ -47,14 +70,7 @@ class TwinSim:
         self._step = mujoco.mj_step
         self._bad = int(mujoco.mjtWarning.mjWARN_BADQACC)
         m = self.m
-        cls = np.full(m.ngeom, _OTHER, dtype=np.int8)
-        cls[tm.branch_geom] = _BRANCH
-        cls[tm.rotor_geoms] = _ROTOR
-        cls[tm.hub_geom] = _HUB
-        cls[tm.segment_geoms] = _CAPSULE
-        if tm.weight_geom >= 0:
-            cls[tm.weight_geom] = _WEIGHT
-        self._cls = cls
+        self._cls = geom_kinds(tm)
         seg_index = np.full(m.ngeom, -1, dtype=np.int32)
         seg_index[tm.segment_geoms] = np.arange(len(tm.segment_geoms))
         self._seg = seg_index
@@ -217,14 +233,14 @@ class TwinSim:
             yb = np.isin(a, ys)
             return ((a == x) & ya) | ((b == x) & yb)
 
-        rope_kinds = (_CAPSULE, _WEIGHT)
-        caps = (a == _CAPSULE) & (b == _CAPSULE)
-        w_a, w_b = (a == _WEIGHT) & (b == _CAPSULE), (b == _WEIGHT) & (a == _CAPSULE)
+        rope_kinds = (CAPSULE, WEIGHT)
+        caps = (a == CAPSULE) & (b == CAPSULE)
+        w_a, w_b = (a == WEIGHT) & (b == CAPSULE), (b == WEIGHT) & (a == CAPSULE)
         weight_on = np.concatenate([self._seg[geom[w_a, 1]], self._seg[geom[w_b, 0]]])
         return Contacts(
-            rope_on_branch=bool(pair(_BRANCH, rope_kinds).any()),
-            drone_on_branch=bool(pair(_BRANCH, (_ROTOR, _HUB)).any()),
-            rotor_on_rope=bool(pair(_ROTOR, rope_kinds).any()),
+            rope_on_branch=bool(pair(BRANCH, rope_kinds).any()),
+            drone_on_branch=bool(pair(BRANCH, (ROTOR, HUB)).any()),
+            rotor_on_rope=bool(pair(ROTOR, rope_kinds).any()),
             capsule_pairs=self._seg[geom[caps]],
             weight_on=weight_on,
         )
