@@ -93,6 +93,7 @@ def test_with_values_validates(paper: Scenario) -> None:
         (["rotor.count=1"], "rotor", "unknown section"),
         (["drone.mass_kg=heavy"], "drone.mass_kg", "expected a number"),
         (["drone.mass_kg=true"], "drone.mass_kg", "expected a number"),
+        (["learn.critic_state=2"], "learn.critic_state", "expected true or false"),
         (["mass_kg=1"], "mass_kg", "section.key=value"),
     ],
 )

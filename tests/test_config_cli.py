@@ -59,6 +59,8 @@ def test_each_line_carries_its_unit_and_bounds(cli) -> None:
     assert line("attach_offset_m").endswith("# m; >= 0, <= 2")
     assert line("gamma").endswith("# > 0, < 1")
     assert line("rope_model").endswith("# one of subchains, chain")
+    assert line("randomize").startswith("randomize = true ")  # a flag: TOML's bool
+    assert line("randomize").endswith("# true or false")
     # a bound that :g would round is written exactly (1.5708 > pi / 2 would be refused)
     assert line("max_tilt_rad").endswith(f"# rad; > 0, <= {math.pi / 2!r}")
     assert line("strike_check_episodes").endswith("# integer; >= 0, <= 100000")
@@ -70,7 +72,7 @@ def test_each_line_carries_its_unit_and_bounds(cli) -> None:
 
 def _random_sets(rng: np.random.Generator, sc: Scenario) -> list[str]:
     """A few fields set to random values within their bounds: floats of 17 digits, ints,
-    names."""
+    flags, names."""
     sets = []
     for section in rng.choice(_sections(sc), size=4, replace=False):
         obj = getattr(sc, str(section))
@@ -78,6 +80,8 @@ def _random_sets(rng: np.random.Generator, sc: Scenario) -> list[str]:
         md, value = f.metadata, getattr(obj, f.name)
         if "choices" in md:
             sets.append(f"{section}.{f.name}={rng.choice(md['choices'])}")
+        elif md.get("bool"):
+            sets.append(f"{section}.{f.name}={rng.choice(['true', 'false'])}")
         elif md.get("int"):
             hi = md["le"] if md.get("le") is not None else value * 4
             sets.append(

@@ -75,7 +75,7 @@ def test_overflow_inside_the_model_is_refused_by_a_bound(cli) -> None:
 def _numeric_fields():
     for section, cls in _SECTIONS.items():
         for f in dataclasses.fields(cls):
-            if "choices" not in f.metadata:
+            if "choices" not in f.metadata and "bool" not in f.metadata:  # a flag: no bound
                 yield section, f
 
 
@@ -332,6 +332,8 @@ def _in_range(f: dataclasses.Field) -> st.SearchStrategy[str]:
     md = f.metadata
     if "choices" in md:
         return st.sampled_from(md["choices"])
+    if md.get("bool"):  # a flag: every form --set accepts
+        return st.sampled_from(["true", "false", "0", "1", '"true"', '"false"', '"0"', '"1"'])
     lo = next((md[k] for k in ("gt", "ge") if md.get(k) is not None), -1e3)
     hi = next((md[k] for k in ("lt", "le") if md.get(k) is not None), 1e3)
     if md.get("int"):

@@ -41,7 +41,7 @@ def test_tail_folds_into_the_disarm_step() -> None:
 def test_undiscounted_tail_is_the_scored_sum_of_the_hanging_rewards(paper) -> None:
     # learn.tail_discount = 1 (the default): the disarm transition carries the hanging
     # rewards exactly as the score sums them, so its R1 + R2 parts add up to the episode's.
-    assert paper.learn.tail_discount == 1.0 and paper.learn.fold_disarmed_tail == 1
+    assert paper.learn.tail_discount == 1.0 and paper.learn.fold_disarmed_tail is True
     buf = RelabelReplayBuffer(100, OBS, ACT, device="cpu", n_envs=1, gamma=1.0)
     buf.set_weights(0.2, 0.8)
     o, a = np.zeros((1, 5), np.float32), np.zeros((1, 1), np.float32)

@@ -111,7 +111,7 @@ def test_asymmetric_policy_trains_loads_and_exports(tmp_path) -> None:
     from tetherperch.learn.policy import PolicyController, load_actor
     from tetherperch.learn.train import train
 
-    sc = load_scenario("paper", sets=[*TINY, "learn.critic_state=1"])
+    sc = load_scenario("paper", sets=[*TINY, "learn.critic_state=true"])
     res = train(sc, tmp_path / "run", timesteps=600, seed=1, progress=False, tensorboard=False)
     actor = load_actor(res.best_path)  # trained on (5 + 13,), it flies on the 5
     assert actor.meta.hidden_units == (16, 16) and actor.obs_dim == 5

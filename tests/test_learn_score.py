@@ -3,21 +3,26 @@ close the missed ones are, then the return."""
 
 from __future__ import annotations
 
-from tetherperch.config import load_scenario
-from tetherperch.learn.callbacks import meets_all, score, shortfalls
+from dataclasses import replace
 
-REF = {"return": 6330.0, "success_rate": 1.0, "energy_j": 86.9}
+from tetherperch.config import load_scenario
+from tetherperch.learn.callbacks import Evaluation, meets_all, score, shortfalls
+
+# the numbers score() does not read are 0
+_ZERO = Evaluation(*[0] * 11)
+REF = replace(_ZERO, mean_return=6330.0, success_rate=1.0, energy_j=86.9)
 
 
 def ev(ret=1.0, success=1.0, rand=1.0, energy=0.85, strikes=0):
-    return {
-        "return": ret * REF["return"],
-        "success_rate": success,
-        "rand_success_rate": rand,
-        "energy_j": energy * REF["energy_j"],
-        "propeller_strikes": strikes,
-        "rand_propeller_strikes": 0,
-    }
+    return replace(
+        _ZERO,
+        mean_return=ret * REF.mean_return,
+        success_rate=success,
+        rand_success_rate=rand,
+        energy_j=energy * REF.energy_j,
+        propeller_strikes=strikes,
+        rand_propeller_strikes=0,
+    )
 
 
 def test_all_targets_met_scores_the_return_ratio() -> None:
@@ -97,7 +102,7 @@ def _callback(monkeypatch, small, large, confirm_episodes=500, strike_check_epis
     def fake_pair(sc, controller, episodes, seed=callbacks.EVAL_SEED):
         calls.append((episodes, seed, controller))
         if controller == "baseline":
-            return REF | {"rand_success_rate": 0.87}
+            return replace(REF, rand_success_rate=0.87)
         return small if episodes == 64 else large
 
     monkeypatch.setattr(callbacks, "evaluate_pair", fake_pair)
@@ -123,7 +128,7 @@ def _callback(monkeypatch, small, large, confirm_episodes=500, strike_check_epis
 
 def _full(e):
     extra = ("return_r1", "return_r2", "return_std", "rand_return", "time_to_disarm_s")
-    return e | dict.fromkeys(extra, 0.0)
+    return replace(e, **dict.fromkeys(extra, 0.0))
 
 
 def test_a_model_meeting_all_five_is_kept_only_if_a_larger_batch_confirms(monkeypatch) -> None:

@@ -4,10 +4,11 @@ Fig. 6 and the reproduce report."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import pytest
 
-from tetherperch.learn.callbacks import meets_all, shortfalls
+from tetherperch.learn.callbacks import Evaluation, meets_all, shortfalls
 from tetherperch.learn.targets import TARGETS
 
 
@@ -47,15 +48,17 @@ def test_each_target_at_its_edge(over, missed) -> None:
 
 
 def test_the_score_reads_the_same_targets() -> None:
-    ref = {"return": 10000.0, "success_rate": 1.0, "energy_j": 100.0}
-    ev = {
-        "return": TARGETS.return_ratio * 10000.0,
-        "success_rate": 1.0,
-        "rand_success_rate": TARGETS.randomised_success_rate,
-        "energy_j": TARGETS.energy_ratio * 100.0,
-        "propeller_strikes": 0,
-        "rand_propeller_strikes": 0,
-    }
+    zero = Evaluation(*[0] * 11)  # the numbers the score does not read
+    ref = replace(zero, mean_return=10000.0, success_rate=1.0, energy_j=100.0)
+    ev = replace(
+        zero,
+        mean_return=TARGETS.return_ratio * 10000.0,
+        success_rate=1.0,
+        rand_success_rate=TARGETS.randomised_success_rate,
+        energy_j=TARGETS.energy_ratio * 100.0,
+        propeller_strikes=0,
+        rand_propeller_strikes=0,
+    )
     assert meets_all(ev, ref)  # exactly on every edge: met
-    assert shortfalls({**ev, "energy_j": 90.5}, ref)["energy"] > 0
-    assert shortfalls({**ev, "return": 11790.0}, ref)["return"] > 0
+    assert shortfalls(replace(ev, energy_j=90.5), ref)["energy"] > 0
+    assert shortfalls(replace(ev, mean_return=11790.0), ref)["return"] > 0

@@ -187,6 +187,22 @@ def test_bad_sweep_file_names_the_field(tmp_path, text, needle) -> None:
     assert str(p) in msg or "--preset" in msg
 
 
+def test_flags_in_base_set_and_grid(tmp_path) -> None:
+    """Issue 21: a flag is true/false in [base.set] (0/1 too), and a grid of it is 0 and 1."""
+    text = "[base.set]\nlearn.critic_state = false\n[grid]\nlearn.randomize = [0, 1]\n"
+    spec = load_spec(write(tmp_path, text + "[stages.design]\n"))
+    assert spec.base.learn.critic_state is False
+    assert spec.grid == (("learn.randomize", (0, 1)),)
+    got = [trial_scenario(spec.base, p).learn.randomize for p in expand_points(spec)]
+    assert got == [False, True] and all(type(v) is bool for v in got)
+    bad = write(tmp_path, "[base.set]\nlearn.randomize = 2\n[stages.design]\n", "bad.toml")
+    with pytest.raises(UserError) as err:
+        load_spec(bad)
+    assert str(err.value) == (
+        f"{bad}: base: learn.randomize = 2 ([base.set] or --set): expected true or false"
+    )
+
+
 def test_missing_sweep_file(tmp_path) -> None:
     with pytest.raises(UserError, match="cannot read"):
         load_spec(tmp_path / "nope.toml")

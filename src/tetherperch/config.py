@@ -78,6 +78,11 @@ def _i(default: int, *, ge: int = 1, le: int | None = None) -> Any:
     return field(default=default, metadata={"ge": ge, "le": le, "int": True})
 
 
+def _b(default: bool) -> Any:
+    """A flag: ``true`` or ``false`` (files written before issue 21 gave 0 or 1: still read)."""
+    return field(default=default, metadata={"bool": True})
+
+
 def _c(default: str, choices: tuple[str, ...]) -> Any:
     """A field that takes one of a few names (``--set twin.rope_model=chain``)."""
     return field(default=default, metadata={"choices": choices})
@@ -261,7 +266,7 @@ class LearnConfig:
     transition_end_fraction: float = _p(0.4, ge=0.0, gt=None, le=1.0)
     final_weight_r1: float = _p(0.2, ge=0.0, gt=None, le=1e6)  # §III-B: "approximately 20 % R1"
     final_weight_r2: float = _p(0.8, ge=0.0, gt=None, le=1e6)  # "and 80 % R2"
-    randomize: int = _i(1, ge=0, le=1)  # §V-E: per-episode draws in training (1: on)
+    randomize: bool = _b(True)  # §V-E: per-episode draws in training
     free_length_spread: float = _p(0.2, ge=0.0, gt=None, lt=1.0)  # +-20 % free tether, §V-E
     thrust_spread: float = _p(0.2, ge=0.0, gt=None, lt=1.0)  # +-20 %: battery state, Fig. 9
     mass_spread: float = _p(0.1, ge=0.0, gt=None, lt=1.0)  # +-10 %: 100-200 g sensors, §IV
@@ -289,9 +294,9 @@ class LearnConfig:
     target_entropy: float = _p(-3.0, gt=None, ge=-100.0, le=100.0)
     # The hanging tail after a disarm folded into the disarm step (learn/buffer.py;
     # docs/assumptions.md, "The disarmed tail of an episode"), and its discount (1: the score's).
-    fold_disarmed_tail: int = _i(1, ge=0, le=1)
+    fold_disarmed_tail: bool = _b(True)
     tail_discount: float = _p(1.0, ge=0.0, gt=None, le=1.0)
-    critic_state: int = _i(1, ge=0, le=1)  # asymmetric critics (learn/critic.py; docs/learning.md)
+    critic_state: bool = _b(True)  # asymmetric critics (learn/critic.py; docs/learning.md)
     # training cost per joule while armed, never in the score (docs/assumptions.md, "Energy cost")
     energy_weight: float = _p(1.0, ge=0.0, gt=None, unit="per J", le=1e6)
     torch_threads: int = _i(1, le=256)
@@ -577,7 +582,9 @@ def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any
         if not isinstance(value, str):
             raise ConfigError(f"{name} = {value!r} ({source}): expected a name")
         return value
-    if isinstance(target, bool) or isinstance(value, bool):
+    if isinstance(target, bool):
+        return _coerce_flag(name, value, source)
+    if isinstance(value, bool):
         raise ConfigError(f"{name} = {_show(value)} ({source}): expected a number")
     if isinstance(target, int):
         if isinstance(value, float) and value.is_integer():
@@ -594,6 +601,22 @@ def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any
                 "finite number"
             ) from None
     raise ConfigError(f"{name} = {_show(value)} ({source}): expected a number")
+
+
+#: What a flag reads from a --set text that TOML left a string (``learn.randomize=True``).
+_FLAG_WORDS = {"true": True, "false": False, "0": False, "1": True}
+
+
+def _coerce_flag(name: str, value: Any, source: str) -> bool:
+    """A flag's value: a bool, or the 0 / 1 of files and checkpoints from before issue 21
+    (and, from --set, the words of :data:`_FLAG_WORDS`); anything else a ConfigError."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int) and value in (0, 1):  # a preset, --config or state.json of old
+        return bool(value)
+    if source == "--set" and isinstance(value, str) and value in _FLAG_WORDS:
+        return _FLAG_WORDS[value]
+    raise ConfigError(f"{name} = {_show(value)} ({source}): expected true or false")
 
 
 def _bound_words(md: Mapping[str, Any], scale: float) -> str:
@@ -720,6 +743,10 @@ def _check_field(section: str, f: dataclasses.Field, value: Any) -> None:
     name = f"{section}.{f.name}"
     md = f.metadata
     if not md:
+        return
+    if "bool" in md:
+        if not isinstance(value, bool):  # a Scenario built by hand, not through _coerce
+            raise ConfigError(f"{name} = {_show(value)}: expected true or false")
         return
     if "choices" in md:
         if value not in md["choices"]:

@@ -2,10 +2,11 @@
 
 ``config show`` prints the Scenario that ``--preset``, ``--config`` and ``--set`` resolve to
 (the one every other command would run on) as a TOML file that ``--config`` reads back to
-the same Scenario: every field is written, each float as its shortest exact repr, each line
-with the field's unit and bounds as a comment. ``--out FILE.toml`` writes it (atomically)
-instead. ``config presets`` lists the shipped presets with their one-line descriptions.
-``--json`` gives the same as one JSON object. docs/config.md.
+the same Scenario: every field is written, each float as its shortest exact repr, each flag
+as true or false, each line with the field's unit and bounds as a comment. ``--out
+FILE.toml`` writes it (atomically) instead. ``config presets`` lists the shipped presets
+with their one-line descriptions. ``--json`` gives the same as one JSON object.
+docs/config.md.
 """
 
 from __future__ import annotations
@@ -53,14 +54,14 @@ def _toml_string(text: str) -> str:
 
 
 def toml_value(value: Any) -> str:
-    """One Scenario value as TOML: a float by its repr (exact: tomllib reads the same
-    double back), an integer in decimal, a name as a basic string.
+    """One Scenario value as TOML: a flag as true or false, a float by its repr (exact:
+    tomllib reads the same double back), an integer in decimal, a name as a basic string.
 
     Raises:
-        TypeError: a type no Scenario field has (bool, None, containers).
+        TypeError: a type no Scenario field has (None, containers).
     """
-    if isinstance(value, bool):
-        raise TypeError(f"a Scenario holds no bool: {value!r}")
+    if isinstance(value, bool):  # before int: a bool is an int to Python, not to TOML
+        return "true" if value else "false"
     if isinstance(value, float):
         return repr(value)  # finite after validation: '1e-05', '0.036', '-3.0'
     if isinstance(value, int):
@@ -79,6 +80,8 @@ def _number(x: float) -> str:
 def field_comment(f: dataclasses.Field) -> str:
     """The unit and bounds of a Scenario field, from its metadata: ``m; > 0, <= 1``."""
     md = f.metadata
+    if "bool" in md:
+        return "true or false"
     if "choices" in md:
         return "one of " + ", ".join(md["choices"])
     words = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}

@@ -6,13 +6,16 @@
   larger confirming evaluation when it meets all five targets; records the history of Fig. 6.
 - :class:`CheckpointCallback` saves a checkpoint (``learn.checkpoint``) at a fixed interval.
 - :class:`UpdateTimer` times SAC's updates (between a rollout's end and the next's start).
+- :class:`Evaluation` (a controller's nominal and randomised batches) and :class:`EvalRecord`
+  (one evaluation during training) are frozen; ``to_dict``/``from_dict`` give the keys
+  ``training.json`` stores; :func:`score` ranks an Evaluation against the baseline's.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -27,10 +30,13 @@ __all__ = [
     "CurriculumCallback",
     "EvalCallback",
     "EvalRecord",
+    "Evaluation",
     "UpdateTimer",
+    "evaluate_pair",
     "meets_all",
     "score",
     "shortfalls",
+    "summarise",
 ]
 
 EVAL_SEED = 100_000  # evaluation seeds during training; the final 500 use 0..499
@@ -86,6 +92,80 @@ class CurriculumCallback(BaseCallback):
         return True
 
 
+def _number(d: Mapping[str, Any], key: str) -> Any:
+    """``d[key]`` as stored (no conversion: a resumed run writes back the same bytes)."""
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise TypeError(f"{key} = {v!r}, expected a number")
+    return v
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """A nominal and a randomised batch of one controller, scored with the final weights:
+    what :func:`score` reads, and the baseline's reference (``training.json``'s "reference").
+
+    Stored flat under the keys of :data:`_KEYS` (``to_dict``/``from_dict``): the field
+    ``mean_return`` is the key "return" (a Python keyword).
+    """
+
+    mean_return: float  # nominal, mean per episode
+    return_r1: float  # nominal, mean per episode
+    return_r2: float
+    return_std: float  # of the per-episode return
+    success_rate: float
+    energy_j: float
+    time_to_disarm_s: float
+    propeller_strikes: int
+    rand_return: float
+    rand_success_rate: float
+    rand_propeller_strikes: int
+    # the strike check of a confirmed model (EvalCallback): randomised episodes flown (0:
+    # none) and the propeller strikes among them; stored only when it flew
+    strike_check_episodes: int = 0
+    strike_check_strikes: int = 0
+
+    @property
+    def strikes(self) -> int:
+        """Every propeller strike seen: nominal, randomised and in the strike check."""
+        return self.propeller_strikes + self.rand_propeller_strikes + self.strike_check_strikes
+
+    def return_ratio(self, ref: Evaluation) -> float:
+        """Nominal mean return relative to ``ref``'s (Fig. 6's y axis)."""
+        return self.mean_return / ref.mean_return
+
+    def to_dict(self) -> dict[str, Any]:
+        """The stored form, keys in the order ``training.json`` has them."""
+        d = {key: getattr(self, name) for key, name in _KEYS.items()}
+        if self.strike_check_episodes or self.strike_check_strikes:
+            d |= {
+                "strike_check_episodes": self.strike_check_episodes,
+                "strike_check_strikes": self.strike_check_strikes,
+            }
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Evaluation:
+        """From :meth:`to_dict`'s form. Raises KeyError or TypeError on a missing key or a
+        value that is not a number."""
+        return cls(
+            **{name: _number(d, key) for key, name in _KEYS.items()},
+            strike_check_episodes=d.get("strike_check_episodes", 0),
+            strike_check_strikes=d.get("strike_check_strikes", 0),
+        )
+
+
+#: stored key -> field of Evaluation, in the stored order (summarise's, before issue 21)
+_KEYS = {
+    "return": "mean_return",
+    **{
+        f.name: f.name
+        for f in fields(Evaluation)
+        if f.name not in ("mean_return", "strike_check_episodes", "strike_check_strikes")
+    },
+}
+
+
 @dataclass(frozen=True)
 class EvalRecord:
     """One evaluation during training (nominal and randomised batches, final weights)."""
@@ -112,38 +192,70 @@ class EvalRecord:
     strike_check_episodes: int = 0
     strike_check_strikes: int = 0
 
+    @classmethod
+    def of(
+        cls, timesteps: int, wall_s: float, ev: Evaluation, score: float, episodes: int
+    ) -> EvalRecord:
+        """The record of evaluation ``ev`` (its numbers, as :func:`score` saw them)."""
+        return cls(
+            timesteps=timesteps,
+            wall_s=wall_s,
+            mean_return=ev.mean_return,
+            return_r1=ev.return_r1,
+            return_r2=ev.return_r2,
+            return_std=ev.return_std,
+            success_rate=ev.success_rate,
+            energy_j=ev.energy_j,
+            time_to_disarm_s=ev.time_to_disarm_s,
+            propeller_strikes=ev.propeller_strikes,
+            rand_return=ev.rand_return,
+            rand_success_rate=ev.rand_success_rate,
+            rand_propeller_strikes=ev.rand_propeller_strikes,
+            score=score,
+            episodes=episodes,
+            strike_check_episodes=ev.strike_check_episodes,
+            strike_check_strikes=ev.strike_check_strikes,
+        )
 
-def shortfalls(ev: dict[str, Any], ref: dict[str, Any]) -> dict[str, float]:
+    def to_dict(self) -> dict[str, Any]:
+        """The stored form (``training.json``'s "history"): the field names, in order."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> EvalRecord:
+        """From :meth:`to_dict`'s form. Raises TypeError on an unknown or missing key."""
+        return cls(**d)
+
+
+def shortfalls(ev: Evaluation, ref: Evaluation) -> dict[str, float]:
     """How far an evaluation is from each of the five targets (``learn.targets``): 0 where met, else
     the relative gap, capped at 1 (so that 0 % success counts as far off as it can be)."""
     t = TARGETS
-    base_success = max(ref["success_rate"], 1e-9)
-    energy_goal = t.energy_ratio * ref["energy_j"]
-    return_goal = t.return_ratio * ref["return"]
-    strikes = (
-        ev["propeller_strikes"] + ev["rand_propeller_strikes"] + ev.get("strike_check_strikes", 0)
-    )
+    base_success = max(ref.success_rate, 1e-9)
+    energy_goal = t.energy_ratio * ref.energy_j
+    return_goal = t.return_ratio * ref.mean_return
+    strikes = ev.strikes
 
     def gap(x: float) -> float:
         return float(min(1.0, max(0.0, x))) if np.isfinite(x) else 1.0
 
     return {
-        "success": gap((ref["success_rate"] - ev["success_rate"]) / base_success),
+        "success": gap((ref.success_rate - ev.success_rate) / base_success),
         "rand_success": gap(
-            (t.randomised_success_rate - ev["rand_success_rate"]) / t.randomised_success_rate
+            (t.randomised_success_rate - ev.rand_success_rate) / t.randomised_success_rate
         ),
-        "energy": gap(ev["energy_j"] / energy_goal - 1.0),
+        "energy": gap(ev.energy_j / energy_goal - 1.0),
         "propeller": gap((strikes - t.propeller_strikes) / 10.0),
-        "return": gap((return_goal - ev["return"]) / abs(return_goal)),
+        "return": gap((return_goal - ev.mean_return) / abs(return_goal)),
     }
 
 
-def meets_all(ev: dict[str, Any], ref: dict[str, Any]) -> bool:
+def meets_all(ev: Evaluation, ref: Evaluation) -> bool:
     """Whether an evaluation meets all five targets (:func:`shortfalls` all zero)."""
     return not any(g > 0 for g in shortfalls(ev, ref).values())
 
 
-def score(ev: dict[str, Any], ref: dict[str, Any]) -> float:
+def score(ev: Evaluation, ref: Evaluation) -> float:
     """Return ratio to the baseline (clipped to +-5), minus 100 for each target the
     evaluation misses, minus twice the summed relative gaps to the missed targets
     (:func:`shortfalls`, at most 5 in all).
@@ -159,30 +271,30 @@ def score(ev: dict[str, Any], ref: dict[str, Any]) -> float:
     """
     gaps = shortfalls(ev, ref)
     missed = sum(g > 0 for g in gaps.values())
-    ratio = ev["return"] / ref["return"]
+    ratio = ev.return_ratio(ref)
     ratio = float(np.clip(ratio, -5.0, 5.0)) if np.isfinite(ratio) else -5.0
     struck = STRIKE_PENALTY if gaps["propeller"] > 0 else 0.0
     return ratio - 100.0 * missed - 2.0 * sum(gaps.values()) - struck
 
 
-def summarise(evn, evr) -> dict[str, Any]:
+def summarise(evn, evr) -> Evaluation:
     """The numbers :func:`score` needs from a nominal and a randomised FlipEvaluation."""
-    return {
-        "return": evn.mean_return,
-        "return_r1": evn.mean_return_r1,
-        "return_r2": evn.mean_return_r2,
-        "return_std": float(np.std(evn.batch.episode_return)),
-        "success_rate": evn.success_rate,
-        "energy_j": evn.mean_energy_j,
-        "time_to_disarm_s": evn.mean_time_to_disarm_s,
-        "propeller_strikes": evn.failures["propeller_tether"],
-        "rand_return": evr.mean_return,
-        "rand_success_rate": evr.success_rate,
-        "rand_propeller_strikes": evr.failures["propeller_tether"],
-    }
+    return Evaluation(
+        mean_return=evn.mean_return,
+        return_r1=evn.mean_return_r1,
+        return_r2=evn.mean_return_r2,
+        return_std=float(np.std(evn.batch.episode_return)),
+        success_rate=evn.success_rate,
+        energy_j=evn.mean_energy_j,
+        time_to_disarm_s=evn.mean_time_to_disarm_s,
+        propeller_strikes=evn.failures["propeller_tether"],
+        rand_return=evr.mean_return,
+        rand_success_rate=evr.success_rate,
+        rand_propeller_strikes=evr.failures["propeller_tether"],
+    )
 
 
-def evaluate_pair(sc: Scenario, controller, episodes: int, seed: int = EVAL_SEED):
+def evaluate_pair(sc: Scenario, controller, episodes: int, seed: int = EVAL_SEED) -> Evaluation:
     """Nominal and randomised evaluations of ``controller`` (final weights)."""
     from tetherperch.flip.evaluate import evaluate_controller
 
@@ -216,7 +328,7 @@ class EvalCallback(BaseCallback):
     def __init__(
         self,
         sc: Scenario,
-        reference: dict[str, Any],
+        reference: Evaluation,
         interval: int,
         episodes: int,
         save_best: Callable[[], None],
@@ -229,7 +341,7 @@ class EvalCallback(BaseCallback):
         self.sc, self.ref, self.interval, self.episodes = sc, reference, interval, episodes
         self.confirm_episodes = int(confirm_episodes)
         self.strike_check_episodes = int(strike_check_episodes)
-        self._confirm_ref: dict[str, Any] | None = None  # the baseline on CONFIRM_SEED
+        self._confirm_ref: Evaluation | None = None  # the baseline on CONFIRM_SEED
         self.save_best, self.on_eval = save_best, on_eval
         self.history: list[EvalRecord] = list(history or [])
         self.best = max((r.score for r in self.history), default=-np.inf)
@@ -256,32 +368,20 @@ class EvalCallback(BaseCallback):
             s, episodes = self._confirm(controller), self.confirm_episodes
             ref = self._confirm_ref if self._confirm_ref is not None else ref
             if self.strike_check_episodes and meets_all(s, ref):
-                s = {**s, **self._strike_check(controller)}
+                s = self._strike_check(controller, s)
         self.eval_s += time.perf_counter() - t
-        rec = EvalRecord(
-            timesteps=int(self.num_timesteps),
-            wall_s=self.wall_offset_s + time.perf_counter() - self._t0,
-            mean_return=s["return"],
-            return_r1=s["return_r1"],
-            return_r2=s["return_r2"],
-            return_std=s["return_std"],
-            success_rate=s["success_rate"],
-            energy_j=s["energy_j"],
-            time_to_disarm_s=s["time_to_disarm_s"],
-            propeller_strikes=s["propeller_strikes"],
-            rand_return=s["rand_return"],
-            rand_success_rate=s["rand_success_rate"],
-            rand_propeller_strikes=s["rand_propeller_strikes"],
-            score=score(s, ref),
-            episodes=episodes,
-            strike_check_episodes=s.get("strike_check_episodes", 0),
-            strike_check_strikes=s.get("strike_check_strikes", 0),
+        rec = EvalRecord.of(
+            int(self.num_timesteps),
+            self.wall_offset_s + time.perf_counter() - self._t0,
+            s,
+            score(s, ref),
+            episodes,
         )
         self.history.append(rec)
-        for k, v in asdict(rec).items():
+        for k, v in rec.to_dict().items():
             if k != "timesteps":
                 self.logger.record(f"eval/{k}", v)
-        self.logger.record("eval/return_ratio", s["return"] / ref["return"])
+        self.logger.record("eval/return_ratio", s.return_ratio(ref))
         if rec.score > self.best:
             self.best = rec.score
             self.save_best()
@@ -289,7 +389,7 @@ class EvalCallback(BaseCallback):
             self.on_eval(rec)
         return rec
 
-    def _confirm(self, controller) -> dict[str, Any]:
+    def _confirm(self, controller) -> Evaluation:
         """``controller`` and (once) the baseline on ``confirm_episodes`` fresh episodes."""
         if self._confirm_ref is None:
             from tetherperch.flip.baseline import BaselineController
@@ -298,13 +398,17 @@ class EvalCallback(BaseCallback):
             self._confirm_ref = evaluate_pair(self.sc, base, self.confirm_episodes, CONFIRM_SEED)
         return evaluate_pair(self.sc, controller, self.confirm_episodes, CONFIRM_SEED)
 
-    def _strike_check(self, controller) -> dict[str, int]:
-        """Propeller strikes of ``controller`` in ``strike_check_episodes`` randomised flips."""
+    def _strike_check(self, controller, ev: Evaluation) -> Evaluation:
+        """``ev`` with the propeller strikes of ``controller`` in ``strike_check_episodes``
+        randomised flips."""
         from tetherperch.flip.evaluate import evaluate_controller
 
         n = self.strike_check_episodes
-        ev = evaluate_controller(self.sc, controller, n, STRIKE_SEED, record=None, randomize=True)
-        return {"strike_check_episodes": n, "strike_check_strikes": ev.failures["propeller_tether"]}
+        flown = evaluate_controller(
+            self.sc, controller, n, STRIKE_SEED, record=None, randomize=True
+        )
+        struck = flown.failures["propeller_tether"]
+        return replace(ev, strike_check_episodes=n, strike_check_strikes=struck)
 
 
 class UpdateTimer(BaseCallback):

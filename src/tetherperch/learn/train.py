@@ -1,7 +1,7 @@
 """Train the flip with stable-baselines3 SAC: curriculum, randomisation, checkpoints, resume.
 
 ``train(sc, out)`` runs SAC on the batched ``FlipSB3VecEnv`` (randomised per episode unless
-``learn.randomize = 0``) with the curriculum of Fig. 4, evaluates every
+``learn.randomize = false``) with the curriculum of Fig. 4, evaluates every
 ``learn.eval_interval`` steps (keeping the best model), checkpoints every
 ``learn.checkpoint_interval`` steps and on Ctrl-C, and writes TensorBoard logs.
 ``train(sc, out, resume=True)`` continues the run in ``out`` where it stopped. Fig. 4 and
@@ -24,13 +24,16 @@ import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
 from tetherperch.io import write_text_atomic
 from tetherperch.learn.checkpoint import CHECKPOINT, STATE, find_checkpoint, scenario_from_state
 from tetherperch.learn.schedule import RewardSchedule, learning_rate_at
+
+if TYPE_CHECKING:  # callbacks imports stable-baselines3: only when a run opens
+    from tetherperch.learn.callbacks import Evaluation
 
 __all__ = [
     "TrainResult",
@@ -61,6 +64,7 @@ class TrainResult:
     eval_s: float  # evaluations during training (this session)
     interrupted: bool
     best_path: Path
+    # as training.json stores them (EvalRecord.to_dict, Evaluation.to_dict): what callers read
     history: list[dict[str, Any]] = field(repr=False)
     weights_log: list[tuple[int, float, float]] = field(repr=False)
     reference: dict[str, Any] = field(repr=False)
@@ -74,7 +78,7 @@ def final_scenario(sc: Scenario) -> Scenario:
 
 def _check_state(state: dict[str, Any]) -> None:
     """ValueError unless the run state has the fields and types train writes."""
-    from tetherperch.learn.callbacks import EvalRecord
+    from tetherperch.learn.callbacks import EvalRecord, Evaluation
 
     for key in ("num_timesteps", "total_timesteps", "seed", "n_updates", "episode_num"):
         v = state[key]
@@ -82,12 +86,11 @@ def _check_state(state: dict[str, Any]) -> None:
             raise ValueError(f"{key} = {v!r}, expected an integer in [0, {_MAX_STEPS}]")
     if not 0 <= state["seed"] < 2**32 or state["total_timesteps"] < 1:
         raise ValueError("seed or total_timesteps out of range")
-    [EvalRecord(**r) for r in state["history"]]
+    [EvalRecord.from_dict(r) for r in state["history"]]
     for w in state["weights_log"]:
         if len(w) != 3 or not all(isinstance(x, int | float) for x in w):
             raise ValueError(f"weights_log entry {w!r}, expected (steps, w1, w2)")
-    for key in ("return", "success_rate", "energy_j"):
-        float(state["reference"][key])
+    Evaluation.from_dict(state["reference"])
     if not isinstance(state["wall_s"], int | float):
         raise ValueError("wall_s is not a number")
 
@@ -136,8 +139,8 @@ def _make_env(sc: Scenario, seed: int):
         lc.n_envs,
         sc,
         seed=seed,
-        randomize=bool(lc.randomize),
-        critic_state=bool(lc.critic_state),
+        randomize=lc.randomize,
+        critic_state=lc.critic_state,
     )
     return env
 
@@ -258,7 +261,7 @@ class TrainingRun:
     sc: Scenario
     seed: int
     total: int
-    reference: dict[str, Any]
+    reference: Evaluation  # the baseline's, on the training evaluations' seeds
     env: Any  # FlipSB3VecEnv
     model: Any  # stable_baselines3.SAC
     meta: Any  # learn.weights.PolicyMeta
@@ -297,6 +300,7 @@ def open_run(
         CurriculumCallback,
         EvalCallback,
         EvalRecord,
+        Evaluation,
         UpdateTimer,
         evaluate_pair,
     )
@@ -319,11 +323,11 @@ def open_run(
         history: list[EvalRecord] = []
         weights_log: list[tuple[int, float, float]] = []
     else:
-        seed, reference = int(state["seed"]), state["reference"]
+        seed, reference = int(state["seed"]), Evaluation.from_dict(state["reference"])
         env = _make_env(sc, seed + int(state["num_timesteps"]))
         model = _new_model(sc, env, seed, tb)
         _resume_into(model, out, state)
-        history = [EvalRecord(**r) for r in state["history"]]
+        history = [EvalRecord.from_dict(r) for r in state["history"]]
         weights_log = [tuple(w) for w in state["weights_log"]]
     meta = policy_meta(sc, (lc.hidden_units, lc.hidden_units), source=_source(seed))
     curriculum = CurriculumCallback(RewardSchedule.from_scenario(sc), total)
@@ -355,9 +359,9 @@ def _save(run: TrainingRun) -> None:
             "seed": run.seed,
             "total_timesteps": run.total,
             "wall_s": run.wall_s(),
-            "history": [asdict(r) for r in run.evaluator.history],
+            "history": [r.to_dict() for r in run.evaluator.history],
             "weights_log": run.curriculum.log,
-            "reference": run.reference,
+            "reference": run.reference.to_dict(),
             "scenario": scenario_state(run.sc),
         },
     )
@@ -408,9 +412,9 @@ def finish(run: TrainingRun, interrupted: bool) -> TrainResult:
         eval_s=run.evaluator.eval_s,
         interrupted=interrupted,
         best_path=run.out / BEST_POLICY,
-        history=[asdict(r) for r in run.evaluator.history],
+        history=[r.to_dict() for r in run.evaluator.history],
         weights_log=list(run.curriculum.log),
-        reference=run.reference,
+        reference=run.reference.to_dict(),
     )
     _atomic_json(
         run.out / "training.json",

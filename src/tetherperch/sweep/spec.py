@@ -212,7 +212,8 @@ class _Reader:
 
 
 def _field_kind(key: str, r: _Reader, where: str) -> bool:
-    """Whether ``key`` (section.field or an alias) is an integer field; UserError if unknown."""
+    """Whether ``key`` (section.field or an alias) is an integer field (a flag is one: its
+    points are 0 and 1, as before issue 21 made flags bools); UserError if unknown."""
     target = ALIASES.get(key, (key, 1.0))[0]
     section, _, name = target.partition(".")
     sections = [f.name for f in fields(Scenario) if f.name != "name"]
@@ -226,8 +227,7 @@ def _field_kind(key: str, r: _Reader, where: str) -> bool:
     if name not in known:
         extra = [a.split(".", 1)[1] for a in ALIASES if a.startswith(f"{section}.")]
         raise r.unknown(f"{where}.{key}", sorted(known + extra))
-    default = getattr(obj, name)
-    return isinstance(default, int) and not isinstance(default, bool)
+    return isinstance(getattr(obj, name), int)  # bool included: a flag varies over 0 and 1
 
 
 def _grid_values(key: str, value: Any, r: _Reader, integer: bool) -> tuple[float, ...]:
@@ -346,7 +346,10 @@ def _base(data: dict[str, Any], r: _Reader, cli: tuple[str, str | None, tuple[st
         if alias in flat and target in flat:  # --set items apply in turn: check the table
             raise r.fail(f"base.set.{alias}", flat[alias], f"one of {alias} and {target}, not both")
     for k, v in flat.items():
-        if isinstance(v, bool) or not isinstance(v, int | float):
+        if isinstance(v, bool):  # a flag (learn.randomize = false); a number field refuses it
+            items.append(f"{k}={str(v).lower()}")
+            continue
+        if not isinstance(v, int | float):
             raise r.fail(f"base.set.{k}", v, "a number")
         if isinstance(v, int) and abs(v) > MAX_FLOAT_INT:
             raise r.fail(f"base.set.{k}", f"<{len(str(abs(v)))}-digit integer>", "a number")
