@@ -77,6 +77,7 @@ nav:
       - The reproduce report: reproduce.md
   - Trust and files: security.md
   - Assumptions: assumptions.md
+  - Architecture: architecture.md
   - API reference:
       - Overview: api.md
       - The Scenario: api-scenario.md

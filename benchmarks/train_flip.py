@@ -47,9 +47,9 @@ def run_seed(sc, seed: int, out: Path, args) -> dict:
     import stable_baselines3
     import torch
 
-    from tetherperch.commands.flip import evaluate, ratios
     from tetherperch.learn.targets import TARGETS
     from tetherperch.learn.train import train
+    from tetherperch.report.flip_outputs import evaluate, ratios
 
     t0 = time.perf_counter()
     res = train(sc, out, timesteps=args.timesteps, seed=seed, progress=False)

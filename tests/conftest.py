@@ -17,6 +17,39 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 
 
+#: Test modules of pure functions and single in-process objects (no twin mission, no
+#: training, no CLI subprocess): ``pytest -m unit`` runs them alone in well under a minute.
+#: Every other module is marked ``integration`` (pyproject.toml's markers).
+UNIT_MODULES = frozenset(
+    {
+        "test_config",
+        "test_config_flags",
+        "test_design",
+        "test_energy",
+        "test_flip_baseline",
+        "test_flip_controllers",
+        "test_flip_dynamics",
+        "test_flip_env",
+        "test_flip_rewards",
+        "test_frames",
+        "test_learn_buffer",
+        "test_learn_evaluation",
+        "test_learn_randomize",
+        "test_learn_score",
+        "test_learn_targets",
+        "test_tether",
+        "test_twin_rope",
+        "test_wrapping",
+    }
+)
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    for item in items:
+        unit = item.path.stem in UNIT_MODULES
+        item.add_marker(pytest.mark.unit if unit else pytest.mark.integration)
+
+
 #: The holds, the wrap hover, the way round to the flip start and the hang of a twin mission
 #: cut short (``--set`` arguments): a whole mission in about 45 s of one core instead of
 #: 60-140 s (docs/twin.md has the runs at the defaults).

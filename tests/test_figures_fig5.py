@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from tetherperch.commands.design import produce
 from tetherperch.config import load_scenario
 from tetherperch.kit.design import design_summary
 from tetherperch.physics import tether
 from tetherperch.physics.design import PAPER_WRAP_TIME_S
 from tetherperch.report import design_figures
 from tetherperch.report.design_figures import kit_wrap_time
+from tetherperch.report.design_outputs import design_results as produce
 
 
 @pytest.fixture()

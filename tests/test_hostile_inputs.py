@@ -361,12 +361,12 @@ def _assignments(draw) -> list[str]:
 
 def _allowed_nulls(command: str) -> set[str]:
     """JSON keys where null (inf or nan in Python) is an answer: "never", "none disarmed"."""
-    from tetherperch.commands import design, flip
+    from tetherperch.report import design_outputs, flip_outputs
 
     if command == "design":
-        return set(getattr(design, "NEVER_FIELDS", ("wrap_time_eq1_speed_s",)))
+        return set(design_outputs.NEVER_FIELDS)
     if command == "flip":
-        return set(getattr(flip, "UNDEFINED_FIELDS", ("mean_time_to_disarm_s",)))
+        return set(flip_outputs.UNDEFINED_FIELDS)
     if command == "energy":  # "never pays": a perch costs more than it saves
         return {"break_even_perch_share"}
     if command == "plan":  # "never": no disarm in a failed flip, no tension in the flip

@@ -14,7 +14,7 @@ EPISODES = 500  # the model card's batch: one batched evaluation, seconds
 
 @pytest.fixture(scope="module")
 def evals(paper: Scenario):
-    from tetherperch.commands.flip import evaluate
+    from tetherperch.report.flip_outputs import evaluate
 
     nominal = evaluate(paper, "both", EPISODES, seed=0)
     rand = evaluate(paper, "both", EPISODES, seed=0, randomize=True)
@@ -40,7 +40,7 @@ def test_shipped_policy_never_strikes_a_propeller(evals) -> None:
 def test_shipped_policy_never_strikes_in_ten_thousand_randomised_flips(paper) -> None:
     """Issue 19: `flip --controller policy --randomize --episodes 10000` has no strike (a
     strike is a crash), and the 99 % randomised success holds on those 10 000 too."""
-    from tetherperch.commands.flip import evaluate
+    from tetherperch.report.flip_outputs import evaluate
 
     ev = evaluate(paper, "policy", 10_000, seed=0, randomize=True)["policy"]
     assert ev.failures["propeller_tether"] == 0

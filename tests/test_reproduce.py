@@ -9,8 +9,8 @@ import sys
 import pytest
 
 from conftest import run_cli_in_process as run_cli
-from tetherperch.commands.reproduce import TRAINING_JSON, check, training_figures
 from tetherperch.kit.design import design_summary
+from tetherperch.report.paper_report import TRAINING_JSON, check_report_inputs, training_figures
 from tetherperch.report.reproduce import (
     AGREES,
     DIFFERS,
@@ -194,8 +194,8 @@ def test_bad_numbers_write_nothing(tmp_path, option, value) -> None:
 
 def test_twin_skipped_when_mujoco_does_not_import(paper, monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "mujoco", None)  # `import mujoco` raises ImportError
-    assert "import mujoco" in check(paper, 1, 0, 2)
-    assert check(paper, 1, 0, 0) == "--missions 0"
+    assert "import mujoco" in check_report_inputs(paper, 1, 0, 2)
+    assert check_report_inputs(paper, 1, 0, 0) == "--missions 0"
 
 
 def test_contact_angle_row(paper) -> None:

@@ -98,7 +98,7 @@ def test_a_wrap_that_holds_too_little_is_reported_as_slip() -> None:
 def test_batches_in_two_processes_equal_one_process() -> None:
     """Seeded runs are the same in a worker process as in this one."""
     sc = SC.with_values(twin={"hang_s": 0.5})
-    keys = ("seed", "outcome", "disarm_time_s", "energy_j", "simulated_s")
+    keys = ("seed", "outcome", "disarm_time_s", "energy_j", "sim_s")
     one = perch_batch(sc, [0, 1], jobs=1)
     two = perch_batch(sc, [0, 1], jobs=2)
     assert [r["seed"] for r in two] == [0, 1]

@@ -1,20 +1,30 @@
-"""Files written whole or not at all: a temporary name beside the target, fsync, os.replace."""
+"""Files written whole or not at all: a temporary name beside the target, fsync, os.replace.
+
+Also the small helpers every writer of results shares: figure file names, JSON-safe values,
+the seed bound.
+"""
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from tetherperch.errors import UserError
 
 __all__ = [
     "FIGURE_FORMATS",
     "LOCK_NAME",
+    "MAX_SEED",
     "atomic_path",
+    "check_seed",
+    "figure_file",
     "fsync_dir",
+    "json_safe",
     "make_folder",
     "out_lock",
     "read_small_text",
@@ -57,6 +67,36 @@ def atomic_path(path: Path | str) -> Iterator[Path]:
 FIGURE_FORMATS: tuple[str, ...] = ("png", "pdf", "svg")
 # No creation date in the file and fixed SVG ids: the same figure, the same bytes.
 _NO_DATE = {"png": None, "pdf": {"CreationDate": None}, "svg": {"Date": None}}
+
+
+def figure_file(name: str, fmt: str = "png") -> str:
+    """A figure's file name (``NAME.png``, as the command names it) with the suffix of
+    ``--format`` (png, pdf or svg: :data:`FIGURE_FORMATS`)."""
+    return str(Path(name).with_suffix(f".{fmt}"))
+
+
+def json_safe(value: Any) -> Any:
+    """JSON-safe: numpy scalars to Python, non-finite floats to None."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if hasattr(value, "item") and callable(value.item) and getattr(value, "ndim", 1) == 0:
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+#: Seeds: numpy's int64. A command seeds episode, run or env i with ``seed + i`` and every
+#: count is bounded far below 2**62, so ``seed + i`` stays within int64.
+MAX_SEED = 2**62
+
+
+def check_seed(seed: int, option: str = "--seed") -> None:
+    """UserError unless ``0 <= seed <= MAX_SEED``."""
+    if not 0 <= seed <= MAX_SEED:
+        raise UserError(f"{option} = {seed}: expected an integer in [0, 2**62]")
 
 
 def save_figure(fig, path: Path | str, dpi: int = 120, fmt: str | None = None) -> Path:

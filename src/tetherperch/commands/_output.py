@@ -1,30 +1,20 @@
-"""Shared output helpers of the commands: JSON on stdout, rich tables, output folders."""
+"""Shared output helpers of the commands: JSON on stdout, rich tables, output folders,
+progress bars. Figure names, JSON-safe values and the seed bound live in tetherperch.io (the
+library writes files too); they are re-exported here for the commands."""
 
 from __future__ import annotations
 
 import json
-import math
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from tetherperch.errors import UserError
-from tetherperch.io import make_folder
-
-
-def json_safe(value: Any) -> Any:
-    """JSON-safe: numpy scalars to Python, non-finite floats to None."""
-    if isinstance(value, dict):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [json_safe(v) for v in value]
-    if hasattr(value, "item") and callable(value.item) and getattr(value, "ndim", 1) == 0:
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+from tetherperch.io import MAX_SEED as MAX_SEED
+from tetherperch.io import check_seed as check_seed
+from tetherperch.io import figure_file as figure_file
+from tetherperch.io import json_safe, make_folder
 
 
 def print_json(obj: dict[str, Any]) -> None:
@@ -60,17 +50,6 @@ def out_dir(path: str | None) -> Path | None:
     return None if path is None else make_folder(path, "--out")
 
 
-#: Seeds: numpy's int64. A command seeds episode, run or env i with ``seed + i`` and every
-#: count is bounded far below 2**62, so ``seed + i`` stays within int64.
-MAX_SEED = 2**62
-
-
-def check_seed(seed: int, option: str = "--seed") -> None:
-    """UserError unless ``0 <= seed <= MAX_SEED``."""
-    if not 0 <= seed <= MAX_SEED:
-        raise UserError(f"{option} = {seed}: expected an integer in [0, 2**62]")
-
-
 @contextmanager
 def vanish_on_error(progress: Any) -> Iterator[None]:
     """Inside ``with Progress(...) as progress``: if the body fails, the bar leaves nothing
@@ -101,12 +80,6 @@ def stage_progress() -> Iterator[Any]:
         vanish_on_error(progress),
     ):
         yield progress
-
-
-def figure_file(name: str, fmt: str = "png") -> str:
-    """A figure's file name (``NAME.png``, as the command names it) with the suffix of
-    ``--format`` (png, pdf or svg: tetherperch.io.FIGURE_FORMATS)."""
-    return str(Path(name).with_suffix(f".{fmt}"))
 
 
 def add_common_output(parser: Any, json_help: str = "print one JSON object on stdout") -> None:

@@ -4,7 +4,8 @@ Runs each stage (design, energy, the flip baseline vs the shipped policy, the fl
 and last the reproduce report with one whole twin mission, flown in a background process from
 the start), writes its JSON and figures to ``--out`` (default ``tetherperch-out/``), shows
 progress as it goes and ends with a one-screen summary (with the twin mission's outcome and
-wraps), the path of its Fig. 8 and the path of ``report.md``.
+wraps), the path of its Fig. 8 and the path of ``report.md``. The stages' results and the
+report are library functions (report/*_outputs.py, report/paper_report.py).
 """
 
 from __future__ import annotations
@@ -48,17 +49,17 @@ class _Context:
     label: Callable[[str], None]
     twin_skip: str  # why the report's twin stage is skipped ("" when it runs)
     started: float  # time.perf_counter() when the demo started
-    missions: Any = None  # twin.batch.SeedMap of reproduce.start_missions, running since the start
+    missions: Any = None  # twin.batch.SeedMap of paper_report.start_missions, from the start
     objects: dict[str, Any] = field(default_factory=dict)
 
 
 def _compute(sc: Scenario, args: argparse.Namespace, ctx: _Context) -> None:
     """Every stage's numbers but the report's, before anything is written: a Scenario or
     option that one stage refuses leaves no file of the stages before it."""
-    from tetherperch.commands.design import produce as design
-    from tetherperch.commands.energy import produce as energy
-    from tetherperch.commands.flip import produce as flip
     from tetherperch.mission import plan_flight
+    from tetherperch.report.design_outputs import design_results as design
+    from tetherperch.report.energy_outputs import energy_results as energy
+    from tetherperch.report.flip_outputs import flip_results as flip
 
     ctx.label("checking every stage before writing: design, energy")
     ctx.objects["design"] = design(sc, None)
@@ -70,21 +71,22 @@ def _compute(sc: Scenario, args: argparse.Namespace, ctx: _Context) -> None:
 
 
 def _design(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
-    from tetherperch.commands.design import produce
+    from tetherperch.report.design_outputs import design_results
 
-    ctx.objects["design"] = produce(sc, out, args.format)  # the figures (numbers again: cheap)
+    # the figures (the numbers again: cheap)
+    ctx.objects["design"] = design_results(sc, out, args.format)
     return ctx.objects["design"].to_dict()
 
 
 def _energy(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
-    from tetherperch.commands.energy import produce
+    from tetherperch.report.energy_outputs import energy_results
 
-    ctx.objects["energy"] = produce(sc, out, fmt=args.format)
+    ctx.objects["energy"] = energy_results(sc, out, fmt=args.format)
     return ctx.objects["energy"].to_dict()
 
 
 def _flip(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
-    from tetherperch.commands.flip import write_figures
+    from tetherperch.report.flip_outputs import write_figures
 
     evs = ctx.objects["flip"]
     write_figures(evs, out, args.seed, fmt=args.format)
@@ -100,10 +102,11 @@ def _plan(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> d
 
 
 def _report(sc: Scenario, out: Path, args: argparse.Namespace, ctx: _Context) -> dict[str, Any]:
-    from tetherperch.commands.reproduce import produce, scenario_options
+    from tetherperch.commands.reproduce import scenario_options
+    from tetherperch.report.paper_report import write_report
 
     options = scenario_options(args)
-    report = produce(
+    report = write_report(
         sc,
         out,
         episodes=args.episodes,
@@ -224,9 +227,14 @@ def _fig8_path(out: Path, report: dict[str, Any]) -> Path | None:
 def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Run every stage, writing ``NAME.json`` and figures into the output folder."""
     from tetherperch.commands._output import print_table
-    from tetherperch.commands.reproduce import MISSION_STEP, REPORT_MD, check, start_missions
+    from tetherperch.report.paper_report import (
+        MISSION_STEP,
+        REPORT_MD,
+        check_report_inputs,
+        start_missions,
+    )
 
-    twin_skip = check(sc, args.episodes, args.seed, args.missions)  # before any write
+    twin_skip = check_report_inputs(sc, args.episodes, args.seed, args.missions)  # before any write
     results: dict[str, dict[str, Any]] = {}
     t0 = time.perf_counter()
     with stage_progress() as progress:

@@ -1,10 +1,13 @@
-"""``tetherperch energy``: hover power, flight time with and without the kit, break-even."""
+"""``tetherperch energy``: hover power, flight time with and without the kit, break-even.
+
+The budget and Fig. 10: report/energy_outputs.py (the reproduce report reads the same); here
+the options and the table.
+"""
 
 from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 from tetherperch.commands._output import (
     add_common_output,
@@ -15,8 +18,7 @@ from tetherperch.commands._output import (
 )
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
-from tetherperch.guards import numerics_checked_after, require_finite
-from tetherperch.kit.energy import EnergyBudget, energy_budget
+from tetherperch.report.energy_outputs import FIGURE, energy_results
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -38,7 +40,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     if f is not None and not (math.isfinite(f) and 0.0 <= f < 10.0):
         raise UserError(f"--added-mass-fraction = {f!r}: expected a finite number in [0, 10)")
     out = out_dir(args.out)
-    b = produce(sc, out, f, args.format)
+    b = energy_results(sc, out, f, args.format)
     if args.json:
         print_json(b.to_dict())
         return 0
@@ -70,21 +72,3 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     if out is not None:
         print(f"figure: {out / figure_file(FIGURE, args.format)}")
     return 0
-
-
-FIGURE = "energy_operating_time.png"
-
-
-def produce(
-    sc: Scenario, out: Path | None, added_mass_fraction: float | None = None, fmt: str = "png"
-) -> EnergyBudget:
-    """The budget, and its figure (``fmt``: png, pdf or svg) in ``out`` when given (shared
-    with ``demo``)."""
-    with numerics_checked_after("energy", sc):
-        b = energy_budget(sc, added_mass_fraction)
-    require_finite(b, "energy", sc, allow_inf=("break_even_perch_share",))
-    if out is not None:
-        from tetherperch.report.energy_figures import plot_operating_time
-
-        plot_operating_time(sc, out / figure_file(FIGURE, fmt), added_mass_fraction)
-    return b

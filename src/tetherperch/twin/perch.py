@@ -33,7 +33,6 @@ __all__ = [
     "PerchRun",
     "perch_batch",
     "perch_run",
-    "summarize",
     "wrapped_rope_nodes",
 ]
 
@@ -126,7 +125,7 @@ def _one(sc: Scenario, controller: str, keep: bool, seed: int) -> dict:
         "outcome": str(run.outcome),
         "disarm_time_s": run.disarm_time_s,
         "energy_j": run.energy_j,
-        "simulated_s": run.sim_s,
+        "sim_s": run.sim_s,
         "wall_s": run.wall_s,
     }
 
@@ -136,30 +135,6 @@ def perch_batch(
 ) -> list[dict]:
     """:func:`perch_run` for each seed, in ``jobs`` processes
     (:func:`~tetherperch.twin.batch.map_seeds`); one dict per run, seed order: seed, outcome,
-    disarm_time_s, energy_j, simulated_s, wall_s."""
+    disarm_time_s, energy_j, sim_s, wall_s (the keys of
+    :func:`~tetherperch.twin.mission.mission_row` where they share a meaning)."""
     return map_seeds(_one, seeds, args=(sc, controller), jobs=jobs)
-
-
-def summarize(rows: list[dict]) -> dict:
-    """Success rate, outcome counts, means and real-time factor of :func:`perch_batch` rows.
-
-    ``success_rate`` is the share of ``perched`` runs; the disarm time and energy are means
-    over the runs that disarmed (nan when none did).
-    """
-    counts = {name: 0 for name in PERCH_OUTCOMES}
-    for r in rows:
-        counts[r["outcome"]] += 1
-    disarmed = [r for r in rows if math.isfinite(r["disarm_time_s"])]
-    wall = sum(r["wall_s"] for r in rows)
-
-    def mean(key: str) -> float:
-        return float(np.mean([r[key] for r in disarmed])) if disarmed else math.nan
-
-    return {
-        "runs": len(rows),
-        "success_rate": counts["perched"] / len(rows) if rows else math.nan,
-        "outcomes": counts,
-        "mean_disarm_time_s": mean("disarm_time_s"),
-        "mean_energy_j": mean("energy_j"),
-        "real_time_factor": sum(r["simulated_s"] for r in rows) / wall if wall else math.nan,
-    }
