@@ -25,15 +25,16 @@ STEP_1MS = {"timestep_s": 0.001, "contact_timeconst_s": 0.002}
 STEP_05MS = {"timestep_s": 0.0005, "contact_timeconst_s": 0.001}
 STEP_2MS = {"timestep_s": 0.002, "contact_timeconst_s": 0.004}
 
-#: (label, twin overrides); the defaults are subchains of 6, 48 capsules tapering 2:1, 1 ms.
+#: (label, twin overrides); the defaults are subchains of 6, 72 capsules (short
+#: over the weight's 0.55 of the rope, long / short 3), 1 ms.
 VARIANTS: tuple[tuple[str, dict], ...] = (
     ("defaults (1 ms)", {}),
     ("capsules equal (taper 1)", {"segment_taper": 1.0}),
     ("capsules equal, 0.5 ms", {"segment_taper": 1.0, **STEP_05MS}),
     ("0.5 ms", STEP_05MS),
     ("2 ms", STEP_2MS),
-    ("N = 40", {"segments": 40}),
-    ("N = 64", {"segments": 64}),
+    ("N = 48 (the previous rope's count)", {"segments": 48}),
+    ("N = 96", {"segments": 96}),
     ("sub-chains of 3", {"subchain_segments": 3}),
     ("sub-chains of 12", {"subchain_segments": 12}),
     ("impratio 1", {"impratio": 1.0}),

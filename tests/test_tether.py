@@ -293,3 +293,23 @@ def test_region_at_the_eq1_speed_completes_nothing():
 
 def test_module_keeps_eq2_for_config():
     assert tether.min_tether_length is min_tether_length
+
+
+def test_polygon_friction_is_the_cords_in_the_limit_and_falls_with_the_chord() -> None:
+    from tetherperch.physics.tether import polygon_friction_coefficient as poly
+
+    assert poly(0.3, 0.036, 0.0, 1e-7) == pytest.approx(0.3, rel=1e-9)
+    assert poly(0.3, 0.036, 0.0015, 1e-7) == pytest.approx(0.3 * 0.036 / 0.0375, rel=1e-9)
+    chords = np.linspace(0.001, 0.07, 50)
+    mu = poly(0.3, 0.036, 0.0015, chords)
+    assert np.all(np.diff(mu) < 0.0)
+    # a square (four chords of the circle): tan(pi/4) / (pi/4) = 4 / pi
+    rho = 0.0375
+    assert poly(0.3, 0.036, 0.0015, rho * np.sqrt(2.0)) == pytest.approx(
+        0.3 * 0.036 / rho * np.pi / 4.0, rel=1e-12
+    )
+    for bad in ({"chord_m": 0.0}, {"chord_m": 0.2}, {"branch_radius_m": -1.0}):
+        args = {"friction_coefficient": 0.3, "branch_radius_m": 0.036, "rope_radius_m": 0.0015}
+        args.update({"chord_m": 0.01, **bad})
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            poly(**args)

@@ -1,7 +1,7 @@
 """The twin's rope against the closed forms: capstan slip onset and the wrap times (docs/twin.md).
 
-Small cases at the Scenario's twin settings (48 capsules tapering from 4.6 cm at the drone to
-2.3 cm at the weight, sub-chains of 6, the wrap at the 1 ms contact step). The targets:
+Small cases at the Scenario's twin settings (72 capsules: 1.54 cm over the weight's 0.88 m,
+4.8 cm on the drone's side; sub-chains of 6, the wrap at the 1 ms contact step). The targets:
 each of the three wraps of the paper preset's own 1.6 m rope within 3 % of the Fig. 5 ODE;
 the capstan's slip onset within 10 % of exp(mu phi), at the contact step and at the coarse
 step the hang flies at; no capsule centre inside the branch.

@@ -118,3 +118,28 @@ def test_bad_arguments_are_one_line(sc, kwargs):
 def test_a_rope_too_short_for_the_wrap_is_refused(sc):
     with pytest.raises(ValueError, match=r"^tether\.length_m = 1\.6: too short"):
         dynamic_capstan_study(sc, free_end_m=1.5)
+
+
+def test_the_swinging_wrap_holds_the_friction_of_its_chords(sc):
+    """The benchmark's moving case (1.5 turns, the weight swinging at 1 m/s on 0.3 m, pulled
+    to 20 N): the implied mu is within 0.01 of the wound capsules' polygon
+    (physics.tether.polygon_friction_coefficient, docs/flip.md). The previous rope of 48
+    equal 3.3 cm capsules holds less, as its longer chords predict."""
+    from tetherperch.physics.tether import polygon_friction_coefficient
+
+    def implied(s):
+        kw = {"wound_rad": PHI, "free_end_m": 0.3, "swing_mps": 1.0}
+        r = dynamic_capstan_study(s, **kw)
+        assert r.slipped and r.finite
+        chord = float(segment_lengths_m(s)[-1])
+        t = s.tether
+        return r.implied_mu, float(
+            polygon_friction_coefficient(
+                t.friction_coefficient, s.branch.radius_m, t.radius_m, chord
+            )
+        )
+
+    mu, closed = implied(sc)
+    assert abs(mu - closed) <= 0.01, (mu, closed)
+    coarse_mu, coarse_closed = implied(sc.with_values(twin={"segments": 48, "wound_share": 1.0}))
+    assert coarse_closed < closed - 0.01 and coarse_mu < mu - 0.01

@@ -63,15 +63,32 @@ def test_polar_turns_is_signless_and_unwrapped():
     assert rope.polar_turns(pts[:1]) == 0.0
 
 
-def test_segment_lengths_are_a_tapered_series_summing_to_the_tether():
+def test_segment_lengths_are_long_then_short_summing_to_the_tether():
     lengths = segment_lengths_m(SC)
-    assert lengths.size == SC.twin.segments
+    tw = SC.twin
+    assert lengths.size == tw.segments
     assert lengths.sum() == pytest.approx(SC.tether.length_m, rel=1e-12)
-    assert lengths[0] / lengths[-1] == pytest.approx(SC.twin.segment_taper)
-    ratios = lengths[1:] / lengths[:-1]
-    np.testing.assert_allclose(ratios, ratios[0], rtol=1e-12)  # geometric
-    flat = segment_lengths_m(SC.with_values(twin={"segment_taper": 1.0}))
-    np.testing.assert_allclose(flat, SC.tether.length_m / SC.twin.segments, rtol=1e-12)
+    long_m, short_m = lengths[0], lengths[-1]
+    assert long_m / short_m == pytest.approx(tw.segment_taper, rel=0.05)  # whole capsules
+    assert set(np.round(lengths, 12)) == {round(long_m, 12), round(short_m, 12)}
+    assert np.all(np.diff(lengths) <= 0.0)  # the drone's side first
+    fine = np.cumsum(lengths[::-1]) <= tw.wound_share * SC.tether.length_m * (1 + 1e-9)
+    assert np.all(lengths[::-1][fine] == short_m) and fine.sum() == (lengths == short_m).sum()
+    for flat_twin in ({"segment_taper": 1.0}, {"wound_share": 1.0}):
+        flat = segment_lengths_m(SC.with_values(twin=flat_twin))
+        np.testing.assert_allclose(flat, SC.tether.length_m / tw.segments, rtol=1e-12)
+
+
+def test_wound_chords_hold_nearly_a_cords_friction():
+    """The short capsules' polygon holds within 2 % of a cord of the same thickness."""
+    from tetherperch.physics.tether import polygon_friction_coefficient
+
+    t, rb = SC.tether, SC.branch.radius_m
+    cord = t.friction_coefficient * rb / (rb + t.radius_m)
+    short = polygon_friction_coefficient(
+        t.friction_coefficient, rb, t.radius_m, segment_lengths_m(SC)[-1]
+    )
+    assert cord * 0.98 < short < cord
 
 
 def test_spare_wrap_is_what_may_slide_before_the_capstan_fails():

@@ -400,18 +400,20 @@ class TwinConfig:
     # nested under the drone (a dense mass matrix of 3 N + 6 dofs: about N^2 per step).
     rope_model: str = _c("subchains", ("subchains", "chain"))
     subchain_segments: int = _i(6, ge=1, le=64)
-    # Capsules of the rope, and the ratio of the first's length (at the drone) to the last's
-    # (at the weight): a geometric series (twin/model.py). docs/twin.md: a wound polygon of
-    # chords of length l uses about (1 + theta^2 / 12) more rope per turn than the circle
-    # (theta = l / r); with 3.3 cm capsules throughout the weight had no rope left for the
-    # third wrap of the Fig. 5 case, with the weight's end at 2 cm it has.
-    segments: int = _i(48, ge=4, le=400)
-    segment_taper: float = _p(2.0, ge=1.0, gt=None, le=100.0)
+    # Capsules of the rope (twin/model.py, docs/twin.md): short ones over the share
+    # ``wound_share`` of the tether from the weight's end, where it winds on the branch (0.03-0.78
+    # m of the 1.6 m rope in the paper missions), long ones on the drone's side, long / short =
+    # ``segment_taper``. A wound polygon of chords of angle theta holds as if mu were
+    # mu r_b / (rho tan(theta/2) / (theta/2)) (docs/flip.md): 1.56 cm chords lose 3 %, the 3.7 cm
+    # of 48 tapered capsules lost 12 % (the twin slipped where a cord would hold).
+    segments: int = _i(72, ge=4, le=400)
+    segment_taper: float = _p(3.0, ge=1.0, gt=None, le=100.0)
+    wound_share: float = _p(0.55, lt=None, le=1.0)
     # Steps (twin/phases.py, docs/twin.md): ``timestep_s`` for the wrap, the flip and the
-    # first half of the hang (at 2 ms the flip went unstable in 3 of 5 missions, the drop into
-    # the hang in 1 of 100); ``coarse_timestep_s`` while the rope swings free before it
-    # comes within ``approach_reach_m`` of the branch, for the way round to the flip start
-    # and the hang's second half (the perch at rest); ``impact_timestep_s``, with MuJoCo's
+    # hang (at 2 ms the flip went unstable in 3 of 5 missions, the hang in 1 of 100);
+    # ``coarse_timestep_s`` while the rope swings free before it comes within
+    # ``approach_reach_m`` of the branch and for the way round to the flip start;
+    # ``impact_timestep_s``, with MuJoCo's
     # speculative contacts, from that approach until ``impact_s`` after the rope's first
     # touch (the slap of the first contact: at 1 ms steps it sank capsule centres up to
     # 2 mm into the branch, at 2 ms up to 28 mm; the speculative contacts stay on to the end

@@ -334,6 +334,40 @@ def capstan_ratio(friction_coefficient: ArrayLike, wraps: ArrayLike) -> np.ndarr
     return np.exp(mu * 2.0 * np.pi * n)
 
 
+def polygon_friction_coefficient(
+    friction_coefficient: ArrayLike,
+    branch_radius_m: ArrayLike,
+    rope_radius_m: ArrayLike,
+    chord_m: ArrayLike,
+) -> np.ndarray:
+    """The friction coefficient a wrap of straight rigid chords holds with (the twin's rope).
+
+    A rope of capsules lies on the branch as a polygon: its centre line at rho = r_b + the
+    rope's radius, each capsule a chord of length l subtending theta = 2 asin(l / (2 rho)).
+    Turning about the branch, a chord slides at the branch's surface by
+    rho tan(theta/2) / (theta/2) per radian while the friction works at r_b, so the capstan
+    (Euler-Eytelwein, §III-A) holds as if mu were mu r_b / (rho tan(theta/2) / (theta/2)):
+    mu r_b / rho for a continuous cord of the same thickness. docs/flip.md.
+
+    Args:
+        friction_coefficient: mu of the rope on the branch (>= 0).
+        branch_radius_m: r_b [m] (> 0).
+        rope_radius_m: the rope's radius [m] (>= 0).
+        chord_m: capsule length l [m] (> 0, at most 2 rho).
+
+    Returns:
+        The effective mu, broadcast over the inputs.
+    """
+    mu = checked_array("friction_coefficient", friction_coefficient)
+    rb = checked_array("branch_radius_m", branch_radius_m, strict=True)
+    rho = rb + checked_array("rope_radius_m", rope_radius_m)
+    chord = checked_array("chord_m", chord_m, strict=True)
+    if np.any(chord > 2.0 * rho):
+        raise ValueError(f"chord_m = {np.max(chord):g}: expected at most 2 (r_b + rope radius)")
+    half = np.arcsin(0.5 * chord / rho)
+    return mu * rb / (rho * np.tan(half) / half)
+
+
 def wraps_to_hold(
     load_n: ArrayLike, hold_n: ArrayLike, friction_coefficient: ArrayLike
 ) -> np.ndarray:

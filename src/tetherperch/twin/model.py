@@ -99,14 +99,21 @@ def rotor_spin_signs(sc: Scenario) -> np.ndarray:
 
 
 def segment_lengths_m(sc: Scenario) -> np.ndarray:
-    """Capsule lengths (N,) [m], drone end first, summing to the tether's length: a
-    geometric series from the drone to the weight with first / last = ``twin.segment_taper``
-    (1: all equal). Short capsules at the weight's end lie closer to the branch's circle as
-    they wrap (docs/twin.md); long ones on the drone's side, which hangs straight, save dofs."""
-    n, length = sc.twin.segments, sc.tether.length_m
-    q = sc.twin.segment_taper ** (-1.0 / (n - 1)) if n > 1 else 1.0
-    w = q ** np.arange(n)
-    return length * w / w.sum()
+    """Capsule lengths (N,) [m], drone end first, summing to the tether's length: long on the
+    drone's side, short over the share ``twin.wound_share`` of the tether from the weight's
+    end (where it winds on the branch: short chords lie close to a cord's circle and hold its
+    capsule friction, :func:`~tetherperch.physics.tether.polygon_friction_coefficient`),
+    long / short = ``twin.segment_taper`` (1 or a share of 1: all equal). The long ones on the
+    drone's side, which hangs straight, save dofs."""
+    tw, length = sc.twin, sc.tether.length_m
+    n, share, taper = tw.segments, tw.wound_share, tw.segment_taper
+    short = length * (share + (1.0 - share) / taper) / n
+    n_short = min(n - 1, max(1, round(share * length / short)))
+    if share >= 1.0 or taper == 1.0 or n < 2:
+        return np.full(n, length / n)
+    n_long = n - n_short
+    long_m, short_m = (1.0 - share) * length / n_long, share * length / n_short
+    return np.concatenate([np.full(n_long, long_m), np.full(n_short, short_m)])
 
 
 def subchain_starts(sc: Scenario) -> list[int]:

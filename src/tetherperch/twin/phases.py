@@ -484,8 +484,8 @@ class HangResult:
 
 def hang(f: Flight, probe: SlipProbe, setpoint_rad: float = math.nan) -> HangResult:
     """Thrust off for ``twin.hang_s``; a slide of more than ``twin.slip_tolerance_m`` over its
-    second half is a slip. Its first half (the drone drops onto the rope and swings out) flies
-    at ``twin.timestep_s``, the second (the perch at rest) at ``twin.coarse_timestep_s``.
+    second half is a slip. It flies at ``twin.timestep_s``: with the wound rope's short capsules
+    a hang at ``twin.coarse_timestep_s`` diverged (1 of 100 in-plane missions, docs/twin.md).
     ``setpoint_rad``: the flip's last roll set-point, recorded on."""
     sim, tw = f.sim, f.sc.twin
     f.set_timestep(tw.timestep_s)
@@ -495,7 +495,6 @@ def hang(f: Flight, probe: SlipProbe, setpoint_rad: float = math.nan) -> HangRes
     for i in range(samples):
         if i == samples // 2:
             ref = probe.slid_m()
-            f.set_timestep(tw.coarse_timestep_s)
         f.rec.sample(sim, Phase.HANG, None, 0.0, setpoint_rad)
         for _ in range(f.ticks_per_sample):
             if not sim.step(f.steps_per_tick):
