@@ -62,6 +62,12 @@ SHORT_MISSION = (
 SHORT_MISSION_ARGS: tuple[str, ...] = tuple(x for kv in SHORT_MISSION for x in ("--set", kv))
 
 
+def baseline_action(sc: Scenario) -> float:
+    """The baseline's constant roll rate as the action (a set-point step / the largest)."""
+    f = sc.flip
+    return f.baseline_roll_rate_rad_s / f.control_rate_hz / f.max_roll_step_rad
+
+
 @pytest.fixture(scope="session")
 def paper() -> Scenario:
     """The paper preset."""

@@ -96,7 +96,7 @@ def test_demo_mission_lines_from_the_reports_missions() -> None:
     """The summary's twin lines, from the report's ``missions`` object (stand-in rows)."""
     from dataclasses import asdict
 
-    from tetherperch.commands.demo import _mission_rows
+    from tetherperch.commands.demo import mission_rows
     from tetherperch.report.reproduce import twin_missions
 
     def row(seed: int, outcome: str) -> dict:
@@ -111,13 +111,13 @@ def test_demo_mission_lines_from_the_reports_missions() -> None:
         }
 
     one = twin_missions("baseline", "figure8", [row(0, "perched")])
-    lines = dict(_mission_rows({**asdict(one), "perched": one.perched}))
+    lines = dict(mission_rows({**asdict(one), "perched": one.perched}))
     assert lines["twin mission (figure8, baseline flip)"] == "perched (seed 0)"
     assert lines["twin mission: turns of the weight"] == (
         "2.80 (2.93 wound on the branch, wrap time 1.90 s)"
     )
     two = twin_missions("baseline", "figure8", [row(0, "perched"), row(1, "slip")])
-    lines = dict(_mission_rows({**asdict(two), "perched": two.perched}))
+    lines = dict(mission_rows({**asdict(two), "perched": two.perched}))
     assert lines["twin missions (figure8, baseline flip)"] == (
         "1/2 perched (perched 1, slip 1; paper: 16/21)"
     )

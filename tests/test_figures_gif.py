@@ -55,7 +55,7 @@ def _near(img: np.ndarray, rgb, tol: float = 60.0) -> np.ndarray:
 
 def test_the_drawn_model_has_a_light_sky_and_a_thick_crimson_tether(run) -> None:
     sc = load_scenario()
-    model = mf._render_model(sc, run)
+    model = mf.render_model(sc, run)
     segs = [
         mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"seg{i}")
         for i in range(sc.twin.segments)

@@ -15,7 +15,6 @@ from tetherperch.config import ConfigError, Scenario
 from tetherperch.flip.checks import FAILURE_CAUSES, check_failures
 from tetherperch.flip.dynamics import (
     FlipParams,
-    _rope_into,
     initial_state,
     inverted_and_slow,
     make_state,
@@ -24,6 +23,7 @@ from tetherperch.flip.dynamics import (
     roll_response,
     rope,
     rope_geometry,
+    rope_into,
     start_free_length_m,
     step,
 )
@@ -166,7 +166,7 @@ def test_rope_leaves_the_branch_clockwise_with_a_unit_gradient() -> None:
     n = ay.size
     th = hint.copy()
     d2, raw, g2, psi2, gy2, gz2 = np.empty((6, n))
-    _rope_into(ay, az, th, r, r * r, d2, raw, g2, psi2, gy2, gz2)
+    rope_into(ay, az, th, r, r * r, d2, raw, g2, psi2, gy2, gz2)
     for a, b in ((g2, g), (psi2, psi), (gy2, gy), (gz2, gz), (th, theta)):
         assert np.array_equal(a, b)
 

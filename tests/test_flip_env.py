@@ -11,22 +11,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from conftest import baseline_action
 from tetherperch.config import Scenario, load_scenario
 from tetherperch.flip import ENV_ID, register_envs
 from tetherperch.flip.dynamics import make_state, rest_position, rope_geometry
 from tetherperch.flip.env import FlipCore, FlipEnv, FlipVectorEnv
 
 register_envs()
-
-
-def _baseline_action(sc) -> float:
-    """The Scenario's baseline step (flip.baseline_roll_rate_rad_s over one control period),
-    as an action in units of flip.max_roll_step_rad."""
-    f = sc.flip
-    return f.baseline_roll_rate_rad_s / f.control_rate_hz / f.max_roll_step_rad
-
-
-BASELINE_ACTION = _baseline_action(load_scenario("paper"))
+BASELINE_ACTION = baseline_action(load_scenario("paper"))
 
 
 def _actions(steps: int, n: int, seed: int = 1) -> np.ndarray:

@@ -11,38 +11,31 @@ whole in their own tests) refuse every Scenario the checks refuse before any wor
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
-import math
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from conftest import ROOT, run_cli_in_process
+from conftest import ROOT
+from helpers_hostile import (
+    BIG,
+    EXTREMES,
+    FIELDS,
+    SETTINGS,
+    cheap,
+    check_run,
+    in_range,
+    refused,
+)
 from tetherperch.config import _SECTIONS, MAX_CONFIG_BYTES, ConfigError, load_scenario
 from tetherperch.io import LOCK_NAME, out_lock
-
-BIG = "1" * 400  # a 400-digit integer: too large for a float
-
-
-def _refused(run, needle: str = "") -> str:
-    """Assert exit 2 with one line on stderr naming ``needle``, no traceback, no stdout."""
-    lines = run.stderr.strip().splitlines()
-    assert run.code == 2, run.stderr[-2000:]
-    assert len(lines) == 1, run.stderr[-2000:]
-    assert "Traceback" not in run.stderr and run.stdout == ""
-    assert needle in lines[0], lines[0]
-    assert "unrecognized arguments" not in lines[0], lines[0]  # the harness's mistake
-    return lines[0]
-
 
 # ---------------------------------------------------------------------------- tracebacks
 
@@ -51,7 +44,7 @@ def _refused(run, needle: str = "") -> str:
 def test_numbers_too_large_for_a_float_in_set(cli, tmp_path, value) -> None:
     for key in ("drone.mass_kg", "tether.wraps"):
         run = cli("design", "--set", f"{key}={value}", "--out", str(tmp_path / "o"))
-        line = _refused(run, key if len(value) < 4300 else "--set")
+        line = refused(run, key if len(value) < 4300 else "--set")
         assert len(line) < 300  # the value is shown cut short
     assert not (tmp_path / "o").exists()
 
@@ -59,17 +52,17 @@ def test_numbers_too_large_for_a_float_in_set(cli, tmp_path, value) -> None:
 def test_numbers_too_large_for_a_float_in_config(cli, tmp_path) -> None:
     f = tmp_path / "big.toml"
     f.write_text(f"[drone]\nmass_kg = {BIG}\n")
-    _refused(cli("energy", "--config", str(f)), "drone.mass_kg")
+    refused(cli("energy", "--config", str(f)), "drone.mass_kg")
     f.write_text(f"[tether]\nwraps = {BIG}\n")
-    _refused(cli("energy", "--config", str(f)), "tether.wraps")
+    refused(cli("energy", "--config", str(f)), "tether.wraps")
     f.write_text(f"[tether]\nwraps = {'9' * 5000}\n")  # beyond Python's int-to-str limit
-    _refused(cli("energy", "--config", str(f)), "malformed TOML")
+    refused(cli("energy", "--config", str(f)), "malformed TOML")
 
 
 def test_overflow_inside_the_model_is_refused_by_a_bound(cli) -> None:
     """drone.mass_kg = 1e300 divided by zero in the energy budget; now it is out of bounds."""
     for command in ("design", "energy", "flip"):
-        _refused(cli(command, "--set", "drone.mass_kg=1e300"), "drone.mass_kg = 1e+300")
+        refused(cli(command, "--set", "drone.mass_kg=1e300"), "drone.mass_kg = 1e+300")
 
 
 def _numeric_fields():
@@ -96,7 +89,7 @@ def test_every_numeric_field_has_an_upper_bound(section, f) -> None:
 def test_seeds_outside_numpys_range(cli, tmp_path, command, seed) -> None:
     out = tmp_path / "o"
     run = cli(command, "--seed", seed, "--out", str(out))
-    _refused(run, f"--seed = {seed}")
+    refused(run, f"--seed = {seed}")
     assert not out.exists()
 
 
@@ -109,7 +102,7 @@ def test_the_largest_seed_runs(cli) -> None:
 def test_allocation_beyond_memory_is_refused(cli) -> None:
     """flip.control_rate_hz = 1e9 asked for 74.5 GiB of trajectory."""
     t0 = time.perf_counter()
-    _refused(cli("flip", "--set", "flip.control_rate_hz=1e9"), "flip.control_rate_hz")
+    refused(cli("flip", "--set", "flip.control_rate_hz=1e9"), "flip.control_rate_hz")
     assert time.perf_counter() - t0 < 10
 
 
@@ -130,9 +123,9 @@ def test_markup_and_escape_codes_in_a_name_print_literally(cli, tmp_path, name) 
 def test_a_name_that_is_not_a_short_string_is_refused(cli, tmp_path) -> None:
     f = tmp_path / "named.toml"
     f.write_text("name = 3\n")
-    _refused(cli("design", "--config", str(f)), "name = 3")
+    refused(cli("design", "--config", str(f)), "name = 3")
     f.write_text(f'name = "{"x" * 201}"\n')
-    _refused(cli("design", "--config", str(f)), "at most 200 characters")
+    refused(cli("design", "--config", str(f)), "at most 200 characters")
 
 
 def _unwritable(tmp_path: Path) -> list[str]:
@@ -157,22 +150,22 @@ def _unwritable(tmp_path: Path) -> list[str]:
 )
 def test_an_unwritable_out_is_one_line(cli, tmp_path, args) -> None:
     for out in _unwritable(tmp_path):
-        _refused(cli(*args, "--out", out), "--out")
+        refused(cli(*args, "--out", out), "--out")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
 def test_config_files_that_never_end_or_are_not_files(cli, tmp_path) -> None:
     t0 = time.perf_counter()
-    _refused(cli("design", "--config", "/dev/zero"), "not a regular file")
+    refused(cli("design", "--config", "/dev/zero"), "not a regular file")
     fifo = tmp_path / "pipe.toml"
     os.mkfifo(fifo)  # opening it would block until a writer comes
-    _refused(cli("design", "--config", str(fifo)), "not a regular file")
-    _refused(cli("design", "--config", str(tmp_path)), "a folder")
+    refused(cli("design", "--config", str(fifo)), "not a regular file")
+    refused(cli("design", "--config", str(tmp_path)), "a folder")
     huge = tmp_path / "huge.toml"
     with open(huge, "wb") as fh:  # sparse: 20 GB of nothing but the header
         fh.write(b"# a comment\n")
         fh.truncate(20 * 10**9)
-    _refused(cli("design", "--config", str(huge)), f"larger than {MAX_CONFIG_BYTES} bytes")
+    refused(cli("design", "--config", str(huge)), f"larger than {MAX_CONFIG_BYTES} bytes")
     assert time.perf_counter() - t0 < 10
 
 
@@ -199,7 +192,7 @@ def test_config_files_that_never_end_or_are_not_files(cli, tmp_path) -> None:
 def test_work_without_a_bound_is_refused(cli, sets, needle) -> None:
     t0 = time.perf_counter()
     args = [x for s in sets for x in ("--set", s)]
-    _refused(cli("design", *args), needle)
+    refused(cli("design", *args), needle)
     assert time.perf_counter() - t0 < 10
 
 
@@ -221,7 +214,7 @@ def test_work_without_a_bound_is_refused(cli, sets, needle) -> None:
 )
 def test_options_that_set_the_work_are_bounded(cli, tmp_path, args) -> None:
     out = tmp_path / "o"
-    _refused(cli(*args, "--out", str(out)), args[-2])
+    refused(cli(*args, "--out", str(out)), args[-2])
     assert not out.exists()
 
 
@@ -237,7 +230,7 @@ def test_demo_writes_nothing_when_a_later_stage_refuses(cli, tmp_path) -> None:
         *("--episodes", "2", "--missions", "0", "--out", str(out)),
         *("--set", "approach.max_speed_mps=0.01"),
     )
-    _refused(run, "approach.max_speed_mps")
+    refused(run, "approach.max_speed_mps")
     assert not out.exists()
 
 
@@ -271,7 +264,7 @@ def test_a_second_process_on_one_out_refuses(cli, tmp_path, args) -> None:
     out = tmp_path / "busy"
     with out_lock(out):
         run = cli(*args, "--out", str(out))
-        line = _refused(run, "another tetherperch process is writing there")
+        line = refused(run, "another tetherperch process is writing there")
         assert str(out) in line
         assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME]
 
@@ -279,7 +272,7 @@ def test_a_second_process_on_one_out_refuses(cli, tmp_path, args) -> None:
 def test_train_resume_takes_the_lock_of_its_folder(cli, tmp_path) -> None:
     out = tmp_path / "run"
     with out_lock(out):
-        _refused(cli("train", "--resume", str(out)), "--resume")
+        refused(cli("train", "--resume", str(out)), "--resume")
 
 
 _HOLDER = """
@@ -300,7 +293,7 @@ def test_two_real_processes_on_one_out(cli, tmp_path) -> None:
     )
     try:
         assert holder.stdout.readline().strip() == "held"
-        _refused(cli("simulate", "--out", str(out)), "another tetherperch process")
+        refused(cli("simulate", "--out", str(out)), "another tetherperch process")
     finally:
         holder.kill()
         holder.wait()
@@ -316,29 +309,8 @@ def test_a_refused_lock_leaves_no_folder(tmp_path) -> None:
 
 
 # ---------------------------------------------------------------------------- property-based
-
-_FIELDS = [
-    (s, f) for s, cls in _SECTIONS.items() for f in dataclasses.fields(cls)
-]  # every field of every section, names (choices) included
-
-_EXTREMES = [
-    "0", "-0.0", "-1", "1e308", "-1e308", "1e-308", "5e-324", "inf", "-inf", "nan",
-    str(2**63), str(2**64), f"-{2**63}", BIG, "1e400", '"text"', "chain", "true", "[1, 2]",
-]  # fmt: skip
-
-
-def _in_range(f: dataclasses.Field) -> st.SearchStrategy[str]:
-    """Values inside the field's bounds (where the physics, not the validation, decides)."""
-    md = f.metadata
-    if "choices" in md:
-        return st.sampled_from(md["choices"])
-    if md.get("bool"):  # a flag: every form --set accepts
-        return st.sampled_from(["true", "false", "0", "1", '"true"', '"false"', '"0"', '"1"'])
-    lo = next((md[k] for k in ("gt", "ge") if md.get(k) is not None), -1e3)
-    hi = next((md[k] for k in ("lt", "le") if md.get(k) is not None), 1e3)
-    if md.get("int"):
-        return st.integers(int(lo), int(hi)).map(str)
-    return st.floats(lo, hi, allow_nan=False).map(repr)
+# The fields and values drawn, the cost filter and the run's check: tests/helpers_hostile.py
+# (tests/test_hostile_long.py draws from them too).
 
 
 @st.composite
@@ -346,124 +318,45 @@ def _assignments(draw) -> list[str]:
     """One or two ``--set section.key=value`` items of any field, values hostile or not."""
     items = []
     for _ in range(draw(st.integers(1, 2))):
-        section, f = draw(st.sampled_from(_FIELDS))
+        section, f = draw(st.sampled_from(FIELDS))
         value = draw(
             st.one_of(
-                st.sampled_from(_EXTREMES),
+                st.sampled_from(EXTREMES),
                 st.floats(allow_nan=True, allow_infinity=True).map(repr),
                 st.integers(-(2**70), 2**70).map(str),
-                _in_range(f),
+                in_range(f),
             )
         )
         items.append(f"{section}.{f.name}={value}")
     return items
 
 
-def _allowed_nulls(command: str) -> set[str]:
-    """JSON keys where null (inf or nan in Python) is an answer: "never", "none disarmed"."""
-    from tetherperch.report import design_outputs, flip_outputs
-
-    if command == "design":
-        return set(design_outputs.NEVER_FIELDS)
-    if command == "flip":
-        return set(flip_outputs.UNDEFINED_FIELDS)
-    if command == "energy":  # "never pays": a perch costs more than it saves
-        return {"break_even_perch_share"}
-    if command == "plan":  # "never": no disarm in a failed flip, no tension in the flip
-        return {"disarm_time_s", "tension_margin"}
-    if command == "train":  # the best evaluation's mean disarm time: none disarmed
-        return {"time_to_disarm_s"}
-    if command == "simulate":  # "never": no contact, not one turn, no flip, no disarm
-        from tetherperch.twin.mission import UNDEFINED_UNLESS_REACHED
-
-        return set(UNDEFINED_UNLESS_REACHED)
-    if command in ("reproduce", "demo"):  # --missions 0: the twin's rows and figures not run
-        never = _allowed_nulls("design") if command == "demo" else set()  # its design stage
-        # and energy's "never pays" (break-even share infinite: a perch costs more than it saves)
-        return {"success_rate", "mean_wrap_time_s", "file", "break_even_perch_share", *never}
-    return set()
-
-
-def _nulls(value, key: str = "") -> list[str]:
-    """Keys whose value is null (a non-finite float in the result), anywhere in the JSON."""
-    if value is None:
-        return [key]
-    if isinstance(value, dict):
-        return [n for k, v in value.items() for n in _nulls(v, k)]
-    if isinstance(value, list):
-        return [n for v in value for n in _nulls(v, key)]
-    assert not isinstance(value, float) or math.isfinite(value), key
-    return []
-
-
-# Work-heavy values that are within bounds but slow for a unit test: a 60 s episode at 1 kHz
-# with 100 sub-steps is 2400 x the paper's; the bounds themselves are tested above.
-_WORK = {"flip.t_max_s": 10.0, "flip.control_rate_hz": 50.0, "flip.physics_substeps": 10}
-
-
-def _cheap(sets: list[str]) -> bool:
-    factor = 1.0
-    for item in sets:
-        key, _, value = item.partition("=")
-        if key in _WORK:
-            with contextlib.suppress(ValueError):  # not a number: refused, and cheap
-                factor *= max(1.0, float(value) / _WORK[key])
-    return factor <= 4.0
-
-
-#: Commands with no --json: their JSON is this file of their --out folder.
-_JSON_FILE = {"demo": "summary.json"}
-
-
-def _check_run(command: list[str], sets: list[str], with_out: bool = True) -> int:
-    """Run ``command`` with ``sets``; exit 0 with finite JSON, or exit 2 in one line with
-    nothing written. Returns the exit code."""
-    json_file = _JSON_FILE.get(command[0])
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "out"
-        flag = [] if json_file else ["--json"]
-        args = [*command, *flag, *(x for s in sets for x in ("--set", s))]
-        run = run_cli_in_process(*args, *(["--out", str(out)] if with_out else []))
-        assert run.code in (0, 2), run.stderr[-3000:]
-        if run.code == 2:
-            _refused(run)
-            assert not out.exists(), sorted(out.iterdir())
-            return 2
-        text = (out / json_file).read_text() if json_file else run.stdout
-        nulls = set(_nulls(json.loads(text)))
-        assert nulls <= _allowed_nulls(command[0]), (nulls, sets)
-        return 0
-
-
-_SETTINGS = {"deadline": None, "suppress_health_check": [HealthCheck.too_slow]}
-
-
-@settings(max_examples=150, **_SETTINGS)
+@settings(max_examples=150, **SETTINGS)
 @given(_assignments())
 def test_design_on_hostile_scenarios(sets) -> None:
     # design's figures take ~8 s: --out only where the run is refused (nothing written)
-    if _check_run(["design"], sets, with_out=False) == 2:
-        assert _check_run(["design"], sets) == 2
+    if check_run(["design"], sets, with_out=False) == 2:
+        assert check_run(["design"], sets) == 2
 
 
-@settings(max_examples=60, **_SETTINGS)
+@settings(max_examples=60, **SETTINGS)
 @given(_assignments())
 def test_energy_on_hostile_scenarios(sets) -> None:
-    _check_run(["energy"], sets)
+    check_run(["energy"], sets)
 
 
-@settings(max_examples=20, **_SETTINGS)
+@settings(max_examples=20, **SETTINGS)
 @given(_assignments())
 def test_flip_on_hostile_scenarios(sets) -> None:
-    assume(_cheap(sets))
-    _check_run(["flip", "--controller", "baseline", "--episodes", "2"], sets)
+    assume(cheap(sets))
+    check_run(["flip", "--controller", "baseline", "--episodes", "2"], sets)
 
 
-@settings(max_examples=12, **_SETTINGS)
+@settings(max_examples=12, **SETTINGS)
 @given(_assignments())
 def test_plan_on_hostile_scenarios(sets) -> None:
-    assume(_cheap(sets))
-    _check_run(["plan", "--controller", "baseline"], sets)
+    assume(cheap(sets))
+    check_run(["plan", "--controller", "baseline"], sets)
 
 
 def _refused_by_the_scenario(sets: list[str]) -> bool:
@@ -482,7 +375,7 @@ _COSTLY = {
 }
 
 
-@settings(max_examples=40, **_SETTINGS)
+@settings(max_examples=40, **SETTINGS)
 @given(st.sampled_from(sorted(_COSTLY)), _assignments())
 def test_costly_commands_refuse_every_bad_scenario_before_any_work(command, sets) -> None:
     """simulate, train, reproduce and demo fly minutes of work once their Scenario is
@@ -491,7 +384,7 @@ def test_costly_commands_refuse_every_bad_scenario_before_any_work(command, sets
     with nothing written and no work begun."""
     assume(_refused_by_the_scenario(sets))
     t0 = time.perf_counter()
-    assert _check_run(_COSTLY[command], sets) == 2
+    assert check_run(_COSTLY[command], sets) == 2
     assert time.perf_counter() - t0 < 5
 
 
@@ -522,12 +415,12 @@ def _cheap_training(sets: list[str]) -> bool:
             hi, lo = _TRAIN_WORK[key]
             if (hi is not None and x > hi) or (lo is not None and x < lo):
                 return False
-    return _cheap(sets)
+    return cheap(sets)
 
 
-@settings(max_examples=8, **_SETTINGS)
+@settings(max_examples=8, **SETTINGS)
 @given(_assignments())
 def test_train_on_hostile_scenarios(sets) -> None:
     """300 steps of training on a drawn Scenario: its evaluation and files, or one line."""
     assume(_cheap_training(sets))
-    _check_run(["train", "--timesteps", "300", "--no-progress"], sets)
+    check_run(["train", "--timesteps", "300", "--no-progress"], sets)

@@ -12,7 +12,7 @@ from hypothesis import Phase, assume, given, settings
 from hypothesis import strategies as st
 
 from conftest import SHORT_MISSION
-from test_hostile_inputs import _EXTREMES, _FIELDS, _SETTINGS, _cheap, _check_run, _in_range
+from helpers_hostile import EXTREMES, FIELDS, SETTINGS, cheap, check_run, in_range
 
 pytestmark = pytest.mark.long
 
@@ -34,9 +34,9 @@ def _mostly_plausible(draw) -> list[str]:
     the rest extreme."""
     items = []
     for _ in range(draw(st.integers(1, 2))):
-        section, f = draw(st.sampled_from(_FIELDS))
+        section, f = draw(st.sampled_from(FIELDS))
         inside = draw(st.integers(0, 9)) < 7
-        value = draw(_in_range(f) if inside else st.sampled_from(_EXTREMES))
+        value = draw(in_range(f) if inside else st.sampled_from(EXTREMES))
         items.append(f"{section}.{f.name}={value}")
     return items
 
@@ -45,13 +45,13 @@ def _mostly_plausible(draw) -> list[str]:
 def test_costly_commands_on_hostile_scenarios(command) -> None:
     codes: list[int] = []
 
-    @settings(max_examples=15, phases=_NO_SHRINK, **_SETTINGS)
+    @settings(max_examples=15, phases=_NO_SHRINK, **SETTINGS)
     @given(_mostly_plausible())
     def check(sets) -> None:
-        assume(_cheap(sets))
+        assume(cheap(sets))
         # the short mission's holds first, so that a drawn value of the same field wins
         short = list(SHORT_MISSION) if command == "simulate" else []
-        codes.append(_check_run(_WHOLE[command], [*short, *sets]))
+        codes.append(check_run(_WHOLE[command], [*short, *sets]))
 
     check()
     assert 0 in codes, codes  # some drawn Scenarios were flown to the end, not only refused

@@ -75,14 +75,14 @@ def test_energy_cost_is_subtracted_and_survives_relabelling() -> None:
 
 
 def test_env_reports_each_steps_energy_until_the_disarm(paper) -> None:
-    from test_learn_critic import _baseline_action
+    from conftest import baseline_action
     from tetherperch.flip.sb3 import FlipSB3VecEnv
 
     env = FlipSB3VecEnv(1, paper, seed=0)
     env.reset()
     total, disarmed_steps = 0.0, 0
     for _ in range(100):
-        _, _, _, (info,) = env.step(np.full((1, 1), _baseline_action(paper), np.float32))
+        _, _, _, (info,) = env.step(np.full((1, 1), baseline_action(paper), np.float32))
         total += info["step_energy_j"]
         assert np.isclose(total, info["energy_j"])
         if info["disarmed"]:

@@ -9,14 +9,9 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import baseline_action
 from tetherperch.config import Scenario, load_scenario
 from tetherperch.flip.env import CRITIC_NAMES, OBS_NAMES
-
-
-def _baseline_action(sc: Scenario) -> float:
-    """The baseline's constant roll rate as the action (a set-point step / the largest)."""
-    f = sc.flip
-    return f.baseline_roll_rate_rad_s / f.control_rate_hz / f.max_roll_step_rad
 
 
 def _rollout(env, steps: int, action: float):
@@ -35,8 +30,8 @@ def test_observation_is_the_plain_one_followed_by_the_critic_state(paper: Scenar
     k = len(OBS_NAMES)
     assert full.observation_space.shape == (k + len(CRITIC_NAMES),)
     for (o1, r1, d1, i1), (o2, r2, d2, i2) in zip(
-        _rollout(plain, 520, _baseline_action(paper)),
-        _rollout(full, 520, _baseline_action(paper)),
+        _rollout(plain, 520, baseline_action(paper)),
+        _rollout(full, 520, baseline_action(paper)),
         strict=True,
     ):
         assert np.array_equal(o1, o2[:, :k]) and np.array_equal(r1, r2)
@@ -57,7 +52,7 @@ def test_critic_state_holds_time_r2_level_latch_and_draws(paper: Scenario) -> No
     t_max, dt = paper.flip.t_max_s, 1.0 / paper.flip.control_rate_hz
     disarmed_seen = False
     for step in range(1, 101):
-        obs, _, done, infos = env.step(np.full((2, 1), _baseline_action(paper), np.float32))
+        obs, _, done, infos = env.step(np.full((2, 1), baseline_action(paper), np.float32))
         assert not done.any()
         assert obs[:, col["time_fraction"]] == pytest.approx(step * dt / t_max, rel=1e-5)
         r2 = np.array([i["r2"] for i in infos])

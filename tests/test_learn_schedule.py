@@ -92,7 +92,7 @@ def test_learning_rate_is_constant_then_falls_linearly_to_the_final() -> None:
 def test_sac_runs_on_the_scenarios_learning_rate(tmp_path) -> None:
     from stable_baselines3 import SAC
 
-    from tetherperch.learn.train import _make_env, _new_model
+    from tetherperch.learn.train import make_env, new_model
 
     sc = load_scenario(
         "paper",
@@ -103,7 +103,7 @@ def test_sac_runs_on_the_scenarios_learning_rate(tmp_path) -> None:
             "learn.hidden_units=8",
         ],
     )
-    model = _new_model(sc, _make_env(sc, 0), 0, None)
+    model = new_model(sc, make_env(sc, 0), 0, None)
     # SB3 passes the progress remaining: 1 at the start, 0 at the end
     assert model.lr_schedule(1.0) == pytest.approx(1e-3)
     assert model.lr_schedule(0.4) == pytest.approx(1e-3)  # transition_end_fraction = 0.6

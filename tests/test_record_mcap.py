@@ -492,12 +492,12 @@ def test_the_viewer_shows_each_frame_at_its_time_until_closed(mission_recording,
 
     monkeypatch.setattr(mujoco.viewer, "launch_passive", launch)
     monkeypatch.setattr("time.sleep", lambda s: None)
-    simulate._play_in_viewer(sc, run)
+    simulate.play_in_viewer(sc, run)
     shown = made[0].shown
     assert [t for t, _ in shown] == list(run.series.frame_t_s)
     np.testing.assert_array_equal(shown[-1][1], run.series.frame_qpos[-1])
     monkeypatch.setattr(mujoco.viewer, "launch_passive", lambda m, d: launch(m, d, 3))
-    simulate._play_in_viewer(sc, run)
+    simulate.play_in_viewer(sc, run)
     assert len(made[1].shown) == 3  # the window closed: the replay stops
 
 
@@ -518,5 +518,5 @@ def test_a_viewer_that_does_not_open_is_one_line(monkeypatch, paper) -> None:
             pos_m = np.array([[0.0, -2.5, 1.65]])
 
     with pytest.raises(UserError, match=r"^--viewer: MuJoCo's viewer did not open \(Runtime") as e:
-        simulate._play_in_viewer(paper, Run)
+        simulate.play_in_viewer(paper, Run)
     assert "\n" not in str(e.value) and "65544" not in str(e.value)

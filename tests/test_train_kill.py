@@ -30,9 +30,9 @@ def sc():
 
 
 def _model(sc, seed: int = 0):
-    from tetherperch.learn.train import _make_env, _new_model
+    from tetherperch.learn.train import make_env, new_model
 
-    return _new_model(sc, _make_env(sc, seed), seed, None)
+    return new_model(sc, make_env(sc, seed), seed, None)
 
 
 def _run_state(sc) -> dict:

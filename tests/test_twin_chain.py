@@ -16,7 +16,7 @@ from tetherperch.flip.dynamics import FlipParams, initial_state, make_state, res
 from tetherperch.flip.env import FlipCore
 from tetherperch.kit.design import design_summary
 from tetherperch.twin.agreement import flip_agreement, mdp_class, twin_class
-from tetherperch.twin.approach_record import _leave_and_slack, approach_record
+from tetherperch.twin.approach_record import approach_record, leave_and_slack
 
 pytest.importorskip("mujoco")
 
@@ -32,7 +32,7 @@ def test_a_taut_rope_from_the_bottom_has_no_slack_and_leaves_at_the_bottom() -> 
     # bottom; the rope straight to the bottom, then round the branch counter-clockwise
     line = [(-0.8 + 0.05 * k, -RC) for k in range(17)]  # ends at (0, -rc)
     arc = [(RC * math.cos(a), RC * math.sin(a)) for a in np.linspace(-0.5 * math.pi, 0.0, 6)]
-    leave, slack = _leave_and_slack(_rope(line + arc[1:]), RC, winding=1)
+    leave, slack = leave_and_slack(_rope(line + arc[1:]), RC, winding=1)
     assert leave == pytest.approx(1.5 * math.pi, abs=1e-3)
     assert abs(slack) < 0.01  # a capsule's half and the touch tolerance at most
 
@@ -43,8 +43,8 @@ def test_a_sagging_rope_has_its_extra_length_as_slack() -> None:
     zs = -RC - 0.05 * np.sin(math.pi * (ys + 0.8) / 0.8)
     arc = [(RC * math.cos(a), RC * math.sin(a)) for a in np.linspace(-0.5 * math.pi, 0.0, 6)]
     taut_pts = [(-0.8 + 0.025 * k, -RC) for k in range(33)]
-    _, taut = _leave_and_slack(_rope(taut_pts + arc[1:]), RC, 1)
-    _, sag = _leave_and_slack(_rope(list(zip(ys, zs, strict=True)) + arc[1:]), RC, 1)
+    _, taut = leave_and_slack(_rope(taut_pts + arc[1:]), RC, 1)
+    _, sag = leave_and_slack(_rope(list(zip(ys, zs, strict=True)) + arc[1:]), RC, 1)
     extra = float(np.sum(np.hypot(np.diff(ys), np.diff(zs)))) - 0.8  # arc length gained
     assert sag - taut == pytest.approx(extra, abs=2e-3)
 

@@ -16,7 +16,7 @@ import pytest
 
 from tetherperch.config import load_scenario
 from tetherperch.twin.model import segment_lengths_m
-from tetherperch.twin.studies import _wound_nodes, dynamic_capstan_study
+from tetherperch.twin.studies import dynamic_capstan_study, wound_nodes
 
 PHI = 3.0 * math.pi
 
@@ -35,7 +35,7 @@ def test_the_rope_is_laid_as_asked(sc):
     """Whole capsules of the Scenario's lengths; the wrap within one chord of 1.5 turns,
     entering on the +y side going up and leaving on the -y side going down; the free end
     within one capsule of 0.3 m; every helix capsule's middle outside the branch."""
-    nodes, k_in, k_out, turned = _wound_nodes(sc, PHI, 0.3)
+    nodes, k_in, k_out, turned = wound_nodes(sc, PHI, 0.3)
     lengths = segment_lengths_m(sc)
     assert nodes.shape == (lengths.size + 1, 3)
     np.testing.assert_allclose(np.linalg.norm(np.diff(nodes, axis=0), axis=1), lengths)

@@ -180,14 +180,23 @@ def _summary_rows(results: dict[str, dict[str, Any]]) -> list[tuple[str, str]]:
     rep = results["report"]
     agree = sum(c["status"] == "agrees" for c in rep["claims"])
     rows += [
-        *_mission_rows(rep["missions"]),
+        *mission_rows(rep["missions"]),
         ("paper claims that agree", f"{agree} of {len(rep['claims'])} (report.md)"),
     ]
     return rows
 
 
-def _mission_rows(m: dict[str, Any]) -> list[tuple[str, str]]:
-    """The twin missions' lines: the outcome (or k/K and the outcomes) and the wraps."""
+def mission_rows(m: dict[str, Any]) -> list[tuple[str, str]]:
+    """The summary's twin-mission lines: the outcome (or k/K perched and the outcomes) and
+    the turns of the weight (§V-D; the paper's 16/21 beside k/K).
+
+    Args:
+        m: the report's ``missions`` object (``report.reproduce.twin_missions`` as a dict,
+            with ``perched``).
+
+    Returns:
+        (label, value) rows for the summary table; one row naming why where not run.
+    """
     label = f"twin mission ({m['swing']}, {m['controller']} flip)"
     if m["skipped"]:
         return [(label, f"not run: {m['skipped']}")]

@@ -22,7 +22,7 @@ import importlib.util
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tetherperch.approach.trajectory import SWINGS
 from tetherperch.commands._output import add_common_output, out_dir, print_json, print_table
@@ -30,6 +30,9 @@ from tetherperch.config import ConfigError, Scenario
 from tetherperch.errors import UserError
 from tetherperch.guards import require_finite, require_hover
 from tetherperch.io import atomic_path
+
+if TYPE_CHECKING:  # the twin is imported in run(), when a command flies
+    from tetherperch.twin.mission import MissionRun
 
 MAX_RUNS = 10_000
 MAX_JOBS = 64
@@ -170,9 +173,23 @@ class _Bar:
         self.bar.update(self.task, completed=done)
 
 
-def _write(out: Path, sc: Scenario, rows: list[dict], first, fmt: str = "png") -> dict[str, str]:
-    """missions.csv and the first run's figures (``fmt``: png, pdf or svg; the animation a
-    GIF), to temporary names, then renamed."""
+def write(
+    out: Path, sc: Scenario, rows: list[dict], first: MissionRun, fmt: str = "png"
+) -> dict[str, str]:
+    """Write ``simulate --out``'s files: missions.csv and the first run's Fig. 8, Fig. 9
+    (§V-D) and animation, each to a temporary name, all renamed once all are whole.
+
+    Args:
+        out: the output folder.
+        sc: the Scenario the runs flew.
+        rows: one row per run (the CSV's columns are the first row's keys).
+        first: the first run, with its recorded series and frames.
+        fmt: the figures' format, ``png``, ``pdf`` or ``svg`` (the animation is a GIF).
+
+    Returns:
+        The path of each file by its :data:`FILES` key, and ``animation_renderer``: the
+        renderer the animation used (``mujoco`` or ``matplotlib``).
+    """
     from tetherperch.commands._output import figure_file
     from tetherperch.report.mission_figures import (
         animate_mission,
@@ -225,8 +242,12 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
                    allow_nan=UNDEFINED_UNLESS_REACHED)  # fmt: skip
     record = _recording(args, sc, first) if args.record is not None else None
     if args.viewer:
-        _play_in_viewer(sc, first)  # before the files: a viewer that fails leaves none
-    paths = _write(out, sc, rows, first, args.format) if out is not None else {}
+        assert first is not None  # kept: keep_first above
+        play_in_viewer(sc, first)  # before the files: a viewer that fails leaves none
+    paths: dict[str, str] = {}
+    if out is not None:
+        assert first is not None  # kept: keep_first above
+        paths = write(out, sc, rows, first, args.format)
     if record is not None:
         from tetherperch.io import write_bytes_atomic
 
@@ -270,9 +291,18 @@ def _recording(args: argparse.Namespace, sc: Scenario, first) -> bytes:
     return encode_mcap(rec)
 
 
-def _play_in_viewer(sc: Scenario, run) -> None:
-    """The run's frames (``twin.mission.FRAME_RATE_HZ``) in ``mujoco.viewer``'s passive
-    window at the pace they were recorded, until the window is closed or the run ends."""
+def play_in_viewer(sc: Scenario, run: MissionRun) -> None:
+    """Play the run's frames (``twin.mission.FRAME_RATE_HZ``) in ``mujoco.viewer``'s passive
+    window at the pace they were recorded, until the window is closed or the run ends.
+
+    Args:
+        sc: the Scenario the run flew (the viewer's model is built from it).
+        run: the mission, with its recorded frames.
+
+    Raises:
+        UserError: the viewer did not open (no display with OpenGL; on macOS, not under
+            mjpython).
+    """
     import time
 
     import mujoco
@@ -316,6 +346,8 @@ __all__ = [
     "add_swing_argument",
     "check_swing",
     "check_viewer",
+    "play_in_viewer",
     "require_twin",
     "run",
+    "write",
 ]

@@ -50,6 +50,7 @@ __all__ = [
     "roll_response",
     "rope",
     "rope_geometry",
+    "rope_into",
     "start_free_length_m",
     "step",
 ]
@@ -223,8 +224,32 @@ def _attach_into(py, pz, s, c, off, ay, az) -> None:
     az += pz
 
 
-def _rope_into(ay, az, theta, r, r2, d2, raw, g, psi, gy, gz) -> None:
-    """rope in place: updates theta (unwrapped polar angle of A) and writes g, psi, grad."""
+def rope_into(
+    ay: np.ndarray,
+    az: np.ndarray,
+    theta: np.ndarray,
+    r: float,
+    r2: float,
+    d2: np.ndarray,
+    raw: np.ndarray,
+    g: np.ndarray,
+    psi: np.ndarray,
+    gy: np.ndarray,
+    gz: np.ndarray,
+) -> None:
+    """:func:`rope` in place, on preallocated buffers (the fast path of :func:`step`): the
+    same numbers, bit for bit.
+
+    Args:
+        ay, az: the attachment point A (N,), read only.
+        theta: the previous unwrapped polar angle of A (N,), the hint; updated to the new one.
+        r: branch radius [m].
+        r2: ``r * r``.
+        d2, raw: scratch (N,); ``d2`` ends as ``|A|^2`` (at least ``r2``).
+        g: written with g = l - r psi (N,).
+        psi: written with the tangent angle psi (N,).
+        gy, gz: written with the unit gradient of g, e_cw(psi) (N,).
+    """
     _tangent_angle_into(ay, az, theta, r, r2, d2, g, psi)  # g holds the straight length l
     np.multiply(g, ay, out=gy)  # grad = (l A - r (-A_z, A_y)) / |A|^2
     gy += np.multiply(az, r, out=raw)
@@ -516,7 +541,7 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
     # Gradient at the current point A = p + off (s, -c), for the first projection (RATTLE
     # uses the old one).
     _attach_into(py, pz, s, c, off, t1, t2)
-    _rope_into(t1, t2, theta, r, r2, lsq, raw, g, psi, ny, nz)
+    rope_into(t1, t2, theta, r, r2, lsq, raw, g, psi, ny, nz)
     # Armed: the policy moves the set-point. Disarmed: the body swings to hang below its
     # attachment point (body z along the rope, away from the branch), through the same lag.
     sp = np.where(
@@ -529,7 +554,7 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
         _kick_drift_into(p, py, pz, vy, vz, c, s, thrust_acc, kv, ay, az, qy, qz, t1)
         # Rope at the attachment point A = q + off (s, -c): g = l - r psi and its gradient.
         _attach_into(qy, qz, s, c, off, t1, t2)
-        _rope_into(t1, t2, theta, r, r2, lsq, raw, g, psi, gy, gz)
+        rope_into(t1, t2, theta, r, r2, lsq, raw, g, psi, gy, gz)
         taut = _project_into(
             p, g, budget, gy, gz, ny, nz, mu, raw, qy, qz, py, pz, vy, vz, ay, az, t1
         )

@@ -33,6 +33,9 @@ from tetherperch.learn.checkpoint import CHECKPOINT, STATE, find_checkpoint, sce
 from tetherperch.learn.schedule import RewardSchedule, learning_rate_at
 
 if TYPE_CHECKING:  # callbacks imports stable-baselines3: only when a run opens
+    from stable_baselines3 import SAC
+
+    from tetherperch.flip.sb3 import FlipSB3VecEnv
     from tetherperch.learn.callbacks import Evaluation
 
 __all__ = [
@@ -41,6 +44,8 @@ __all__ = [
     "final_scenario",
     "finish",
     "fit",
+    "make_env",
+    "new_model",
     "open_run",
     "read_state",
     "sac_numbers",
@@ -131,7 +136,17 @@ def _atomic_json(path: Path, obj: Any) -> None:
     write_text_atomic(path, json.dumps(obj, indent=1))
 
 
-def _make_env(sc: Scenario, seed: int):
+def make_env(sc: Scenario, seed: int) -> FlipSB3VecEnv:
+    """The training env: ``learn.n_envs`` batched flips (randomised per episode unless
+    ``learn.randomize = false``; the critic's extra state where ``learn.critic_state``).
+
+    Args:
+        sc: the Scenario to train on.
+        seed: the env's seed (a resumed run passes its seed plus the steps already taken).
+
+    Returns:
+        The stable-baselines3 VecEnv over the batched flip core.
+    """
     from tetherperch.flip.sb3 import FlipSB3VecEnv
 
     lc = sc.learn
@@ -178,7 +193,20 @@ def sac_numbers(sc: Scenario) -> dict[str, Any]:
     }
 
 
-def _new_model(sc: Scenario, env, seed: int, tb: Path | None):
+def new_model(sc: Scenario, env: FlipSB3VecEnv, seed: int, tb: Path | None) -> SAC:
+    """A fresh SAC learner on ``env`` with ``[learn]``'s numbers (:func:`sac_numbers`), the
+    learning-rate schedule (:class:`LearningRate`), the relabelling replay buffer and, where
+    ``learn.critic_state``, the asymmetric critic; on the CPU.
+
+    Args:
+        sc: the Scenario to train on.
+        env: the training env (:func:`make_env`).
+        seed: SAC's seed.
+        tb: the TensorBoard log folder; None: no logs.
+
+    Returns:
+        The untrained model (a resumed run loads its checkpoint into it).
+    """
     from stable_baselines3 import SAC
 
     from tetherperch.learn.buffer import RelabelReplayBuffer
@@ -318,14 +346,14 @@ def open_run(
     if state is None:
         out.mkdir(parents=True, exist_ok=True)
         reference = evaluate_pair(scored, BaselineController.from_scenario(sc), lc.eval_episodes)
-        env = _make_env(sc, seed)
-        model = _new_model(sc, env, seed, tb)
+        env = make_env(sc, seed)
+        model = new_model(sc, env, seed, tb)
         history: list[EvalRecord] = []
         weights_log: list[tuple[int, float, float]] = []
     else:
         seed, reference = int(state["seed"]), Evaluation.from_dict(state["reference"])
-        env = _make_env(sc, seed + int(state["num_timesteps"]))
-        model = _new_model(sc, env, seed, tb)
+        env = make_env(sc, seed + int(state["num_timesteps"]))
+        model = new_model(sc, env, seed, tb)
         _resume_into(model, out, state)
         history = [EvalRecord.from_dict(r) for r in state["history"]]
         weights_log = [tuple(w) for w in state["weights_log"]]

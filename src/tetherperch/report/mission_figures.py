@@ -16,22 +16,29 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from tetherperch.config import Scenario
 from tetherperch.io import save_figure
 from tetherperch.report.style import angle_label
 from tetherperch.twin.mission import PHASES, MissionRun
+
+if TYPE_CHECKING:  # MuJoCo is imported where a frame is drawn, not with the module
+    import mujoco
 
 __all__ = [
     "TETHER_DRAWN_RADIUS_M",
     "TETHER_RGB",
     "animate_mission",
     "frame_phases",
+    "mujoco_frames",
     "plot_mission_attitude",
     "plot_mission_path",
+    "render_model",
 ]
 
 _COLOURS = {
@@ -126,10 +133,19 @@ _FRAME_SIZE = (480, 360)
 _RENDER_FAILED: list[str] = []
 
 
-def _render_model(sc, run: MissionRun):
+def render_model(sc: Scenario, run: MissionRun) -> mujoco.MjModel:
     """The twin's model as the animation draws it: a light sky and floor, the tether's
     capsules thick and crimson (drawing only: the frames are recorded positions, nothing
-    is simulated on this model)."""
+    is simulated on this model).
+
+    Args:
+        sc: the Scenario the run flew (``twin.model.build_spec`` builds from it).
+        run: the mission; the drone starts at its first position.
+
+    Returns:
+        The compiled model, the tether's capsules at least :data:`TETHER_DRAWN_RADIUS_M`
+        thick and :data:`TETHER_RGB`, a skybox of ``_SKY_RGB``.
+    """
     import mujoco
 
     from tetherperch.twin.model import build_spec
@@ -156,15 +172,28 @@ def _render_model(sc, run: MissionRun):
     return spec.compile()
 
 
-def _mujoco_frames(sc, run: MissionRun, size: tuple[int, int]) -> list[np.ndarray] | None:
-    """RGB frames from MuJoCo's offscreen renderer, or None where it does not work (its GL
-    backend is chosen at import: ``tetherperch._headless_gl_default``)."""
+def mujoco_frames(sc: Scenario, run: MissionRun, size: tuple[int, int]) -> list[np.ndarray] | None:
+    """The run's recorded frames drawn by MuJoCo's offscreen renderer on
+    :func:`render_model`, or None where it does not work (its GL backend is chosen at
+    import: ``tetherperch._headless_gl_default``).
+
+    A renderer that failed once is not tried again in the process: a second try after a
+    failed GL context aborts it (libc++abi).
+
+    Args:
+        sc: the Scenario the run flew.
+        run: the mission, with its recorded frames (``series.frame_qpos``).
+        size: (width, height) of a frame in pixels.
+
+    Returns:
+        One RGB frame (height, width, 3) per recorded frame, or None.
+    """
     if _RENDER_FAILED:
         return None
     try:
         import mujoco
 
-        model = _render_model(sc, run)
+        model = render_model(sc, run)
         data = mujoco.MjData(model)
         renderer = mujoco.Renderer(model, height=size[1], width=size[0])
         cam = mujoco.MjvCamera()
@@ -242,7 +271,7 @@ def animate_mission(sc, run: MissionRun, path: Path, renderer: str = "auto") -> 
     """
     ft = run.series.frame_t_s
     fps = 1.0 / np.median(np.diff(ft)) if ft.size > 1 else 25.0
-    frames = _mujoco_frames(sc, run, _FRAME_SIZE) if renderer in ("auto", "mujoco") else None
+    frames = mujoco_frames(sc, run, _FRAME_SIZE) if renderer in ("auto", "mujoco") else None
     used = "mujoco"
     if frames is None:
         used = "matplotlib"

@@ -39,6 +39,7 @@ __all__ = [
     "approach_batch",
     "approach_record",
     "flip_start",
+    "leave_and_slack",
 ]
 
 
@@ -88,7 +89,7 @@ def flip_start(f: Flight) -> FlipStart:
     if on.size >= 2:
         a = np.unwrap(np.arctan2(mid[on, 2], mid[on, 1]))
         winding = int(np.sign(a[-1] - a[0]))
-        leave, slack = _leave_and_slack(ends, sim.rc_m, winding)
+        leave, slack = leave_and_slack(ends, sim.rc_m, winding)
     return FlipStart(
         pos_m=(float(pos[1]), float(pos[2])),
         vel_mps=(float(vel[1]), float(vel[2])),
@@ -101,12 +102,22 @@ def flip_start(f: Flight) -> FlipStart:
     )
 
 
-def _leave_and_slack(ends: np.ndarray, rc_m: float, winding: int) -> tuple[float, float]:
+def leave_and_slack(ends: np.ndarray, rc_m: float, winding: int) -> tuple[float, float]:
     """Where the straight rope from the tether point would be tangent to the branch, on the
     side the winding leaves it (theta_A + winding acos(rc / |A|), wrapped to [0, 2 pi)), and
     the rope the drone's side has beyond that straight line: its length along the capsules
     to the middle of the first capsule touching the branch, less the straight length, both
-    reduced to the tangent point by the invariant l - winding rc psi of a rope on a circle."""
+    reduced to the tangent point by the invariant l - winding rc psi of a rope on a circle.
+
+    Args:
+        ends: the capsules' end points (N + 1, 3), tether point first (``Sim.rope_ends``).
+        rc_m: branch plus tether radius: where an axis lies on the branch [m].
+        winding: +1 or -1, the sense the rope winds on the branch.
+
+    Returns:
+        (leave angle psi in [0, 2 pi) [rad], slack [m]); the slack is nan where no
+        capsule touches the branch.
+    """
     ay, az = ends[0, 1], ends[0, 2]
     reach = max(math.hypot(ay, az), rc_m)
     theta = math.atan2(az, ay)

@@ -34,6 +34,7 @@ __all__ = [
     "capstan_study",
     "dynamic_capstan_study",
     "rope_node_tensions",
+    "wound_nodes",
     "wrap_study",
 ]
 
@@ -385,7 +386,7 @@ def _turning_rad(ends: np.ndarray, i: int, j: int) -> float:
     return float(abs(a[-1] - a[0]))
 
 
-def _wound_nodes(
+def wound_nodes(
     sc: Scenario, wound_rad: float, free_end_m: float
 ) -> tuple[np.ndarray, int, int, float]:
     """The rope of the dynamic capstan case: (nodes (N + 1, 3), first and last node of the
@@ -397,6 +398,14 @@ def _wound_nodes(
     straight down to the weight. The capsules are whole: the last ones (about
     ``free_end_m``) hang free, as many before them as make the angle nearest ``wound_rad``
     lie on the helix, the rest is the drone side.
+
+    Args:
+        sc: the Scenario (its tether, branch and twin segments).
+        wound_rad: the wrap angle to wind, nearest in whole capsules [rad].
+        free_end_m: the free end's length towards the weight, nearest in whole capsules [m].
+
+    Returns:
+        (nodes (N + 1, 3), the helix's first node, its last node, its wrap angle [rad]).
 
     Raises:
         ValueError: the tether is too short for that wrap and free end with a drone side.
@@ -547,7 +556,7 @@ def dynamic_capstan_study(
     on a free end of ``free_end_m``, the drone side pulled up a ramp (§III-A, [28]).
 
     The drone, upside down so that the rope leaves its tether point upwards, hangs from the
-    branch's +y side; the rope winds over the top (:func:`_wound_nodes`) and leaves the -y
+    branch's +y side; the rope winds over the top (:func:`wound_nodes`) and leaves the -y
     side to the weight. An upward force on the drone sets the drone side's pull: it holds at
     ``pull_start_n`` (default twice the weight side's hanging load, well inside the capstan)
     for ``settle_s`` while the rope settles, then the weight's free end is given a rigid
@@ -589,7 +598,7 @@ def dynamic_capstan_study(
     )
     g, t = sc.world.gravity_mps2, sc.tether
     lengths = segment_lengths_m(sc)
-    nodes, k_entry, k_exit, turned = _wound_nodes(sc, wound_rad, free_end_m)
+    nodes, k_entry, k_exit, turned = wound_nodes(sc, wound_rad, free_end_m)
     free_end = float(lengths[k_exit:].sum())
     sim = _upside_down_on(sc, nodes)
     t_low = (t.weight_mass_kg + t.linear_density_kg_m * free_end) * g
