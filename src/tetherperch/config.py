@@ -92,9 +92,7 @@ def _c(default: str, choices: tuple[str, ...]) -> Any:
 class WorldConfig:
     """The environment the drone flies in."""
 
-    # Upper bounds (le/lt, every section): far beyond any drone that perches on a branch, so
-    # that no product of them overflows a float and every count, rate and duration that sets
-    # the work is bounded (docs/assumptions.md, "Upper bounds"). Here: 10 g, 8x sea-level air.
+    # Bounds: 10 g, 8x sea-level air; far beyond any perch (docs/assumptions.md, "Upper bounds").
     gravity_mps2: float = _p(STANDARD_GRAVITY_MPS2, unit="m/s^2", le=100.0)
     air_density_kg_m3: float = _p(1.225, unit="kg/m^3", le=10.0)  # ISA sea level
 
@@ -103,20 +101,18 @@ class WorldConfig:
 class DroneConfig:
     """The drone of Table I (paper §IV)."""
 
-    # Bounds: heavy-lift multirotors stop near 100 kg, 5 m, 16 rotors (coaxial octo), 2 m
-    # props, 5 kN per rotor, 24S packs of up to 1000 Ah, 5 V a cell (LiPo-HV 4.35 V); 100
-    # rad/s is 3x an acro drone's roll rate; a 10 s attitude lag is no longer a multirotor.
+    # Bounds: the largest heavy-lift multirotors and more (docs/assumptions.md, "Upper bounds").
     mass_kg: float = _p(1.2, unit="kg", le=100.0)  # Table I total take-off weight, without the kit
     diagonal_m: float = _p(0.45, unit="m", le=5.0)  # Table I, motor-to-motor
     rotor_count: int = _i(4, ge=2, le=16)
-    propeller_diameter_m: float = _p(0.2388, unit="m", le=2.0)  # 9450: 9.4 in
-    propeller_pitch_m: float = _p(0.127, unit="m", le=2.0)  # 9450: 5.0 in
-    motor_kv_rpm_per_v: float = _p(940.0, unit="rpm/V", le=50_000.0)  # DJI 2312E 940 KV
+    propeller_diameter_m: float = _p(0.2388, unit="m", le=2.0)  # Table I: 9450, 9.4 in
+    propeller_pitch_m: float = _p(0.127, unit="m", le=2.0)  # Table I: 9450, 5.0 in
+    motor_kv_rpm_per_v: float = _p(940.0, unit="rpm/V", le=50_000.0)  # Table I: DJI 2312E 940 KV
     max_thrust_per_rotor_n: float = _p(
         8.0, unit="N", le=5_000.0
-    )  # 2312E + 9450 on 4S: ~820 gf (DJI E305 data)
-    battery_cells: int = _i(4, le=24)  # 4S
-    battery_capacity_mah: float = _p(1500.0, unit="mAh", le=1e6)
+    )  # 2312E + 9450 on 4S: ~820 gf (DJI E305 data; docs/assumptions.md)
+    battery_cells: int = _i(4, le=24)  # Table I: 4S
+    battery_capacity_mah: float = _p(1500.0, unit="mAh", le=1e6)  # Table I: 1500 mAh
     cell_voltage_v: float = _p(3.7, unit="V", le=5.0)  # LiPo nominal
     body_radius_m: float = _p(0.06, unit="m", le=2.0)  # central hub, for branch collisions
     attach_offset_m: float = _p(
@@ -129,11 +125,9 @@ class DroneConfig:
     attitude_time_constant_s: float = _p(0.05, unit="s", le=10.0)  # roll loop first-order lag
     max_roll_rate_rad_s: float = _p(6.0, unit="rad/s", le=100.0)  # PX4 MC_ROLLRATE_MAX ~ 220 deg/s
     max_tilt_rad: float = _p(0.6, le=math.pi / 2, unit="rad")  # free-flight tilt limit
-    # Flip geometry (flip/dynamics.py). X frame (Pixhawk 4 quad-X default): each arm makes 45
-    # deg with the roll axis, so in the roll (y-z) plane the rotor centres sit at
-    # +-(diagonal/2) sin(45 deg) = +-0.159 m; the planar checks use that silhouette.
+    # X frame: arms at 45 deg, rotor centres +-0.159 m in the roll plane (docs/assumptions.md).
     arm_angle_rad: float = _p(math.pi / 4, le=math.pi / 2, unit="rad")
-    # Propeller discs above the CoM along body z: F450 motor + prop adapter, ~3 cm.
+    # Propeller discs above the CoM: an F450's motor and prop adapter (docs/assumptions.md).
     rotor_plane_height_m: float = _p(0.03, ge=0.0, gt=None, unit="m", le=2.0)
 
     @property
@@ -156,9 +150,7 @@ class DroneConfig:
 class TetherConfig:
     """The tether and the sensor weight at its end (paper §IV)."""
 
-    # Bounds: a tether a drone carries and swings (20 m; the design's wrap integration and
-    # the twin's capsules scale with it), 20 wraps (Eq. 2 then asks for up to 20 m on a 7 cm
-    # branch; exp(mu 2 pi n) stays finite), mu <= 2 (rubber on wood is ~1), 50 kg weights.
+    # Bounds: 20 m, 20 wraps, mu <= 2, 50 kg weights (docs/assumptions.md, "Upper bounds").
     length_m: float = _p(1.6, unit="m", le=20.0)  # §IV
     weight_mass_kg: float = _p(0.15, unit="kg", le=50.0)  # §IV: 100-200 g
     weight_mass_min_kg: float = _p(0.10, unit="kg", le=50.0)
@@ -168,18 +160,13 @@ class TetherConfig:
         0.006, ge=0.0, gt=None, unit="kg/m", le=10.0
     )  # 3 mm braided cord
     radius_m: float = _p(0.0015, unit="m", le=0.1)
-    # Tether on wood: paracord 550 on a pine roller measured 0.28-0.31 (capstan tilt test,
-    # IGKT forum "Measurement of the coefficient of friction for the capstan equation",
-    # 2021); synthetic ropes on dry surfaces 0.2-0.4 (W. E. Brown, "Friction coefficients of
-    # synthetic ropes", NUC 1977). See docs/assumptions.md.
+    # Tether on wood: paracord on pine 0.28-0.31, synthetic ropes 0.2-0.4 (docs/assumptions.md).
     friction_coefficient: float = _p(0.3, ge=0.0, gt=None, le=2.0)
-    # Bending of the twin's rope (twin/model.py: joint stiffness EI / segment length). A 3 mm
-    # braided cord is limp: EI ~ 1e-5 N m^2 (a solid nylon rod of that size would be ~4e-4;
-    # a braid's strands slide), so bending barely matters next to 1 N of tension.
+    # Bending EI of the twin's rope: a 3 mm braid is limp (docs/assumptions.md, "Bending").
     bending_stiffness_n_m2: float = _p(1e-5, ge=0.0, gt=None, unit="N*m^2", le=100.0)
-    # Internal damping of bending; small, it only takes the chain's high-frequency kinks out.
+    # Bending damping: small, it only takes the chain's kinks out (docs/assumptions.md, "Bending").
     bending_damping_n_m2_s: float = _p(2e-6, ge=0.0, gt=None, unit="N*m^2*s", le=100.0)
-    # Sensor weight as a sphere centred on the tether's end (twin); 150 g of brass is ~1.6 cm.
+    # The twin's sensor weight: a sphere on the rope's end, ~150 g of brass (docs/assumptions.md).
     weight_radius_m: float = _p(0.02, unit="m", le=1.0)
 
     @property
@@ -197,7 +184,7 @@ class TetherConfig:
 class BranchConfig:
     """The branch: a fixed horizontal cylinder along the world x axis (paper §V-A)."""
 
-    # Bound: a branch 2 m thick is a trunk.
+    # Bound: a branch 2 m thick is a trunk (docs/assumptions.md, "Upper bounds").
     radius_m: float = _p(0.036, unit="m", le=1.0)  # §V-A equivalent radius of the rectangular beam
 
     @property
@@ -210,45 +197,35 @@ class BranchConfig:
 class FlipConfig:
     """The flip-over MDP (paper §III-B, §V-B); see flip/ and docs/assumptions.md."""
 
-    # Work bounds: an episode is t_max x control_rate_hz control steps of physics_substeps
-    # sub-steps each: <= 60 s x 1 kHz x 100 (the paper's 10 s x 50 Hz x 10 is 5000); a rate
-    # of 1e9 Hz asked for 74.5 GiB. Below 1 Hz a control step is longer than the flip.
+    # Bounds: an episode of <= 60 s x 1 kHz x 100 sub-steps (docs/assumptions.md, "Upper bounds").
     t_max_s: float = _p(10.0, unit="s", le=60.0)  # §III-B: t_max = 10 s
     control_rate_hz: float = _p(
         50.0, gt=None, ge=1.0, le=1_000.0, unit="Hz"
-    )  # policy rate (PX4 offboard set-points)
-    # Physics sub-steps per control step: 10 (2 ms) keeps a 10 s free swing within 0.01 %
-    # of its energy (tests/test_flip_dynamics.py) and is half the cost of 20.
+    )  # policy rate (PX4 offboard set-points; docs/flip.md)
+    # Sub-steps per control step: 10 (2 ms) keeps a free swing's energy (docs/assumptions.md).
     physics_substeps: int = _i(10, le=100)
-    # "Low thrust" (§III-B): 25 % of full thrust = 8 N, 68 % of the drone's weight.
+    # "Low thrust" (§III-B): 25 % of full thrust = 8 N, 68 % of the weight (docs/assumptions.md).
     thrust_fraction: float = _p(0.25, ge=0.0, gt=None, le=1.0, unit="of max thrust")
     max_roll_step_rad: float = _p(0.1, unit="rad", le=math.pi)  # action 1.0 = this set-point change
     position_noise_std_m: float = _p(
         0.01, ge=0.0, gt=None, unit="m", le=10.0
     )  # §III-B sensor noise
-    # The flip starts with the tether point level with the branch's bottom, this share of
-    # the tether beside it (§III-B/§V-B: "L/2 to the side"). Measured in the twin: 100
-    # perturbed figure-of-eight missions (docs/flip.md) left the CoM at y = -0.879 m (std
-    # 0.012 m): the whip of the first turn pulls the drone's side of the rope longer than
-    # L/2; 0.549 L = 0.878 m.
+    # Share of L beside the branch at the flip start (§V-B), as the twin leaves it (docs/flip.md).
     start_distance_fraction: float = _p(0.549, lt=1.0, unit="of tether length")
-    # Where the drone holds its start point: Vicon-held position/velocity scatter.
+    # Start scatter of a Vicon-held hover, position and velocity (docs/flip.md, "MDP").
     start_position_jitter_m: float = _p(0.02, ge=0.0, gt=None, unit="m", le=10.0)
     start_velocity_jitter_mps: float = _p(0.05, ge=0.0, gt=None, unit="m/s", le=10.0)
-    # Rope on the drone's side beyond taut at the start: the twin's drone holds the start on
-    # a rope that sags, 5 mm (std 4 mm) in the same 100 missions (docs/flip.md).
+    # Rope beyond taut at the flip start: the twin's drone holds it sagging 5 mm (docs/flip.md).
     start_slack_m: float = _p(0.005, ge=0.0, gt=None, unit="m", le=10.0)
-    # t_I of R1, when the final point should be reached: the baseline disarms at 1.34 s.
+    # t_I of R1 (§III-B), when the final point should be reached: the baseline disarms at 1.34 s.
     t_i_s: float = _p(1.5, unit="s", le=60.0)
-    # Success (disarm) test: near the hanging rest point, roll near pi, slow.
+    # Disarm test: near the hanging rest point, roll near pi, slow (docs/assumptions.md, "Model").
     success_position_tolerance_m: float = _p(0.15, unit="m", le=10.0)
     success_roll_tolerance_rad: float = _p(0.35, unit="rad", le=math.pi)  # 20 deg
     disarm_speed_mps: float = _p(0.5, unit="m/s", le=100.0)
-    # Picked by hand from a sweep (flip/baseline.py, docs/flip.md): >= 99 % success from
-    # 2.0 to 2.3 rad/s on 200 seeded episodes (0.05 apart); 2.15 is the middle of that band.
+    # Middle of the 2.0-2.3 rad/s band where the baseline succeeds >= 99 % (docs/flip.md).
     baseline_roll_rate_rad_s: float = _p(2.15, unit="rad/s", le=100.0)
-    # Reward weights w1 R1 + w2 R2 at reset; training changes them at run time (Fig. 4:
-    # training starts on R1 alone).
+    # Weights of w1 R1 + w2 R2 at reset: R1 alone (Fig. 4); training sets them (docs/learning.md).
     reward_weight_r1: float = _p(1.0, ge=0.0, gt=None, le=1e6)
     reward_weight_r2: float = _p(0.0, ge=0.0, gt=None, le=1e6)
 
@@ -260,8 +237,9 @@ class LearnConfig:
     Fractions are of the run's total timesteps. See docs/learning.md, docs/assumptions.md.
     """
 
-    # Upper bounds keep a run's work finite (docs/assumptions.md, "Upper bounds").
-    # Curriculum, Fig. 4: R1 alone, a linear move, then the final weights (docs/assumptions.md).
+    # Bounds keep a run's work finite (docs/assumptions.md, "Upper bounds").
+
+    # Curriculum (Fig. 4): R1 alone, a linear move, then the final weights (docs/assumptions.md).
     imitation_end_fraction: float = _p(0.1, ge=0.0, gt=None, le=1.0)
     transition_end_fraction: float = _p(0.4, ge=0.0, gt=None, le=1.0)
     final_weight_r1: float = _p(0.2, ge=0.0, gt=None, le=1e6)  # §III-B: "approximately 20 % R1"
@@ -275,12 +253,12 @@ class LearnConfig:
     attitude_lag_max_s: float = _p(0.10, unit="s", le=10.0)
     dropout_max_fraction: float = _p(0.10, ge=0.0, gt=None, lt=1.0)  # Fig. 8 mocap gaps
     dropout_max_burst_s: float = _p(0.3, ge=0.0, gt=None, unit="s", le=60.0)
-    # SAC (stable-baselines3), sized for 2 CPU cores (docs/learning.md, BENCHMARKS.md).
+    # SAC (stable-baselines3), sized for 2 CPU cores (docs/assumptions.md, BENCHMARKS.md).
     timesteps: int = _i(120_000, le=MAX_STEPS)
     n_envs: int = _i(16, le=256)
     hidden_units: int = _i(64, le=4096)  # two hidden layers, actor and critics
     learning_rate: float = _p(1e-3, le=1.0)
-    # linear fall from transition_end_fraction to the end (learn/schedule.py); = rate: constant
+    # The rate at the run's end, falling from transition_end_fraction (docs/assumptions.md).
     learning_rate_final: float = _p(1e-3, le=1.0)
     batch_size: int = _i(256, le=16_384)
     buffer_size: int = _i(200_000, le=10_000_000)
@@ -289,92 +267,65 @@ class LearnConfig:
     tau: float = _p(0.01, le=1.0)
     gradient_steps: int = _i(4, le=1_000)  # per vector step of n_envs transitions: 1 per 4
     reward_scale: float = _p(0.01, le=1e6)  # rewards of ~10-30 a step to ~0.1-0.3 for the critic
-    # SAC's entropy tuning: start value and target (docs/assumptions.md, "Reward scale and SAC")
+    # SAC's entropy tuning: start, target (docs/assumptions.md, "Reward scale and SAC numbers")
     ent_coef_init: float = _p(1.0, le=1e6)
     target_entropy: float = _p(-3.0, gt=None, ge=-100.0, le=100.0)
-    # The hanging tail after a disarm folded into the disarm step (learn/buffer.py;
-    # docs/assumptions.md, "The disarmed tail of an episode"), and its discount (1: the score's).
+    # The tail after a disarm folded into the disarm step, at tail_discount (docs/assumptions.md).
     fold_disarmed_tail: bool = _b(True)
     tail_discount: float = _p(1.0, ge=0.0, gt=None, le=1.0)
     critic_state: bool = _b(True)  # asymmetric critics (learn/critic.py; docs/learning.md)
-    # training cost per joule while armed, never in the score (docs/assumptions.md, "Energy cost")
+    # Training cost per joule while armed, never in the score (docs/assumptions.md, "Energy cost")
     energy_weight: float = _p(1.0, ge=0.0, gt=None, unit="per J", le=1e6)
     torch_threads: int = _i(1, le=256)
-    # Keep the best (docs/assumptions.md, "Best checkpoint"): evaluations every eval_interval
-    # steps on eval_episodes, a confirmation on confirm_episodes, then the strike check's
-    # randomised episodes (0: none); checkpoints every checkpoint_interval steps.
+    # Keep the best: evaluate, confirm, strike-check (docs/assumptions.md, "Best checkpoint").
     eval_interval: int = _i(5_000, le=MAX_STEPS)
     eval_episodes: int = _i(64, le=100_000)
-    confirm_episodes: int = _i(500, ge=0, le=100_000)
-    strike_check_episodes: int = _i(10_000, ge=0, le=100_000)
-    checkpoint_interval: int = _i(20_000, le=MAX_STEPS)
+    confirm_episodes: int = _i(500, ge=0, le=100_000)  # 0: no confirmation, no strike check
+    strike_check_episodes: int = _i(10_000, ge=0, le=100_000)  # 0: no strike check
+    checkpoint_interval: int = _i(20_000, le=MAX_STEPS)  # and on Ctrl-C (docs/learning.md)
 
 
 @dataclass(frozen=True)
 class ApproachConfig:
     """The approach and swing that wrap the tether (paper §III-A, §V-C)."""
 
-    # Bounds: an indoor or garden approach (100 m, 50 m/s, 10 g), holds of up to a minute.
+    # Bounds: 100 m, 50 m/s, 10 g, holds <= 60 s: indoors or a garden (docs/assumptions.md).
     start_distance_m: float = _p(2.5, unit="m", le=100.0)  # §V-C: start 2.5 m from the target
-    # Share of the tether on the drone's side of the first contact point: 0.5 makes Eq. 2
-    # exactly "the weight's half makes n wraps" and puts the drone L/2 beside the branch
-    # after wrapping (§III-B, §V-B). docs/geometry.md.
+    # Drone's share of the tether at first contact: 0.5 reads Eq. 2 exactly (docs/geometry.md).
     contact_fraction: float = _p(0.5, lt=1.0)
-    # Set-point limits of approach/ (tilt: drone.max_tilt_rad, tilt ~ atan(a_h / (g + a_z))).
-    # 6 m/s: above the design's 4.9 m/s contact speed, an indoor-arena top speed.
+    # Set-point speed limit: above the design's 4.9 m/s contact speed (docs/control_approach.md).
     max_speed_mps: float = _p(6.0, unit="m/s", le=50.0)
-    # Total acceleration; the tilt limit (0.6 rad: 6.7 m/s^2 horizontal) binds first.
+    # Total acceleration limit; the 0.6 rad tilt limit binds first (docs/control_approach.md).
     max_accel_mps2: float = _p(8.0, unit="m/s^2", le=100.0)
-    # The wind-up and throw (approach/windup.py): the drone's acceleration along the swing
-    # line (4 m/s^2: 0.39 rad of tilt, leaving the 0.6 rad limit room for the feedback and
-    # the tether's pull), the least tether tension before contact (0.3 m g: a weight thrown
-    # above the drone falls slack and loses its speed when the tether snaps taut), the
-    # drone's largest speed at contact (2 m/s: it brakes at A in 0.5 m; a 7 m/s fly-over
-    # yanked the wrapped chain unstable, docs/twin.md) and how far the wind-up's start may
-    # sit from start_distance_m (the drone first moves there slowly, over two swing periods,
-    # so that the weight hangs still when the wind-up begins).
+    # Wind-up acceleration: 0.39 rad of tilt leaves the limit room (docs/control_approach.md).
     swing_accel_mps2: float = _p(4.0, unit="m/s^2", le=100.0)
-    # The tether point's height above the branch axis through the wind-up, as a share of the
-    # tether: the tether first touches the branch this far along it (the drone side), the
-    # weight keeps 1 - f. 0.65 puts the drone 1.04 m above the branch on the paper design;
-    # the whip of the first turn pulls it down about 0.25 m while the weight comes over the
-    # top. With strikes looked for at every control tick the weight grazed a rotor in 4 of
-    # 10 perturbed missions at 0.6, in none of 10 at 0.62 and none of 100 at 0.65; with the
-    # design's 0.5 it struck or wound round the drone's side in most (docs/twin.md). The
-    # weight's side (0.56 m) still holds the capstan's two turns; the drone's side winds on.
+    # Tether point's height in the wind-up, share of L: 0.65 clears the rotors (docs/twin.md).
     swing_height_fraction: float = _p(0.65, lt=1.0)
-    # The wind-up aims the tether's first contact at this theta of Eq. 1 [0, pi/2], the
-    # drone's side of the tether straight from the contact point (Fig. 3), and throws the
-    # weight at the least speed at or above this multiple of the least speed that keeps the
-    # tether taut over the wraps (Eq. 1 made sufficient, docs/geometry.md). Both from the
-    # twin (docs/geometry.md, src/tetherperch/evidence/contact_angle_study.json): aimed at
-    # 0, pi/8 or pi/4 the approach wound the capstan's turns in none of 50 perturbed
-    # figure-of-eight runs, at 3 pi/8 in 24, at pi/2 in 50; at pi/2 with margin 1.15 9 of
-    # 30 runs fell short of speed, at 1.25 1 of 30, at 1.30 and 1.34 (its reach) none.
+    # Aimed theta of Eq. 1 at first contact (Fig. 3): pi/2, the twin's best (docs/geometry.md).
     contact_angle_rad: float = _p(0.5 * math.pi, ge=0.0, gt=None, le=0.5 * math.pi, unit="rad")
+    # Weight's speed over the least taut-wrap speed: none short in the twin (docs/geometry.md).
     wrap_margin: float = _p(1.3, ge=1.0, gt=None, le=10.0)
+    # Least tether tension before contact: a slack weight loses its speed (docs/assumptions.md).
     swing_min_tension_g: float = _p(0.3, ge=0.0, gt=None, unit="of m g", le=10.0)
+    # Drone's top speed at contact: it brakes to rest in 0.5 m (docs/control_approach.md).
     swing_max_contact_speed_mps: float = _p(2.0, ge=0.0, gt=None, unit="m/s", le=50.0)
+    # Wind-up start within this of start_distance_m, reached slowly (docs/control_approach.md).
     swing_start_tolerance_m: float = _p(1.5, unit="m", le=100.0)
-    # §V-E figure-of-eight: during the wind-up the drone also moves sideways (x) one period
-    # of a sine of this amplitude, so that its path is a figure of eight seen from above and
-    # the weight reaches the branch moving sideways: it passes beside the tether's drone side
-    # instead of through it (the paper's in-plane self-strike, §V-C).
+    # Sideways peak of the §V-E figure-of-eight, against §V-C's self-strike (docs/assumptions.md).
     figure8_amplitude_m: float = _p(0.1, unit="m", le=10.0)
     hold_s: float = _p(
         1.0, ge=0.0, gt=None, unit="s", le=60.0
     )  # hover before and at the flip start
-    # Hover above the branch while the weight wraps: this multiple of the Fig. 5 wrap time
-    # (design_summary), then round the branch to the flip start in to_flip_s.
+    # Hover while the weight wraps: this x the Fig. 5 wrap time (docs/control_approach.md).
     wrap_wait_factor: float = _p(1.25, ge=1.0, gt=None, le=10.0)
-    to_flip_s: float = _p(2.5, unit="s", le=60.0)
+    to_flip_s: float = _p(2.5, unit="s", le=60.0)  # then round the branch to the flip start
 
 
 @dataclass(frozen=True)
 class EnergyConfig:
     """The energy budget (paper §III-C, Fig. 10)."""
 
-    # Bounds: 10 kW of payload power, 1 GJ a perch (more than any battery holds: never pays).
+    # Bounds: 10 kW payload, 1 GJ a perch (more than a battery holds; docs/assumptions.md).
     figure_of_merit: float = _p(0.65, le=1.0)  # small multirotor props: 0.5-0.7
     motor_esc_efficiency: float = _p(0.75, le=1.0)  # brushless motor x ESC at hover load
     depth_of_discharge: float = _p(0.8, le=1.0)  # usable share of the LiPo capacity
@@ -392,83 +343,48 @@ class EnergyConfig:
 class TwinConfig:
     """The MuJoCo twin's model and numerics (twin/, docs/twin.md)."""
 
-    # Work bounds: a mission is ~20 s of steps of at least 10 us (2 M steps), 400 capsules
-    # (the serial chain costs N^2 a step), 1000 solver iterations, holds up to a minute.
-    # How the rope is built (twin/model.py, docs/twin.md): "subchains", short ball-joint
-    # chains of ``subchain_segments`` capsules joined end to end by connect equalities (each
-    # chain's mass matrix is small and dense, the whole sparse), or "chain", one serial chain
-    # nested under the drone (a dense mass matrix of 3 N + 6 dofs: about N^2 per step).
+    # Bounds: steps >= 10 us, 400 capsules, 1000 iterations (docs/assumptions.md, "Upper bounds").
+
+    # The rope: short sub-chains joined by connect equalities, or one serial chain (docs/twin.md).
     rope_model: str = _c("subchains", ("subchains", "chain"))
-    subchain_segments: int = _i(6, ge=1, le=64)
-    # Capsules of the rope (twin/model.py, docs/twin.md): short ones over the share
-    # ``wound_share`` of the tether from the weight's end, where it winds on the branch (0.03-0.78
-    # m of the 1.6 m rope in the paper missions), long ones on the drone's side, long / short =
-    # ``segment_taper``. A wound polygon of chords of angle theta holds as if mu were
-    # mu r_b / (rho tan(theta/2) / (theta/2)) (docs/flip.md): 1.56 cm chords lose 3 %, the 3.7 cm
-    # of 48 tapered capsules lost 12 % (the twin slipped where a cord would hold).
+    subchain_segments: int = _i(6, ge=1, le=64)  # capsules per sub-chain
+    # Capsules: short on the wound share, segment_taper x longer beyond it (docs/assumptions.md).
     segments: int = _i(72, ge=4, le=400)
     segment_taper: float = _p(3.0, ge=1.0, gt=None, le=100.0)
     wound_share: float = _p(0.55, lt=None, le=1.0)
-    # Steps (twin/phases.py, docs/twin.md): ``timestep_s`` for the wrap, the flip and the
-    # hang (at 2 ms the flip went unstable in 3 of 5 missions, the hang in 1 of 100);
-    # ``coarse_timestep_s`` while the rope swings free before it comes within
-    # ``approach_reach_m`` of the branch and for the way round to the flip start;
-    # ``impact_timestep_s``, with MuJoCo's
-    # speculative contacts, from that approach until ``impact_s`` after the rope's first
-    # touch (the slap of the first contact: at 1 ms steps it sank capsule centres up to
-    # 2 mm into the branch, at 2 ms up to 28 mm; the speculative contacts stay on to the end
-    # of the wrap). Each must divide the control period.
+    # Step of the wrap, the flip and the hang: 2 ms went unstable (docs/twin.md, "Numerics").
     timestep_s: float = _p(0.001, gt=None, ge=1e-5, le=0.01, unit="s")
+    # Step of the free swing and of the way round to the flip start (docs/twin.md, "Numerics").
     coarse_timestep_s: float = _p(0.002, gt=None, ge=1e-5, le=0.01, unit="s")
+    # Step of the first contact's slap, with speculative contacts (docs/twin.md, "Numerics").
     impact_timestep_s: float = _p(0.0005, gt=None, ge=1e-5, le=0.01, unit="s")
-    approach_reach_m: float = _p(0.1, unit="m", le=10.0)
+    approach_reach_m: float = _p(0.1, unit="m", le=10.0)  # the impact step within this of it
+    # How long the impact step lasts after the rope's first touch (docs/twin.md).
     impact_s: float = _p(0.3, ge=0.0, gt=None, unit="s", le=60.0)
     solver_iterations: int = _i(50, le=1_000)
-    # The solver while the rope swings free (no contact: the sub-chains' junctions alone):
-    # PGS solves those 21 rows in 11 us, Newton in 85 us (docs/twin.md); every phase with
-    # contacts uses Newton, which is faster and surer there.
+    # Solver of the free swing: PGS 11 us against Newton's 85 (docs/twin.md, "Numerics").
     free_solver: str = _c("pgs", ("pgs", "newton"))
-    # Friction (docs/twin.md, the capstan study): elliptic cones with impratio 3 make the
-    # frictional rows 3x harder than the normal ones, so the rope creeps less round the
-    # branch under load: the capstan's onset -6 % of exp(mu phi) (impratio 1: -18 %; 10:
-    # -5 %, 3 % slower missions). The noslip post-pass (0: off) made missions 30 % slower.
+    # MuJoCo's noslip pass, 0: off; it made missions 30 % slower (docs/twin.md, "Numerics").
     noslip_iterations: int = _i(0, ge=0, le=1_000)
+    # Friction rows 3x harder than normal ones: capstan onset -6 % (docs/twin.md, "Numerics").
     impratio: float = _p(3.0, ge=1.0, gt=None, le=100.0)
-    # Rotor inertia added to each ball joint: the 0.24 g capsules between a 150 g weight and a
-    # 1.2 kg drone make the chain stiff; 1e-5 kg m^2 slows its fastest modes (the flown wrap
-    # whips the weight round at 50 rad/s: with 1e-6 it went unstable at 0.5 ms) and is
-    # < 1e-2 of the weight's inertia about any joint at >= 3 cm; it also brought the wrap
-    # times within 1-3 % of the ODE (docs/twin.md).
+    # Armature of each rope joint: slows the chain's fastest modes (docs/twin.md, "Numerics").
     rope_armature_kg_m2: float = _p(1e-5, ge=0.0, gt=None, unit="kg*m^2", le=1.0)
-    # Hard contacts: a 0.2 g capsule bent round the branch under T feels T / m ~ 1e5 m/s^2,
-    # and MuJoCo's soft contact sinks by (1 - d) a / (d k): the defaults (0.02 s, d = 0.95)
-    # let the rope sink 2 cm or pass through; d = 0.9999 and a time constant of two steps
-    # (the least MuJoCo's soft contacts resolve; it scales with the step, twin/sim.py) keep
-    # it within about 0.5 mm. A rope pressed or sliding into the branch sinks by about its
-    # speed times the time constant (docs/twin.md).
+    # Hard contacts: two steps, the least MuJoCo resolves; follows the step (docs/assumptions.md).
     contact_timeconst_s: float = _p(0.002, unit="s", le=1.0)
+    # Contact impedance from 1 mm deep: the rope sinks about 0.5 mm at most (docs/assumptions.md).
     contact_dmax: float = _p(0.9999, lt=1.0)
     branch_length_m: float = _p(1.2, unit="m", le=20.0)  # a straight piece of branch along x
-    # Yaw reaction torque per newton of rotor thrust (9-10 in props: ~0.016 m).
+    # Yaw reaction torque per newton of rotor thrust: 9-10 in props, ~0.016 m (docs/assumptions.md).
     rotor_torque_coefficient_m: float = _p(0.016, unit="m", le=1.0)
-    # Axial compliance of the tether (EA, N): 0 keeps the chain inextensible (every study and
-    # test so far). > 0 adds a slide joint per capsule with stiffness EA / l and critical
-    # damping, so a yank stretches the rope instead of meeting a rigid chain: a 7 m/s
-    # fly-over ran stable with EA = 300 N and went unstable inextensible (docs/twin.md).
+    # Axial EA of the rope, chain model only: 0 keeps it inextensible (docs/twin.md, "Numerics").
     rope_axial_stiffness_n: float = _p(0.0, ge=0.0, gt=None, unit="N", le=1e7)
-    # Armature on those slide joints: slows the axial mode sqrt(k / m) below what the step
-    # resolves (it acts along the rope only); 0.5 g per capsule in the fly-over probe.
+    # Armature of the axial slide joints: slows the axial mode below the step (docs/twin.md).
     rope_axial_armature_kg: float = _p(5e-4, ge=0.0, gt=None, unit="kg", le=10.0)
-    # The perch (twin/perch.py): after the disarm the drone hangs this long, and the rope has
-    # slipped if the weight rose or the drone dropped by more than the tolerance over its
-    # second half (the first half lets the swing after the disarm settle).
+    # The hang after the disarm; slip is judged over its second half (docs/assumptions.md, "Slip").
     hang_s: float = _p(3.0, unit="s", le=60.0)
-    slip_tolerance_m: float = _p(0.03, unit="m", le=10.0)
-    # The mission's Monte Carlo (twin/mission.py), per run, uniform within: the start
-    # position off the §V-C point (horizontal), the wind-up's timing and acceleration (so its
-    # contact speed) as fractions, a horizontal wind gust on the drone (force, duration: a
-    # 1 N gust is 7 % of the drone's weight), and the motion-capture noise (std) on the
-    # position the approach loop feeds back (a Vicon arena: millimetres).
+    slip_tolerance_m: float = _p(0.03, unit="m", le=10.0)  # the wound rope's slide round the branch
+    # A mission's Monte Carlo per run, uniform within these (docs/twin.md, "Perturbations").
     perturb_start_m: float = _p(0.1, ge=0.0, gt=None, unit="m", le=10.0)
     perturb_timing_spread: float = _p(0.03, ge=0.0, gt=None, lt=0.5)
     perturb_speed_spread: float = _p(0.05, ge=0.0, gt=None, lt=0.5)
@@ -486,22 +402,17 @@ class ControlConfig:
     (attitude), so they scale with the drone's mass and inertia (docs/control_approach.md).
     """
 
-    # Bounds: 1000 rad/s loops, damping ratios up to 100, a 10 kHz controller (the twin's
-    # step, >= 10 us, must divide its period).
-    # A 1 m step asks w^2 = 6.25 m/s^2 at first, tan^-1(6.25 / 9.81) = 0.57 rad: just under
-    # the 0.6 rad tilt limit; settles (2 %) in about 4 / (zeta w) = 1.8 s.
+    # Bounds: 1000 rad/s loops, damping ratios <= 100, 10 kHz (docs/assumptions.md, "Upper bounds").
+
+    # A 1 m step asks 0.57 rad of tilt, just under the 0.6 rad limit (docs/control_approach.md).
     position_frequency_rad_s: float = _p(2.5, unit="rad/s", le=1_000.0)
     position_damping_ratio: float = _p(0.9, le=100.0)
-    # 8x the position loop (cascade separation); 1 / drone.attitude_time_constant_s (0.05 s),
-    # the flip MDP's roll lag. A roll step of pi/2 saturates the rotors; the mixer keeps the
-    # torque's direction.
+    # 8x the position loop; 1 / drone.attitude_time_constant_s (docs/control_approach.md).
     attitude_frequency_rad_s: float = _p(20.0, unit="rad/s", le=1_000.0)
     attitude_damping_ratio: float = _p(1.0, le=100.0)  # critical: no overshoot past the tilt limit
-    # Yaw torque comes from the rotor drag (twin.rotor_torque_coefficient_m): 16 mN m per N,
-    # ~0.13 N m at hover spread, so yaw is slower.
+    # Slower: yaw torque is rotor drag only, ~0.13 N m near hover (docs/control_approach.md).
     yaw_frequency_rad_s: float = _p(6.0, unit="rad/s", le=1_000.0)
-    # Controller update rate in the twin (zero-order hold between updates); PX4's attitude
-    # loop runs at 250-1000 Hz.
+    # The twin controller's rate, zero-order hold between updates (docs/control_approach.md).
     rate_hz: float = _p(500.0, unit="Hz", le=10_000.0)
 
 
