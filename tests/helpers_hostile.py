@@ -15,7 +15,7 @@ from hypothesis import HealthCheck
 from hypothesis import strategies as st
 
 from conftest import run_cli_in_process
-from tetherperch.config import _SECTIONS
+from tetherperch.config import SECTIONS
 
 BIG = "1" * 400  # a 400-digit integer: too large for a float
 
@@ -32,7 +32,7 @@ def refused(run, needle: str = "") -> str:
 
 
 FIELDS = [
-    (s, f) for s, cls in _SECTIONS.items() for f in dataclasses.fields(cls)
+    (s, f) for s, cls in SECTIONS.items() for f in dataclasses.fields(cls)
 ]  # every field of every section, names (choices) included
 
 EXTREMES = [

@@ -75,7 +75,7 @@ def test_frame_phases(run) -> None:
 def test_gif_background_tether_overlay_and_frames(run, tmp_path, renderer) -> None:
     path, used = mf.animate_mission(load_scenario(), run, tmp_path / "m.gif", renderer=renderer)
     if used != renderer:
-        pytest.skip(f"MuJoCo cannot render here: {mf._RENDER_FAILED}")
+        pytest.skip(f"MuJoCo cannot render here: {mf.RENDER_FAILED}")
     frames = _frames(path)
     with Image.open(path) as im:
         assert im.n_frames == len(FRAME_T) and im.info["duration"] == 500  # 2 frames/s
@@ -97,7 +97,7 @@ def test_gif_background_tether_overlay_and_frames(run, tmp_path, renderer) -> No
         box = img[top:bottom, left:right]
         assert (box.max(axis=-1) < 80).sum() > 50  # black text
         phase = mf.frame_phases(run)[k]
-        assert _near(box, to_rgb(mf._COLOURS[phase]), 40).sum() > 40, phase
+        assert _near(box, to_rgb(mf.PHASE_COLOURS[phase]), 40).sum() > 40, phase
     # the same scene in every frame: the frames differ where the time and phase are, and
     # elsewhere only in a few pixels of each frame's own 256-colour palette
     diff = np.abs(frames[0] - frames[2]).max(axis=-1) > 30

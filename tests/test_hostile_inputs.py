@@ -34,7 +34,7 @@ from helpers_hostile import (
     in_range,
     refused,
 )
-from tetherperch.config import _SECTIONS, MAX_CONFIG_BYTES, ConfigError, load_scenario
+from tetherperch.config import MAX_CONFIG_BYTES, SECTIONS, ConfigError, load_scenario
 from tetherperch.io import LOCK_NAME, out_lock
 
 # ---------------------------------------------------------------------------- tracebacks
@@ -66,7 +66,7 @@ def test_overflow_inside_the_model_is_refused_by_a_bound(cli) -> None:
 
 
 def _numeric_fields():
-    for section, cls in _SECTIONS.items():
+    for section, cls in SECTIONS.items():
         for f in dataclasses.fields(cls):
             if "choices" not in f.metadata and "bool" not in f.metadata:  # a flag: no bound
                 yield section, f

@@ -24,7 +24,7 @@ run = types.SimpleNamespace(series=types.SimpleNamespace(
     pos_m=np.array([[0.0, -1.0, 0.5]]), frame_qpos=[]))
 first = mf.mujoco_frames(load_scenario(), run, (64, 48))
 second = mf.mujoco_frames(load_scenario(), run, (64, 48))
-print(first is None, second is None, bool(mf._RENDER_FAILED))
+print(first is None, second is None, bool(mf.RENDER_FAILED))
 """
 
 
@@ -64,7 +64,7 @@ qpos0 = build_model(sc, drone_pos_m=(0.0, -1.0, 0.5)).model.qpos0.copy()
 run = types.SimpleNamespace(series=types.SimpleNamespace(
     pos_m=np.array([[0.0, -1.0, 0.5]]), frame_qpos=[qpos0, qpos0]))
 frames = mf.mujoco_frames(sc, run, (64, 48))
-print(len(frames), frames[0].shape, int(frames[0].std() > 0), mf._RENDER_FAILED)
+print(len(frames), frames[0].shape, int(frames[0].std() > 0), mf.RENDER_FAILED)
 """
 
 

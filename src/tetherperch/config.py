@@ -26,6 +26,7 @@ from tetherperch.physics.tether import min_tether_length
 
 __all__ = [
     "ALIASES",
+    "SECTIONS",
     "ApproachConfig",
     "BranchConfig",
     "ConfigError",
@@ -416,7 +417,8 @@ class ControlConfig:
     rate_hz: float = _p(500.0, unit="Hz", le=10_000.0)
 
 
-_SECTIONS: dict[str, type] = {
+#: The Scenario's sections by name, in file order (each a frozen dataclass of fields).
+SECTIONS: dict[str, type] = {
     "world": WorldConfig,
     "drone": DroneConfig,
     "tether": TetherConfig,
@@ -448,7 +450,7 @@ class Scenario:
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Nested plain dict, TOML-shaped (sections of scalars)."""
-        return {s: dataclasses.asdict(getattr(self, s)) for s in _SECTIONS}
+        return {s: dataclasses.asdict(getattr(self, s)) for s in SECTIONS}
 
     def with_values(self, **sections: dict[str, Any]) -> Scenario:
         """A validated copy with some fields changed: ``sc.with_values(tether={"wraps": 2})``."""
@@ -576,9 +578,9 @@ def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
                 )
             changes["name"] = values
             continue
-        if section not in _SECTIONS:
+        if section not in SECTIONS:
             raise ConfigError(
-                f"{section}: unknown section ({source}); expected one of {', '.join(_SECTIONS)}"
+                f"{section}: unknown section ({source}); expected one of {', '.join(SECTIONS)}"
             )
         if not isinstance(values, dict):
             raise ConfigError(f"{section} = {values!r} ({source}): expected a [{section}] table")
@@ -686,7 +688,7 @@ def validate(sc: Scenario) -> Scenario:
     at least as long as Eq. 2 asks for the wraps (L >= 2 n d pi, paper §III-A), and the
     twin's contact time constant must span two of its steps.
     """
-    for section in _SECTIONS:
+    for section in SECTIONS:
         obj = getattr(sc, section)
         for f in fields(obj):
             _check_field(section, f, getattr(obj, f.name))

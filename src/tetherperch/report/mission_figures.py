@@ -31,6 +31,8 @@ if TYPE_CHECKING:  # MuJoCo is imported where a frame is drawn, not with the mod
     import mujoco
 
 __all__ = [
+    "PHASE_COLOURS",
+    "RENDER_FAILED",
     "TETHER_DRAWN_RADIUS_M",
     "TETHER_RGB",
     "animate_mission",
@@ -41,7 +43,8 @@ __all__ = [
     "render_model",
 ]
 
-_COLOURS = {
+#: Matplotlib colours of the mission phases (paths, shading, the GIF's overlay).
+PHASE_COLOURS = {
     "approach": "tab:blue",
     "wrap": "tab:orange",
     "to-flip": "tab:purple",
@@ -69,7 +72,7 @@ def plot_mission_path(
         sel = s.phase == k
         if not sel.any():
             continue
-        c = _COLOURS[name]
+        c = PHASE_COLOURS[name]
         side.plot(s.pos_m[sel, 1], s.pos_m[sel, 2], ".", ms=2.0, color=c, label=name)
         top.plot(s.pos_m[sel, 1], s.pos_m[sel, 0], ".", ms=2.0, color=c, label=name)
     plan = np.isfinite(s.setpoint_m[:, 0])
@@ -105,7 +108,7 @@ def plot_mission_attitude(run: MissionRun, path: Path, max_thrust_n: float) -> P
         for k, name in enumerate(PHASES):
             sel = np.flatnonzero(s.phase == k)
             if sel.size:
-                ax.axvspan(s.t_s[sel[0]], s.t_s[sel[-1]], color=_COLOURS[name], alpha=0.12)
+                ax.axvspan(s.t_s[sel[0]], s.t_s[sel[-1]], color=PHASE_COLOURS[name], alpha=0.12)
         ax.grid(alpha=0.3)
     for k, name in enumerate(PHASES):
         sel = np.flatnonzero(s.phase == k)
@@ -130,7 +133,7 @@ _FRAME_SIZE = (480, 360)
 
 #: Set when MuJoCo's renderer failed in this process: a second try after a failed GL
 #: context aborts the process (libc++abi), so it is not tried again.
-_RENDER_FAILED: list[str] = []
+RENDER_FAILED: list[str] = []
 
 
 def render_model(sc: Scenario, run: MissionRun) -> mujoco.MjModel:
@@ -188,7 +191,7 @@ def mujoco_frames(sc: Scenario, run: MissionRun, size: tuple[int, int]) -> list[
     Returns:
         One RGB frame (height, width, 3) per recorded frame, or None.
     """
-    if _RENDER_FAILED:
+    if RENDER_FAILED:
         return None
     try:
         import mujoco
@@ -213,7 +216,7 @@ def mujoco_frames(sc: Scenario, run: MissionRun, size: tuple[int, int]) -> list[
         renderer.close()
         return frames
     except Exception as exc:  # no GL context on this machine: the matplotlib fallback draws it
-        _RENDER_FAILED.append(f"{type(exc).__name__}: {exc}")
+        RENDER_FAILED.append(f"{type(exc).__name__}: {exc}")
         return None
 
 
@@ -250,8 +253,8 @@ def _overlay(frame: np.ndarray, t_s: float, phase: str, font):
     _, y0, x1, y1 = draw.textbbox((10, 8), text, font=font)
     draw.rectangle((4, 4, x1 + 24, y1 + 4), fill=(255, 255, 255), outline=(60, 60, 60))
     draw.text((10, 8), text, fill=(0, 0, 0), font=font)
-    if phase in _COLOURS:
-        rgb = tuple(round(255 * c) for c in to_rgb(_COLOURS[phase]))
+    if phase in PHASE_COLOURS:
+        rgb = tuple(round(255 * c) for c in to_rgb(PHASE_COLOURS[phase]))
         draw.rectangle((x1 + 6, y0, x1 + 18, y1), fill=rgb)
     return img
 
