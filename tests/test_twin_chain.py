@@ -127,7 +127,8 @@ def test_the_mdp_and_the_twin_flip_alike_seed_by_seed(paper) -> None:
 def test_the_design_angle_is_the_twin_studys_best(paper) -> None:
     """The design's default contact angle and the approach's aim follow the stored twin
     study (benchmarks/contact_angle_study.py): the angle whose approach wound the capstan's
-    turns most often, and the wrap margin at which no run fell short of speed."""
+    turns most often, and the least wrap margin at which no run fell short of speed and the
+    runs wound the design's wraps on average (docs/geometry.md)."""
     text = (resources.files("tetherperch") / "evidence" / "contact_angle_study.json").read_text()
     study = json.loads(text)
     cases = study["cases"]
@@ -140,5 +141,12 @@ def test_the_design_angle_is_the_twin_studys_best(paper) -> None:
     at = [c for c in cases if c["contact_angle_rad"] == best["contact_angle_rad"]]
     used = [c for c in at if c["wrap_margin"] == pytest.approx(paper.approach.wrap_margin)]
     assert used and used[0]["outcomes"].get("no_wrap", 0) <= 1  # short of speed at most once
+    assert used[0]["mean_wound_turns"] >= paper.tether.wraps
+    # every smaller margin measured fell short of speed or wound fewer turns than the design's
+    smaller = [c for c in at if c["wrap_margin"] < paper.approach.wrap_margin - 1e-9]
+    assert smaller and all(
+        c["outcomes"].get("no_wrap", 0) > 0 or c["mean_wound_turns"] < paper.tether.wraps
+        for c in smaller
+    )
     lower = [c for c in at if c["wrap_margin"] < paper.approach.wrap_margin - 0.1]
     assert lower and all(c["outcomes"].get("no_wrap", 0) > 3 for c in lower)
