@@ -217,7 +217,11 @@ def test_hanging_still_is_stable(rope_sc, tm):
     assert np.all(np.isfinite(d.qpos))
     assert d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 0
     drop = d.xpos[tm.drone_body][2] - d.xpos[tm.weight_body][2]
-    assert drop == pytest.approx(rope_sc.tether.length_m + rope_sc.drone.attach_offset_m, rel=1e-3)
+    straight = rope_sc.tether.length_m + rope_sc.drone.attach_offset_m
+    # the sub-chains' soft connect junctions each open a fraction of a millimetre under the
+    # hanging load (docs/twin.md, the junction gap); the capsules themselves do not stretch
+    junctions = len(subchain_starts(rope_sc)) - 1
+    assert -1e-3 * straight <= drop - straight <= 1e-3 * straight + 0.3e-3 * junctions
     assert abs(d.qvel[tm.free_dof + 2]) < 0.05
     assert math.isfinite(float(d.qacc.sum()))
 

@@ -53,14 +53,19 @@ def test_too_short_a_tether_for_the_wrapped_start_is_refused() -> None:
 
 
 def test_baseline_flip_perches_on_the_paper_preset() -> None:
-    """The rope winds 2.8 turns (exp(0.3 x 17.7) = 200x the weight side), the baseline flips,
-    disarms and the perch holds (docs/twin.md); a 1.5 s hang (its second half is where slip
-    counts)."""
+    """The rope winds what the flip start leaves of it, within a quarter turn (the end in the
+    lower -y quarter), far more than the capstan needs; the baseline flips, disarms and the
+    perch holds (docs/twin.md); a 1.5 s hang (its second half is where slip counts)."""
     sc = SC.with_values(twin={"hang_s": 1.5})
     run = perch_run(sc, BaselineController.from_scenario(sc), seed=0)
     assert run.outcome is Outcome.PERCHED
     assert run.wrap_angle_rad == wrapped_rope_nodes(sc)[1]
-    assert run.wrap_angle_rad / (2 * math.pi) == pytest.approx(2.8, abs=0.05)
+    t = sc.tether
+    rc = sc.branch.radius_m + t.radius_m
+    left = t.length_m * (1.0 - sc.flip.start_distance_fraction)  # the rope beyond the bottom
+    turns = run.wrap_angle_rad / (2 * math.pi)
+    assert left / (2 * math.pi * rc) - 0.25 - 0.1 < turns <= left / (2 * math.pi * rc)
+    assert turns > 2.5  # exp(0.3 x 2 pi x 2.5) = 111x the weight side's pull
     assert 1.0 < run.disarm_time_s < 3.0
     assert run.max_penetration_m < 0.0  # never inside the branch
     s = run.series

@@ -43,8 +43,9 @@ TOUCH_M = 0.0015
 #: neither side when it tells the tether's drone side from its weight side.
 NEAR_BRANCH_M = 0.05
 
-#: Rope centre line this far outside the branch's surface when the wrapped start is built.
-_CLEARANCE_M = 0.001
+#: Rope centre line this far outside the branch's surface when the wrapped start is built:
+#: dropped 1 mm onto the branch, the light short capsules sank their centres 0.06 mm inside.
+_CLEARANCE_M = 0.0002
 
 
 def middles(ends: np.ndarray) -> np.ndarray:
@@ -109,7 +110,7 @@ def wrapped_rope_nodes(sc: Scenario) -> tuple[np.ndarray, float]:
     Node 0 is the tether point of a drone upright at the flip start; node N the weight's
     centre. The drone's side runs level to the bottom of the branch in whole capsules
     (the ones that reach nearest to L_free). The wound part is a helix of radius
-    R = sqrt((r_c + c)^2 + (l_max / 2)^2) (r_c: branch plus rope radius, c a 1 mm clearance,
+    R = sqrt((r_c + c)^2 + (l_max / 2)^2) (r_c: branch plus rope radius, c a 0.2 mm clearance,
     l_max its longest capsule), so that each straight capsule's middle, the point nearest
     the axis, lies at least c outside the branch. The helix turns from the bottom of the
     branch counter-clockwise as far as the rope goes while its end stays in the lower
