@@ -613,3 +613,15 @@ def test_resume_of_a_sound_table_runs_only_the_missing_trials(finished) -> None:
     assert (res.skipped, res.ran, res.trials) == (2, 2, 4)
     _, rows = read_table(out / "results.csv")
     assert [r["trial"] for r in rows] == [0, 1, 2, 3]
+
+
+def test_a_flag_is_swept_as_true_false_or_0_1() -> None:
+    """A grid over a flag takes true / false (the Scenario's form) or 0 / 1 alike."""
+    from tetherperch.sweep.spec import parse_spec
+
+    def grid(values):
+        return parse_spec({"grid": {"learn.randomize": values}, "stages": {"design": {}}}, "x.toml")
+
+    assert grid([False, True]).grid == grid([0, 1]).grid == (("learn.randomize", (0, 1)),)
+    with pytest.raises(UserError, match=r"grid\.learn\.randomize"):
+        grid(["yes"])  # not a flag's value at all (2 is a point the trial records as invalid)

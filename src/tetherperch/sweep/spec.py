@@ -230,6 +230,25 @@ def _field_kind(key: str, r: _Reader, where: str) -> bool:
     return isinstance(getattr(obj, name), int)  # bool included: a flag varies over 0 and 1
 
 
+def _is_flag(key: str) -> bool:
+    """Whether ``key`` (a known section.field) is a true / false field."""
+    section, _, name = ALIASES.get(key, (key, 1.0))[0].partition(".")
+    return isinstance(getattr(getattr(Scenario(), section), name), bool)
+
+
+def _flag_points(key: str, value: Any) -> Any:
+    """A flag's grid or range values with true / false read as 1 / 0 (the points a flag takes)."""
+    if not _is_flag(key):
+        return value
+    if isinstance(value, bool):
+        return int(value)
+    if isinstance(value, list):
+        return [int(v) if isinstance(v, bool) else v for v in value]
+    if isinstance(value, dict):
+        return {k: int(v) if isinstance(v, bool) else v for k, v in value.items()}
+    return value
+
+
 def _grid_values(key: str, value: Any, r: _Reader, integer: bool) -> tuple[float, ...]:
     name = f"grid.{key}"
     if isinstance(value, list):
@@ -383,16 +402,17 @@ def parse_spec(
     if not isinstance(name, str) or not name:
         raise r.fail("sweep.name", name, "a non-empty string")
     controller = r.choice("sweep.controller", sw.get("controller", "baseline"), controller_names())
-    grid = tuple(
-        (k, _grid_values(k, v, r, _field_kind(k, r, "grid")))
-        for k, v in _flat(r.table(data, "grid")).items()
-    )
+    grid = []
+    for k, v in _flat(r.table(data, "grid")).items():
+        kind = _field_kind(k, r, "grid")  # a known key before its values are read
+        grid.append((k, _grid_values(k, _flag_points(k, v), r, kind)))
     rnd_raw = dict(r.table(data, "random"))
     count = r.integer("random.count", rnd_raw.pop("count", "<missing>" if rnd_raw else 1), 1)
     rseed = r.integer("random.seed", rnd_raw.pop("seed", 0), 0, MAX_SEED)
     random = []
     for k, v in _flat(rnd_raw).items():
-        lo, hi = _random_range(k, v, r, _field_kind(k, r, "random"))
+        kind = _field_kind(k, r, "random")
+        lo, hi = _random_range(k, _flag_points(k, v), r, kind)
         random.append((k, lo, hi))
     if count > 1 and not random:
         raise UserError(f"{r.path}: random.count = {count}: expected [random] ranges to draw")
@@ -405,7 +425,7 @@ def parse_spec(
         path=r.path,
         name=name,
         base=_base(data, r, (preset, config, tuple(sets))),
-        grid=grid,
+        grid=tuple(grid),
         random=tuple(random),
         count=count,
         random_seed=rseed,
