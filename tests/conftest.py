@@ -17,6 +17,17 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 
 
+#: The reproduce report's claims, in the report's order (report/reproduce.py builds them).
+REPORT_CLAIMS = (
+    "contact_angle",
+    "wrap_time",
+    "reward_ratio",
+    "perched",
+    "flight_time_loss",
+    "break_even",
+)
+
+
 #: Test modules of pure functions and single in-process objects (no twin mission, no
 #: training, no CLI subprocess): ``pytest -m unit`` runs them alone in well under a minute.
 #: Every other module is marked ``integration`` (pyproject.toml's markers).

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+from conftest import REPORT_CLAIMS
 from tetherperch.report.paper_report import (
     REPORT_JSON,
     REPORT_MD,
@@ -40,14 +41,7 @@ def test_write_report_computes_every_stage_and_writes_the_report(paper, tmp_path
     assert {p.name for p in tmp_path.iterdir()} == FILES
     assert report.command == f"tetherperch reproduce --episodes {EPISODES} --seed 0 --missions 0"
     assert report.missions.skipped == "--missions 0" and report.missions.seeds == ()
-    assert [c.key for c in report.claims] == [
-        "contact_angle",
-        "wrap_time",
-        "reward_ratio",
-        "perched",
-        "flight_time_loss",
-        "break_even",
-    ]
+    assert tuple(c.key for c in report.claims) == REPORT_CLAIMS
     assert {c.key: c.status for c in report.claims}["perched"] == NOT_RUN
     figures = {f.figure: f.file for f in report.figures}
     assert figures["Fig. 8"] is None and figures["Fig. 9"] is None

@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+from conftest import REPORT_CLAIMS
 from conftest import run_cli_in_process as run_cli
 from tetherperch.kit.design import design_summary
 from tetherperch.report.paper_report import TRAINING_JSON, check_report_inputs, training_figures
@@ -23,14 +24,7 @@ from tetherperch.report.reproduce import (
 )
 
 EPISODES = "20"
-CLAIMS = (
-    "contact_angle",
-    "wrap_time",
-    "reward_ratio",
-    "perched",
-    "flight_time_loss",
-    "break_even",
-)
+CLAIMS = REPORT_CLAIMS
 
 
 @pytest.fixture(scope="module")

@@ -196,26 +196,16 @@ class EvalRecord:
     def of(
         cls, timesteps: int, wall_s: float, ev: Evaluation, score: float, episodes: int
     ) -> EvalRecord:
-        """The record of evaluation ``ev`` (its numbers, as :func:`score` saw them)."""
-        return cls(
-            timesteps=timesteps,
-            wall_s=wall_s,
-            mean_return=ev.mean_return,
-            return_r1=ev.return_r1,
-            return_r2=ev.return_r2,
-            return_std=ev.return_std,
-            success_rate=ev.success_rate,
-            energy_j=ev.energy_j,
-            time_to_disarm_s=ev.time_to_disarm_s,
-            propeller_strikes=ev.propeller_strikes,
-            rand_return=ev.rand_return,
-            rand_success_rate=ev.rand_success_rate,
-            rand_propeller_strikes=ev.rand_propeller_strikes,
-            score=score,
-            episodes=episodes,
-            strike_check_episodes=ev.strike_check_episodes,
-            strike_check_strikes=ev.strike_check_strikes,
-        )
+        """The record of evaluation ``ev`` (its numbers, as :func:`score` saw them): every
+        field the two share, by name, and the record's own."""
+        own: dict[str, Any] = {
+            "timesteps": timesteps,
+            "wall_s": wall_s,
+            "score": score,
+            "episodes": episodes,
+        }
+        shared = {f.name: getattr(ev, f.name) for f in fields(cls) if f.name not in own}
+        return cls(**own, **shared)
 
     def to_dict(self) -> dict[str, Any]:
         """The stored form (``training.json``'s "history"): the field names, in order."""
