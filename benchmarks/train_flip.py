@@ -47,37 +47,17 @@ def run_seed(sc, seed: int, out: Path, args) -> dict:
     import stable_baselines3
     import torch
 
-    from tetherperch.learn.targets import TARGETS
+    from tetherperch.learn.callbacks import kept_record
     from tetherperch.learn.train import train
-    from tetherperch.report.flip_outputs import evaluate, ratios
 
     t0 = time.perf_counter()
     res = train(sc, out, timesteps=args.timesteps, seed=seed, progress=False)
     wall = time.perf_counter() - t0
     first = next((h for h in res.history if h["score"] >= 0), None)
-    best = max(res.history, key=lambda h: h["score"]) if res.history else None
+    best = kept_record(res.history)
     lc = sc.learn
     updates = max(0, res.timesteps - lc.learning_starts) // lc.n_envs * lc.gradient_steps
-    table = {}
-    for where, rand in (("nominal", False), ("randomised", True)):
-        evs = evaluate(sc, f"policy:{res.best_path}", args.episodes, 0, rand)
-        base = evaluate(sc, "baseline", args.episodes, 0, rand)["baseline"]
-        p, b = evs[f"policy:{res.best_path}"].to_dict(), base.to_dict()
-        table[where] = {"policy": p, "baseline": b, "ratios": ratios(p, b)}
-    nom, rnd = table["nominal"], table["randomised"]
-    # the issue's check: `flip --controller policy --randomize --episodes 10000`
-    many = evaluate(sc, f"policy:{res.best_path}", args.strike_episodes, 0, True)
-    many_strikes = next(iter(many.values())).failures["propeller_tether"]
-    targets = TARGETS.met(
-        return_ratio=nom["ratios"]["mean_return"],
-        nominal_success_rate=nom["policy"]["success_rate"],
-        baseline_nominal_success_rate=nom["baseline"]["success_rate"],
-        randomised_success_rate=rnd["policy"]["success_rate"],
-        energy_ratio=nom["ratios"]["mean_energy_j"],
-        propeller_strikes=nom["policy"]["failures"]["propeller_tether"]
-        + rnd["policy"]["failures"]["propeller_tether"],
-    )
-    targets[f"no propeller strike in {args.strike_episodes} randomised"] = many_strikes == 0
+    table, targets, many_strikes = _kept_model_table(sc, res, args)
     return {
         "seed": seed,
         "machine": f"{platform.processor() or platform.machine()}, torch threads "
@@ -105,6 +85,37 @@ def run_seed(sc, seed: int, out: Path, args) -> dict:
         "strikes_in_strike_episodes": many_strikes,
         "out": str(out),
     }
+
+
+def _kept_model_table(sc, res, args) -> tuple[dict, dict[str, bool], int | None]:
+    """The kept model against the baseline on the card's episodes, the targets it meets and
+    its strikes in ``--strike-episodes`` randomised flips; a run that kept none meets none."""
+    from tetherperch.learn.targets import TARGETS
+    from tetherperch.report.flip_outputs import evaluate, ratios
+
+    if res.best_path is None:
+        return {}, {"a model kept (every evaluated model struck a propeller)": False}, None
+    table = {}
+    for where, rand in (("nominal", False), ("randomised", True)):
+        evs = evaluate(sc, f"policy:{res.best_path}", args.episodes, 0, rand)
+        base = evaluate(sc, "baseline", args.episodes, 0, rand)["baseline"]
+        p, b = evs[f"policy:{res.best_path}"].to_dict(), base.to_dict()
+        table[where] = {"policy": p, "baseline": b, "ratios": ratios(p, b)}
+    nom, rnd = table["nominal"], table["randomised"]
+    # the issue's check: `flip --controller policy --randomize --episodes 10000`
+    many = evaluate(sc, f"policy:{res.best_path}", args.strike_episodes, 0, True)
+    many_strikes = next(iter(many.values())).failures["propeller_tether"]
+    targets = TARGETS.met(
+        return_ratio=nom["ratios"]["mean_return"],
+        nominal_success_rate=nom["policy"]["success_rate"],
+        baseline_nominal_success_rate=nom["baseline"]["success_rate"],
+        randomised_success_rate=rnd["policy"]["success_rate"],
+        energy_ratio=nom["ratios"]["mean_energy_j"],
+        propeller_strikes=nom["policy"]["failures"]["propeller_tether"]
+        + rnd["policy"]["failures"]["propeller_tether"],
+    )
+    targets[f"no propeller strike in {args.strike_episodes} randomised"] = many_strikes == 0
+    return table, targets, many_strikes
 
 
 def _print_run(report: dict, episodes: int) -> None:

@@ -103,14 +103,15 @@ def test_actor_reads_the_observation_only_and_the_critic_all(asym_model) -> None
 def test_asymmetric_policy_trains_loads_and_exports(tmp_path) -> None:
     from test_learn_train import TINY
     from tetherperch.learn.export import export_onnx, onnx_actions
-    from tetherperch.learn.policy import PolicyController, load_actor
+    from tetherperch.learn.policy import FINAL_POLICY, PolicyController, load_actor
     from tetherperch.learn.train import train
 
     sc = load_scenario("paper", sets=[*TINY, "learn.critic_state=true"])
     res = train(sc, tmp_path / "run", timesteps=600, seed=1, progress=False, tensorboard=False)
-    actor = load_actor(res.best_path)  # trained on (5 + 13,), it flies on the 5
+    final = res.out / FINAL_POLICY  # the tiny model strikes: no best is kept (issue 19)
+    actor = load_actor(final)  # trained on (5 + 13,), it flies on the 5
     assert actor.meta.hidden_units == (16, 16) and actor.obs_dim == 5
-    ctrl = PolicyController.load(res.best_path)
+    ctrl = PolicyController.load(final)
     obs = np.random.default_rng(2).uniform(-1, 1, (32, 5)).astype(np.float32)
     longer = np.hstack([obs, np.ones((32, len(CRITIC_NAMES)), dtype=np.float32)])
     assert np.array_equal(ctrl(obs), ctrl(longer))

@@ -200,3 +200,30 @@ def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatc
     checked.clear()
     cb, _ = _callback(monkeypatch, miss, good, strike_check_episodes=10_000)
     assert cb.evaluate().strike_check_episodes == 0 and checked == []
+
+
+def test_a_model_that_struck_is_never_kept_even_with_nothing_else(monkeypatch) -> None:
+    """Issue 19: a strike is a crash, so a run in which every model strikes keeps none."""
+    from tetherperch.learn.callbacks import kept_record
+
+    struck = _full(ev(ret=1.3, strikes=1))  # the best return of all, one nominal strike
+    cb, _ = _callback(monkeypatch, struck, struck, confirm_episodes=0)
+    first = cb.evaluate()
+    assert first.strikes == 1 and cb.model.saved == 0 and cb.best == -float("inf")
+    assert kept_record([first.to_dict()]) is None
+    slow = _full(ev(ret=1.0, success=0.5))  # misses two targets but never struck
+    cb2, _ = _callback(monkeypatch, slow, slow, confirm_episodes=0)
+    cb2.history = [first]
+    rec = cb2.evaluate()
+    assert cb2.model.saved == 1 and rec.mean_return < first.mean_return  # kept: no strike
+    history = [first.to_dict(), rec.to_dict(), first.to_dict()]
+    assert kept_record(history) == rec.to_dict()
+
+
+def test_a_resumed_run_measures_its_best_against_strike_free_models_only(monkeypatch) -> None:
+    from tetherperch.learn import callbacks
+
+    struck = callbacks.EvalRecord.of(5000, 1.0, _full(ev(ret=1.3, strikes=2)), 1.3, 64)
+    clean = callbacks.EvalRecord.of(10_000, 2.0, _full(ev(ret=1.0, success=0.5)), -200.0, 64)
+    cb = callbacks.EvalCallback(None, REF, 5000, 64, lambda: None, [struck, clean])
+    assert cb.best == -200.0

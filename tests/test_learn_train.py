@@ -28,10 +28,49 @@ def tiny() -> Scenario:
     return load_scenario("paper", sets=TINY)
 
 
-def test_train_writes_outputs_and_resumes(tiny: Scenario, tmp_path, write_audit) -> None:
+def _strike_free(monkeypatch) -> None:
+    """The real evaluations, their propeller strikes not counted: the tiny model strikes in
+    every one (test_an_untrained_run_that_strikes_keeps_no_model), and a run keeps only a
+    model that struck none."""
+    from dataclasses import replace
+
+    from tetherperch.learn import callbacks
+
+    real = callbacks.evaluate_pair
+
+    def clean(*args, **kwargs):
+        return replace(real(*args, **kwargs), propeller_strikes=0, rand_propeller_strikes=0)
+
+    monkeypatch.setattr(callbacks, "evaluate_pair", clean)
+
+
+def test_an_untrained_run_that_strikes_keeps_no_model(cli, tmp_path) -> None:
+    """Issue 19: a model that strikes a propeller is never kept, however few models a run saw."""
+    from tetherperch.learn.policy import FINAL_POLICY, PolicyController
+
+    out = tmp_path / "run"
+    sets = [x for kv in TINY for x in ("--set", kv)]
+    run = cli("train", "--out", str(out), "--timesteps", "800", "--seed", "3", "--json", *sets)
+    assert run.code == 0, run.stderr
+    info = run.json()
+    history = json.loads((out / "training.json").read_text())["history"]
+    assert [h["timesteps"] for h in history] == [400, 800]
+    assert all(h["propeller_strikes"] + h["rand_propeller_strikes"] > 0 for h in history)
+    assert info["best_policy"] is None and info["best"] is None
+    assert not (out / "best_policy.safetensors").exists()
+    assert json.loads((out / "training.json").read_text())["best_path"] is None
+    assert (out / FINAL_POLICY).is_file()
+    with pytest.raises(UserError, match="kept no model"):
+        PolicyController.load(out)
+
+
+def test_train_writes_outputs_and_resumes(
+    tiny: Scenario, tmp_path, write_audit, monkeypatch
+) -> None:
     from tetherperch.learn.policy import PolicyController
     from tetherperch.learn.train import read_state, train
 
+    _strike_free(monkeypatch)
     out = tmp_path / "run"
     from tetherperch.report.learn_figures import training_figures
 

@@ -89,6 +89,19 @@ def test_twin_example_runs_the_twin_stage() -> None:
     )
 
 
+def test_training_example_trains_a_policy_per_kit(paper) -> None:
+    """examples/train_per_kit.toml (issue 19): a SAC run per tether length at the [learn]
+    defaults, its kept policy flown against the baseline; seed 9 at 1.6 m is the paper
+    preset itself, the shipped policy's run (docs/sweep.md has its measured table)."""
+    spec = load_spec(ROOT / "examples" / "train_per_kit.toml")
+    assert dict(spec.grid) == {"tether.length_m": (1.4, 1.6)} and spec.seeds == (9,)
+    assert spec.stages.names() == ("design", "energy", "train", "flip")
+    assert spec.stages.train.timesteps == 0  # 0: learn.timesteps
+    assert spec.controller == "policy" and "policy" in spec.stages.flip.controllers
+    paper_point = trial_scenario(spec.base, (("tether.length_m", 1.6),))
+    assert paper_point == paper
+
+
 def test_grid_then_seeded_random_points(tmp_path) -> None:
     text = """
 [sweep]
@@ -298,6 +311,35 @@ def test_stage_that_raises_keeps_the_earlier_stages(tmp_path, monkeypatch) -> No
     assert row["status"] == "error"
     assert row["reason"] == "energy: RuntimeError: battery model exploded"
     assert "design_wraps" in row and "flip_baseline_success_rate" not in row
+
+
+def test_a_train_stage_that_kept_no_model_flies_no_policy(tmp_path, monkeypatch) -> None:
+    """Issue 19: a trained run in which every model struck keeps none, and the trial's
+    policy columns are empty, never the shipped policy's numbers in their place."""
+    from tetherperch.learn import train as train_mod
+    from tetherperch.learn.callbacks import EvalRecord
+
+    struck = EvalRecord.of(5000, 1.0, _struck_evaluation(), -1000.0, 64).to_dict()
+
+    def no_model(sc, out, **kw):
+        return train_mod.TrainResult(
+            out, 5000, 5000, 0, 1.0, 0.1, 0.5, 0.2, False, None, [struck], [], {"return": 1.0}
+        )
+
+    monkeypatch.setattr(train_mod, "train", no_model)
+    text = SMALL.replace("episodes = 2", 'episodes = 2\ncontrollers = ["baseline", "policy"]')
+    row = run_trial(make_trials(spec_of(tmp_path, text + "[stages.train]\n"), tmp_path)[2])
+    assert row["status"] == "ok" and row["train_kept_policy"] is False
+    assert math.isnan(row["train_best_return_ratio"])
+    assert math.isnan(row["flip_policy_success_rate"])
+    assert math.isnan(row["flip_policy_failures_propeller_tether"])
+    assert row["flip_baseline_success_rate"] >= 0.0  # the baseline still flew
+
+
+def _struck_evaluation():
+    from tetherperch.learn.callbacks import Evaluation
+
+    return Evaluation(2.0, 1.0, 1.0, 0.1, 1.0, 80.0, 1.1, 1, 2.0, 1.0, 0)
 
 
 def test_infeasible_design_skips_the_flip(tmp_path) -> None:

@@ -331,3 +331,21 @@ def test_resume_keeps_the_runs_scenario_and_refuses_another(cli, run_folder, tmp
     assert r.code == 0, r.stderr
     assert read_state(run)["num_timesteps"] == 400
     assert read_state(run)["scenario"]["learn"]["hidden_units"] == 16
+
+
+def test_a_run_that_kept_no_model_is_not_flown_in_its_place(cli, tmp_path) -> None:
+    """Issue 19: a run whose every model struck keeps no best_policy; its folder names no
+    policy, and its final actor flies only when the user names that file."""
+    from tetherperch.learn.policy import FINAL_POLICY, shipped_policy_path
+
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    shutil.copy(shipped_policy_path(), run_dir / FINAL_POLICY)
+    for args in (
+        ("flip", "--controller", f"policy:{run_dir}", "--episodes", "2"),
+        ("export-policy", "--policy", str(run_dir), "--onnx", str(tmp_path / "a.onnx")),
+    ):
+        _one_line(cli(*args), "kept no model", FINAL_POLICY)
+    assert not (tmp_path / "a.onnx").exists()
+    named = cli("flip", "--controller", f"policy:{run_dir / FINAL_POLICY}", "--episodes", "2")
+    assert named.code == 0, named.stderr

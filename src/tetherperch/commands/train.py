@@ -88,6 +88,15 @@ def _scenario(args: argparse.Namespace, sc: Scenario) -> Scenario:
     return stored
 
 
+def _kept_words(res) -> str:
+    """The table's "best policy" cell: the kept file, or why there is none."""
+    if res.best_path is not None:
+        return str(res.best_path)
+    if res.history:  # evaluated, and every model struck: a strike is a crash (issue 19)
+        return "none kept: every model evaluated struck a propeller"
+    return "none yet"
+
+
 def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Train; print where the policy is and how it scored."""
     _check(args)
@@ -106,10 +115,12 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     from tetherperch.report.learn_figures import training_figures
 
     training_figures(sc, res, res.out, args.format)  # Fig. 4 and Fig. 6
-    best = max(res.history, key=lambda r: r["score"]) if res.history else None
+    from tetherperch.learn.callbacks import kept_record
+
+    best = kept_record(res.history)
     info = {
         "out": str(res.out),
-        "best_policy": str(res.best_path),
+        "best_policy": None if res.best_path is None else str(res.best_path),
         "timesteps": res.timesteps,
         "total_timesteps": res.total_timesteps,
         "seed": res.seed,
@@ -131,7 +142,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
                 f"{res.wall_s:.0f} s (env {res.env_s:.0f} s, updates "
                 f"{res.update_s:.0f} s, evaluation {res.eval_s:.0f} s)",
             ),
-            ("best policy", str(res.best_path) if res.best_path.exists() else "none yet"),
+            ("best policy", _kept_words(res)),
         ]
         if best is not None:
             rows += [

@@ -14,7 +14,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
@@ -33,6 +33,7 @@ __all__ = [
     "Evaluation",
     "UpdateTimer",
     "evaluate_pair",
+    "kept_record",
     "meets_all",
     "score",
     "shortfalls",
@@ -207,6 +208,11 @@ class EvalRecord:
         shared = {f.name: getattr(ev, f.name) for f in fields(cls) if f.name not in own}
         return cls(**own, **shared)
 
+    @property
+    def strikes(self) -> int:
+        """Every propeller strike seen: nominal, randomised and in the strike check."""
+        return self.propeller_strikes + self.rand_propeller_strikes + self.strike_check_strikes
+
     def to_dict(self) -> dict[str, Any]:
         """The stored form (``training.json``'s "history"): the field names, in order."""
         return asdict(self)
@@ -215,6 +221,14 @@ class EvalRecord:
     def from_dict(cls, d: Mapping[str, Any]) -> EvalRecord:
         """From :meth:`to_dict`'s form. Raises TypeError on an unknown or missing key."""
         return cls(**d)
+
+
+def kept_record(history: Sequence[Mapping[str, Any]]) -> Mapping[str, Any] | None:
+    """The stored record (``training.json``'s "history") of the model a run kept as its best:
+    the first of the highest score among those that saw no propeller strike; None when every
+    evaluated model struck (a strike is a crash: such a model is never kept, issue 19)."""
+    clean = [r for r in history if EvalRecord.from_dict(r).strikes == 0]
+    return max(clean, key=lambda r: r["score"]) if clean else None
 
 
 def shortfalls(ev: Evaluation, ref: Evaluation) -> dict[str, float]:
@@ -294,7 +308,11 @@ def evaluate_pair(sc: Scenario, controller, episodes: int, seed: int = EVAL_SEED
 
 
 class EvalCallback(BaseCallback):
-    """Evaluate every ``interval`` steps; save the best model to ``best_path``.
+    """Evaluate every ``interval`` steps; save the best model that struck no propeller.
+
+    A model whose evaluation saw a strike (nominal, randomised or in the strike check) is
+    recorded but never saved, however high its score: a strike is a crash (issue 19). A run
+    in which every evaluated model struck keeps none (:func:`kept_record` is then None).
 
     Args:
         sc: Scenario with the final weights set (``flip.reward_weight_r1/r2``).
@@ -334,7 +352,8 @@ class EvalCallback(BaseCallback):
         self._confirm_ref: Evaluation | None = None  # the baseline on CONFIRM_SEED
         self.save_best, self.on_eval = save_best, on_eval
         self.history: list[EvalRecord] = list(history or [])
-        self.best = max((r.score for r in self.history), default=-np.inf)
+        # the best strike-free score so far: a model that struck is never kept (issue 19)
+        self.best = max((r.score for r in self.history if r.strikes == 0), default=-np.inf)
         self._next = (self.history[-1].timesteps if self.history else 0) + interval
         self._t0 = time.perf_counter()
         self.wall_offset_s = self.history[-1].wall_s if self.history else 0.0
@@ -372,7 +391,7 @@ class EvalCallback(BaseCallback):
             if k != "timesteps":
                 self.logger.record(f"eval/{k}", v)
         self.logger.record("eval/return_ratio", s.return_ratio(ref))
-        if rec.score > self.best:
+        if rec.score > self.best and rec.strikes == 0:
             self.best = rec.score
             self.save_best()
         if self.on_eval is not None:

@@ -32,7 +32,7 @@ __all__ = [
 SHIPPED_POLICY = "flip_sac.safetensors"  # in tetherperch/policies/, with flip_sac.md (card)
 BEST_POLICY = "best_policy.safetensors"  # what tetherperch train keeps (learn.train)
 FINAL_POLICY = "final_policy.safetensors"
-_IN_A_RUN_FOLDER = (BEST_POLICY, FINAL_POLICY, SHIPPED_POLICY)
+_IN_A_RUN_FOLDER = (BEST_POLICY, SHIPPED_POLICY)  # never the final one in their place
 
 
 def shipped_policy_path() -> Path:
@@ -60,6 +60,12 @@ def resolve_policy_path(path: str | Path | None, option: str) -> Path:
         found = [p / n for n in _IN_A_RUN_FOLDER if (p / n).is_file()]
         if not found and (p / "best_model.zip").is_file():
             raise _zip_refusal(option, p / "best_model.zip")
+        if not found and (p / FINAL_POLICY).is_file():
+            raise UserError(
+                f"{option} {str(p)!r}: the run there kept no model (every model it evaluated "
+                f"struck a propeller, or none was evaluated); expected a folder with "
+                f"{BEST_POLICY}, or name its {FINAL_POLICY} to fly the last actor anyway"
+            )
         if not found:
             raise UserError(
                 f"{option} {str(p)!r}: no policy in this folder; expected "

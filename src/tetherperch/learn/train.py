@@ -10,7 +10,8 @@ train`` draws them).
 
 Output folder::
 
-    best_policy.safetensors   the best evaluation so far (what ``tetherperch flip`` uses)
+    best_policy.safetensors   the best evaluation so far that struck no propeller (what
+                        ``tetherperch flip`` uses); absent when every model struck
     final_policy.safetensors  the actor at the end of the run
     checkpoint/         what --resume reads: weights, optimizers, replay buffer, state
                         (``learn.checkpoint``; no pickle anywhere)
@@ -48,6 +49,7 @@ __all__ = [
     "new_model",
     "open_run",
     "read_state",
+    "sac_arguments",
     "sac_numbers",
     "train",
 ]
@@ -68,7 +70,9 @@ class TrainResult:
     update_s: float  # SAC gradient updates (this session)
     eval_s: float  # evaluations during training (this session)
     interrupted: bool
-    best_path: Path
+    # the kept model's file; None when the run kept none (every evaluated model struck a
+    # propeller, or none was evaluated yet)
+    best_path: Path | None
     # as training.json stores them (EvalRecord.to_dict, Evaluation.to_dict): what callers read
     history: list[dict[str, Any]] = field(repr=False)
     weights_log: list[tuple[int, float, float]] = field(repr=False)
@@ -193,10 +197,40 @@ def sac_numbers(sc: Scenario) -> dict[str, Any]:
     }
 
 
+def sac_arguments(sc: Scenario, seed: int, tb: Path | None) -> dict[str, Any]:
+    """Every argument of the run's SAC learner but the env: the policy (the asymmetric critic
+    where ``learn.critic_state``), :func:`sac_numbers`, the learning-rate schedule
+    (:class:`LearningRate`), the relabelling replay buffer, the seed, the CPU."""
+    from tetherperch.learn.buffer import RelabelReplayBuffer
+    from tetherperch.learn.critic import AsymmetricSACPolicy
+
+    lc = sc.learn
+    numbers = sac_numbers(sc)
+    # Adam's foreach implementation: the same arithmetic per element, fewer calls (learn.sac)
+    numbers["policy_kwargs"] = {**numbers["policy_kwargs"], "optimizer_kwargs": {"foreach": True}}
+    return {
+        "policy": AsymmetricSACPolicy if lc.critic_state else "MlpPolicy",
+        "learning_rate": LearningRate(
+            lc.learning_rate, lc.learning_rate_final, lc.transition_end_fraction
+        ),
+        **numbers,
+        "replay_buffer_class": RelabelReplayBuffer,
+        "replay_buffer_kwargs": {
+            "reward_scale": lc.reward_scale,
+            "energy_weight": lc.energy_weight,
+            "gamma": lc.tail_discount if lc.fold_disarmed_tail else None,
+        },
+        "tensorboard_log": None if tb is None else str(tb),
+        "seed": seed,
+        "device": "cpu",
+        "verbose": 0,
+    }
+
+
 def new_model(sc: Scenario, env: FlipSB3VecEnv, seed: int, tb: Path | None) -> SAC:
-    """A fresh SAC learner on ``env`` with ``[learn]``'s numbers (:func:`sac_numbers`), the
-    learning-rate schedule (:class:`LearningRate`), the relabelling replay buffer and, where
-    ``learn.critic_state``, the asymmetric critic; on the CPU.
+    """A fresh SAC learner on ``env`` with :func:`sac_arguments`: a
+    :class:`~tetherperch.learn.sac.LeanSAC`, SB3's update with the same bits in fewer
+    operations.
 
     Args:
         sc: the Scenario to train on.
@@ -207,31 +241,9 @@ def new_model(sc: Scenario, env: FlipSB3VecEnv, seed: int, tb: Path | None) -> S
     Returns:
         The untrained model (a resumed run loads its checkpoint into it).
     """
-    from stable_baselines3 import SAC
+    from tetherperch.learn.sac import LeanSAC
 
-    from tetherperch.learn.buffer import RelabelReplayBuffer
-
-    lc = sc.learn
-    from tetherperch.learn.critic import AsymmetricSACPolicy
-
-    return SAC(
-        AsymmetricSACPolicy if lc.critic_state else "MlpPolicy",
-        env,
-        learning_rate=LearningRate(
-            lc.learning_rate, lc.learning_rate_final, lc.transition_end_fraction
-        ),
-        **sac_numbers(sc),
-        replay_buffer_class=RelabelReplayBuffer,
-        replay_buffer_kwargs={
-            "reward_scale": lc.reward_scale,
-            "energy_weight": lc.energy_weight,
-            "gamma": lc.tail_discount if lc.fold_disarmed_tail else None,
-        },
-        tensorboard_log=None if tb is None else str(tb),
-        seed=seed,
-        device="cpu",
-        verbose=0,
-    )
+    return LeanSAC(env=env, **sac_arguments(sc, seed, tb))
 
 
 def _source(seed: int) -> str:
@@ -345,6 +357,8 @@ def open_run(
     tb = out / "tb" if tensorboard else None
     if state is None:
         out.mkdir(parents=True, exist_ok=True)
+        # a new run's kept model is its own: never an earlier run's left in the folder
+        (out / BEST_POLICY).unlink(missing_ok=True)
         reference = evaluate_pair(scored, BaselineController.from_scenario(sc), lc.eval_episodes)
         env = make_env(sc, seed)
         model = new_model(sc, env, seed, tb)
@@ -439,7 +453,7 @@ def finish(run: TrainingRun, interrupted: bool) -> TrainResult:
         update_s=run.timer.total_s,
         eval_s=run.evaluator.eval_s,
         interrupted=interrupted,
-        best_path=run.out / BEST_POLICY,
+        best_path=run.out / BEST_POLICY if (run.out / BEST_POLICY).is_file() else None,
         history=[r.to_dict() for r in run.evaluator.history],
         weights_log=list(run.curriculum.log),
         reference=run.reference.to_dict(),

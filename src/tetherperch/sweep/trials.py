@@ -62,7 +62,7 @@ _FLIP_METRICS = (
     "mean_energy_j",
     "max_peak_tension_n",
 )
-_TRAIN_METRICS = ("wall_s", "timesteps", "best_return_ratio", "best_success_rate")
+_TRAIN_METRICS = ("wall_s", "timesteps", "kept_policy", "best_return_ratio", "best_success_rate")
 _GATED = ("train", "flip", "twin")  # skipped where the design cannot perch
 
 
@@ -201,25 +201,30 @@ def _energy(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
 
 
 def _train(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
+    from tetherperch.learn.callbacks import kept_record
     from tetherperch.learn.train import train
 
     steps = _stage(trial.stages.train, "train").timesteps or None
     out = Path(trial.folder) / "train"
     res = train(sc, out, timesteps=steps, seed=trial.seed, progress=False, tensorboard=False)
-    best = max(res.history, key=lambda r: r["score"]) if res.history else None
+    best = kept_record(res.history)  # None: every evaluated model struck (none kept)
     ref = res.reference.get("return") or math.nan
     return {
         "train_wall_s": res.wall_s,
         "train_timesteps": res.timesteps,
+        "train_kept_policy": res.best_path is not None,
         "train_best_return_ratio": best["mean_return"] / ref if best else math.nan,
         "train_best_success_rate": best["success_rate"] if best else math.nan,
-        "_policy": str(res.best_path) if res.best_path.exists() else "",
+        "_policy": "" if res.best_path is None else str(res.best_path),
     }
 
 
-def _controller(name: str, got: dict[str, Any]) -> str:
-    """``policy`` is this trial's trained policy when the train stage made one."""
-    return f"policy:{got['_policy']}" if name == "policy" and got.get("_policy") else name
+def _controller(name: str, got: dict[str, Any]) -> str | None:
+    """``policy`` is this trial's trained policy when the train stage ran; None when that
+    stage kept no model (never the shipped policy in its place)."""
+    if name != "policy" or "_policy" not in got:
+        return name
+    return f"policy:{got['_policy']}" if got["_policy"] else None
 
 
 def _flip(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
@@ -230,9 +235,14 @@ def _flip(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
     scored = final_scenario(sc)  # every controller scored with the final weights
     row: dict[str, Any] = {}
     for c in fs.controllers:
+        name = _controller(c, got)
+        if name is None:  # the train stage kept no model: nothing to fly, nothing to score
+            row.update({f"flip_{c}_{k}": math.nan for k in _FLIP_METRICS})
+            row.update({f"flip_{c}_failures_{k}": math.nan for k in _flip_causes()})
+            continue
         ev = evaluate_controller(
             scored,
-            _controller(c, got),
+            name,
             fs.episodes,
             seed=trial.seed * fs.episodes,  # seeds never overlap between trial seeds
             record=None,
@@ -256,11 +266,16 @@ def _twin(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
         # the wind-up cannot swing this kit onto the branch: no mission can perch
         out = {"twin_success_rate": 0.0, "twin_runs": 0}
         return out | {f"twin_outcome_{n}": 0 for n in TWIN_OUTCOMES}
+    controller = _controller(trial.controller, got)
+    if controller is None:  # the train stage kept no model: no mission flown
+        return {"twin_success_rate": math.nan, "twin_runs": 0} | {
+            f"twin_outcome_{n}": 0 for n in TWIN_OUTCOMES
+        }
     res = monte_carlo(
         sc,
         ts.runs,
         seed=trial.seed,
-        controller=_controller(trial.controller, got),
+        controller=controller,
         jobs=ts.jobs,
         swing=ts.swing,
     )
