@@ -67,8 +67,9 @@ def _allowed_nulls(command: str) -> set[str]:
         return {"break_even_perch_share"}
     if command == "plan":  # "never": no disarm in a failed flip, no tension in the flip
         return {"disarm_time_s", "tension_margin"}
-    if command == "train":  # the best evaluation's mean disarm time: none disarmed
-        return {"time_to_disarm_s"}
+    if command == "train":  # the kept evaluation's mean disarm time: none disarmed; no
+        # model kept (every one struck a propeller: issue 19): no best policy, no best record
+        return {"time_to_disarm_s", "best_policy", "best"}
     if command == "simulate":  # "never": no contact, not one turn, no flip, no disarm
         from tetherperch.twin.mission import UNDEFINED_UNLESS_REACHED
 

@@ -23,7 +23,6 @@ from tetherperch.flip.dynamics import (
     roll_response,
     rope,
     rope_geometry,
-    rope_into,
     start_free_length_m,
     step,
 )
@@ -162,13 +161,16 @@ def test_rope_leaves_the_branch_clockwise_with_a_unit_gradient() -> None:
     assert np.stack([gy, gz]) == pytest.approx(e_cw, abs=1e-12)
     fy, fz = _finite_difference_gradient(ay, az, hint, r)
     assert gy == pytest.approx(fy, abs=1e-6) and gz == pytest.approx(fz, abs=1e-6)
-    # the in-place fast path of step() computes the same numbers
-    n = ay.size
-    th = hint.copy()
-    d2, raw, g2, psi2, gy2, gz2 = np.empty((6, n))
-    rope_into(ay, az, th, r, r * r, d2, raw, g2, psi2, gy2, gz2)
-    for a, b in ((g2, g), (psi2, psi), (gy2, gy), (gz2, gz), (th, theta)):
-        assert np.array_equal(a, b)
+    # the compiled step (flip.kernel) runs the same function on scalars: the same bits
+    import numba
+
+    from tetherperch.flip import kernel
+
+    kernel.compiled()  # makes the shared functions callable from compiled code
+    one = numba.njit(lambda y, z, h: rope(y, z, h, r))
+    for j in range(0, ay.size, 25):
+        got = one(ay[j], az[j], hint[j])
+        assert got == tuple(float(v[j]) for v in (g, psi, line, gy, gz, theta))
 
 
 def test_start_is_level_with_the_branch_bottom(paper: Scenario) -> None:

@@ -14,8 +14,16 @@ from __future__ import annotations
 import numpy as np
 
 from tetherperch.flip.dynamics import FlipParams, FlipState, body_axes, rope
+from tetherperch.flip.kernel_shared import select, shared
 
-__all__ = ["FAILURE_CAUSES", "check_failures"]
+__all__ = [
+    "FAILURE_CAUSES",
+    "check_failures",
+    "failure_code",
+    "failure_of",
+    "outline",
+    "rope_at_body",
+]
 
 # Failure codes of check_failures(); index 0 = no failure. The order is the priority when
 # several happen in the same control step.
@@ -28,9 +36,88 @@ FAILURE_CAUSES: tuple[str, ...] = (
 )
 
 
-def _segment_distance2(oy, oz, y0, y1, h) -> np.ndarray:
+def outline(p: FlipParams) -> tuple[float, ...]:
+    """The numbers of :func:`failure_code` after the state: (offset, r, (r + hub)^2, r^2,
+    arm span, rotor band lo, hi, rotor height, rotor radius, capstan limit)."""
+    lo, hi = p.arm_span_m - p.rotor_radius_m, p.arm_span_m + p.rotor_radius_m
+    return (
+        p.attach_offset_m,
+        p.branch_radius_m,
+        (p.branch_radius_m + p.hub_radius_m) ** 2,
+        p.branch_radius_m**2,
+        p.arm_span_m,
+        lo,
+        hi,
+        p.rotor_height_m,
+        p.rotor_radius_m,
+        p.capstan_limit_n,
+    )
+
+
+@shared
+def _segment_distance2(oy, oz, y0, y1, h):
     """Squared distance from body-frame points (oy, oz) to the segment z = h, y in [y0, y1]."""
-    return (np.clip(oy, y0, y1) - oy) ** 2 + (oz - h) ** 2
+    dy = np.minimum(np.maximum(oy, y0), y1) - oy
+    dz = oz - h
+    return dy * dy + dz * dz
+
+
+@shared
+def _crossing(rise, by, bz):
+    """Whether the tether (body coordinates (by, bz) from the tether point) rises by
+    ``rise`` along body z, and |y_b| where it does."""
+    frac = select(bz > 0.0, rise / bz, np.inf)
+    return frac <= 1.0, np.abs(frac * by)
+
+
+@shared
+def rope_at_body(py, pz, roll, theta, off, r):
+    """(cos roll, sin roll, straight length l, unit gradient (gy, gz), polar angle theta) of
+    the rope from the tether point of CoMs at (py, pz) with ``roll`` (``theta`` the hint)."""
+    c, s = body_axes(roll)
+    _, _, line, gy, gz, theta = rope(py + off * s, pz - off * c, theta, r)
+    return c, s, line, gy, gz, theta
+
+
+@shared
+def failure_of(
+    py, pz, c, s, line, gy, gz, tension, off, hub2, rb2, arm, lo, hi, rotor_h, rotor_r, capstan
+):
+    """:func:`failure_code` from the rope's geometry (:func:`rope_at_body`)."""
+    # Tether from A towards the branch, in body coordinates (y_b, z_b), starting at (0, -off).
+    ty, tz = -line * gy, -line * gz
+    by = ty * c + tz * s
+    bz = -ty * s + tz * c
+    hit_arm, y_arm = _crossing(0.0 + off, by, bz)
+    body = hit_arm & (y_arm <= arm)
+    hit_rot, y_rot = _crossing(rotor_h + off, by, bz)
+    prop = hit_rot & (np.abs(y_rot - arm) <= rotor_r)
+    # The branch axis (origin) in body coordinates.
+    oy = -(py * c + pz * s)
+    oz = -(-py * s + pz * c)
+    branch = (
+        (oy * oy + oz * oz < hub2)
+        | (_segment_distance2(oy, oz, -arm, arm, 0.0) < rb2)
+        | (_segment_distance2(oy, oz, lo, hi, rotor_h) < rb2)
+        | (_segment_distance2(oy, oz, -hi, -lo, rotor_h) < rb2)
+    )
+    slip = tension > capstan
+    # priority: slip, branch, propeller, body
+    return select(slip, 1, select(branch, 2, select(prop, 3, select(body, 4, 0))))
+
+
+@shared
+def failure_code(
+    py, pz, roll, theta, tension, off, r, hub2, rb2, arm, lo, hi, rotor_h, rotor_r, capstan
+):
+    """Failure code (an index into FAILURE_CAUSES, 0 = none) of CoMs at (py, pz) with
+    ``roll``, the tether point's polar angle ``theta`` and the step's mean ``tension``;
+    the other arguments are :func:`outline`'s. Arrays or one env's scalars; int64."""
+    c, s, line, gy, gz, _ = rope_at_body(py, pz, roll, theta, off, r)
+    return failure_of(
+        py, pz, c, s, line, gy, gz, tension, off, hub2, rb2, arm, lo, hi, rotor_h, rotor_r,
+        capstan,
+    )  # fmt: skip
 
 
 def check_failures(params: FlipParams, state: FlipState) -> np.ndarray:
@@ -39,43 +126,14 @@ def check_failures(params: FlipParams, state: FlipState) -> np.ndarray:
     Where the tether line crosses both the rotor band and the arms it counts as
     ``propeller_tether``, the dangerous contact.
     """
-    p = params
-    c, s = body_axes(state.roll_rad)
     pos = state.pos_m
-    _, _, line, gy, gz, _ = rope(
-        pos[:, 0] + p.attach_offset_m * s,
-        pos[:, 1] - p.attach_offset_m * c,
-        state.attach_angle_rad,
-        p.branch_radius_m,
-    )
-    # Tether from A towards the branch, in body coordinates (y_b, z_b), starting at (0, -off).
-    ty, tz = -line * gy, -line * gz
-    by = ty * c + tz * s
-    bz = -ty * s + tz * c
-    code = np.zeros(state.n, dtype=np.int8)
-
-    def crossing(height: float) -> tuple[np.ndarray, np.ndarray]:
-        """Whether the tether reaches body z = height, and |y_b| there."""
-        rise = height + p.attach_offset_m
-        frac = np.divide(rise, bz, out=np.full_like(bz, np.inf), where=bz > 0.0)
-        return frac <= 1.0, np.abs(frac * by)
-
-    hit_arm, y_arm = crossing(0.0)
-    body = hit_arm & (y_arm <= p.arm_span_m)
-    hit_rot, y_rot = crossing(p.rotor_height_m)
-    prop = hit_rot & (np.abs(y_rot - p.arm_span_m) <= p.rotor_radius_m)
-    # The branch axis (origin) in body coordinates.
-    oy = -(pos[:, 0] * c + pos[:, 1] * s)
-    oz = -(-pos[:, 0] * s + pos[:, 1] * c)
-    rb2 = p.branch_radius_m**2
-    lo, hi = p.arm_span_m - p.rotor_radius_m, p.arm_span_m + p.rotor_radius_m
-    branch = (
-        (oy * oy + oz * oz < (p.branch_radius_m + p.hub_radius_m) ** 2)
-        | (_segment_distance2(oy, oz, -p.arm_span_m, p.arm_span_m, 0.0) < rb2)
-        | (_segment_distance2(oy, oz, lo, hi, p.rotor_height_m) < rb2)
-        | (_segment_distance2(oy, oz, -hi, -lo, p.rotor_height_m) < rb2)
-    )
-    slip = state.tension_n > p.capstan_limit_n
-    for k, hit in ((4, body), (3, prop), (2, branch), (1, slip)):  # highest priority last
-        code[hit] = k
-    return code
+    with np.errstate(divide="ignore", invalid="ignore"):  # bz <= 0: discarded by select
+        code = failure_code(
+            pos[:, 0],
+            pos[:, 1],
+            state.roll_rad,
+            state.attach_angle_rad,
+            state.tension_n,
+            *outline(params),
+        )
+    return np.asarray(code, dtype=np.int8).reshape(state.n)

@@ -24,17 +24,22 @@ tension is the constraint impulse per control step. The roll is not integrated f
 the attitude loop tracks its set-point as a first-order lag with a rate limit (it absorbs the
 tether's moment about the CoM). Thrust acts along body z = (-sin a, cos a); drag is quadratic.
 
-All functions are pure: arrays in, arrays (or frozen dataclasses of arrays) out.
+All functions are pure: arrays in, arrays (or frozen dataclasses of arrays) out. The
+sub-step loop itself is compiled (``flip.kernel``, numba, on the first :func:`step`); the
+functions marked ``@shared`` here (the rope's geometry, the start, the attitude lag, the
+set-point's range, the rest point) are the one definition that both the numpy API below and
+the compiled step run (``flip.kernel_shared``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from tetherperch.config import ConfigError, Scenario
+from tetherperch.flip.kernel_shared import shared
 from tetherperch.physics.tether import capstan_ratio
 
 __all__ = [
@@ -46,12 +51,16 @@ __all__ = [
     "make_state",
     "mechanical_energy_j",
     "next_setpoint",
+    "rest_height",
     "rest_position",
+    "roll_change",
     "roll_response",
     "rope",
     "rope_geometry",
-    "rope_into",
+    "slow_and_inverted",
     "start_free_length_m",
+    "start_point",
+    "start_rope",
     "step",
 ]
 
@@ -188,76 +197,16 @@ class FlipState:
         return self.roll_rad.shape[0]
 
 
+@shared
 def rope(ay, az, hint, r: float):
-    """rope_geometry on separate coordinate arrays (N,), without stacking."""
+    """rope_geometry on separate coordinates (arrays (N,) or one env's scalars), unstacked:
+    (g, psi, line, grad_y, grad_z, theta)."""
     d2 = np.maximum(ay * ay + az * az, r * r * (1.0 + 1e-12))
     line = np.sqrt(d2 - r * r)
     raw = np.arctan2(az, ay)
     theta = raw + (2.0 * math.pi) * np.rint((hint - raw) * (0.5 / math.pi))
     psi = theta + np.arctan2(line, r)  # acos(r / |A|)
     return line - r * psi, psi, line, (line * ay + r * az) / d2, (line * az - r * ay) / d2, theta
-
-
-def _tangent_angle_into(ay, az, theta, r, r2, d2, line, psi) -> None:
-    """The tangent angle psi of ``rope`` in place: updates theta (the unwrapped polar angle
-    of A) and writes d2 = |A|^2, line = l and psi; ``psi`` is also the scratch buffer."""
-    np.multiply(ay, ay, out=d2)
-    d2 += np.multiply(az, az, out=psi)
-    np.maximum(d2, r2 * (1.0 + 1e-12), out=d2)
-    np.subtract(d2, r2, out=line)
-    np.sqrt(line, out=line)
-    np.arctan2(az, ay, out=psi)  # raw polar angle, unwrapped next to theta
-    np.subtract(theta, psi, out=theta)
-    theta *= 0.5 / math.pi
-    np.rint(theta, out=theta)
-    theta *= 2.0 * math.pi
-    theta += psi
-    np.arctan2(line, r, out=psi)  # acos(r / |A|)
-    psi += theta
-
-
-def _attach_into(py, pz, s, c, off, ay, az) -> None:
-    """The attachment point A = p + off (s, -c) (body z is (-s, c)) into ``ay``, ``az``."""
-    np.multiply(s, off, out=ay)
-    ay += py
-    np.multiply(c, -off, out=az)
-    az += pz
-
-
-def rope_into(
-    ay: np.ndarray,
-    az: np.ndarray,
-    theta: np.ndarray,
-    r: float,
-    r2: float,
-    d2: np.ndarray,
-    raw: np.ndarray,
-    g: np.ndarray,
-    psi: np.ndarray,
-    gy: np.ndarray,
-    gz: np.ndarray,
-) -> None:
-    """:func:`rope` in place, on preallocated buffers (the fast path of :func:`step`): the
-    same numbers, bit for bit.
-
-    Args:
-        ay, az: the attachment point A (N,), read only.
-        theta: the previous unwrapped polar angle of A (N,), the hint; updated to the new one.
-        r: branch radius [m].
-        r2: ``r * r``.
-        d2, raw: scratch (N,); ``d2`` ends as ``|A|^2`` (at least ``r2``).
-        g: written with g = l - r psi (N,).
-        psi: written with the tangent angle psi (N,).
-        gy, gz: written with the unit gradient of g, e_cw(psi) (N,).
-    """
-    _tangent_angle_into(ay, az, theta, r, r2, d2, g, psi)  # g holds the straight length l
-    np.multiply(g, ay, out=gy)  # grad = (l A - r (-A_z, A_y)) / |A|^2
-    gy += np.multiply(az, r, out=raw)
-    gy /= d2
-    np.multiply(g, az, out=gz)
-    gz -= np.multiply(ay, r, out=raw)
-    gz /= d2
-    g -= np.multiply(psi, r, out=raw)
 
 
 def rope_geometry(attach_m: np.ndarray, angle_hint_rad: np.ndarray, r: float):
@@ -279,9 +228,23 @@ def rope_geometry(attach_m: np.ndarray, angle_hint_rad: np.ndarray, r: float):
     return g, psi, line, np.stack([gy, gz], axis=1), theta
 
 
-def body_axes(roll: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+@shared
+def body_axes(roll):
     """cos and sin of the roll: body y = (c, s), body z = (-s, c)."""
     return np.cos(roll), np.sin(roll)
+
+
+@shared
+def start_rope(py, pz, roll, slack, off: float, r: float):
+    """(rope budget, polar angle theta, free length) of a CoM at (py, pz) with ``roll``, the
+    rope ``slack`` longer than taut; theta is taken in [0, 2 pi) (see :func:`make_state`)."""
+    c, s = body_axes(roll)
+    ay = py - off * -s  # the attachment point, off below the CoM along body z = (-s, c)
+    az = pz - off * c
+    hint = np.mod(np.arctan2(az, ay), 2.0 * math.pi)
+    g, psi, _, _, _, theta = rope(ay, az, hint, r)
+    budget = g + slack
+    return budget, theta, budget + r * psi
 
 
 def make_state(
@@ -317,11 +280,10 @@ def make_state(
         if roll_rad is None
         else np.broadcast_to(np.asarray(roll_rad, dtype=float), (n,)).copy()
     )
-    c, s = body_axes(roll)
-    attach = pos - params.attach_offset_m * np.stack([-s, c], axis=1)
-    hint = np.mod(np.arctan2(attach[:, 1], attach[:, 0]), 2.0 * math.pi)
-    g, psi, _, _, theta = rope_geometry(attach, hint, params.branch_radius_m)
-    budget = g + np.broadcast_to(np.asarray(slack_m, dtype=float), (n,))
+    slack = np.broadcast_to(np.asarray(slack_m, dtype=float), (n,))
+    budget, theta, free = start_rope(
+        pos[:, 0], pos[:, 1], roll, slack, params.attach_offset_m, params.branch_radius_m
+    )
     thrust = (
         np.full(n, params.thrust_n)
         if thrust_n is None
@@ -341,10 +303,22 @@ def make_state(
         thrust_n=thrust,
         rope_budget_m=budget,
         attach_angle_rad=theta,
-        free_length_m=budget + params.branch_radius_m * psi,
+        free_length_m=free,
         tension_n=np.zeros(n),
         time_s=np.zeros(n),
         disarmed=np.zeros(n, dtype=bool),
+    )
+
+
+@shared
+def start_point(free, normals0, normals1, normals2, normals3, off, r, pos_jitter, vel_jitter):
+    """The start's CoM (y, z) and velocity (vy, vz) (:func:`initial_state`): the tether point
+    at (-L_free, -r), the CoM ``off`` above it, plus the jitter of four standard normals."""
+    return (
+        -free + pos_jitter * normals0,
+        (off - r) + pos_jitter * normals1,
+        vel_jitter * normals2,
+        vel_jitter * normals3,
     )
 
 
@@ -368,15 +342,26 @@ def initial_state(
     """
     n = normals.shape[0]
     free = params.start_distance_m if start_distance_m is None else start_distance_m
-    pos = np.column_stack(
-        [
-            np.broadcast_to(-np.asarray(free, dtype=float), (n,)),
-            np.full(n, params.attach_offset_m - params.branch_radius_m),
-        ]
+    py, pz, vy, vz = start_point(
+        np.broadcast_to(np.asarray(free, dtype=float), (n,)),
+        normals[:, 0],
+        normals[:, 1],
+        normals[:, 2],
+        normals[:, 3],
+        params.attach_offset_m,
+        params.branch_radius_m,
+        params.start_position_jitter_m,
+        params.start_velocity_jitter_mps,
     )
-    pos = pos + params.start_position_jitter_m * normals[:, 0:2]
-    vel = params.start_velocity_jitter_mps * normals[:, 2:4]
+    pos, vel = np.column_stack([py, pz]), np.column_stack([vy, vz])
     return make_state(params, pos, vel, thrust_n=thrust_n, slack_m=params.start_slack_m)
+
+
+@shared
+def rest_height(rope_budget_m, r: float, off: float):
+    """z of :func:`rest_position` (its y is r): the tether point a free length
+    budget + 2 pi r below the branch's +y side, the CoM ``off`` below it."""
+    return -(rope_budget_m + r * (2.0 * math.pi)) - off
 
 
 def rest_position(params: FlipParams, rope_budget_m: np.ndarray) -> np.ndarray:
@@ -387,8 +372,8 @@ def rest_position(params: FlipParams, rope_budget_m: np.ndarray) -> np.ndarray:
     budget + 2 pi r, tether point (r, -free), the CoM ``attach_offset_m`` below it.
     """
     r = params.branch_radius_m
-    free = np.asarray(rope_budget_m, dtype=float) + r * (2.0 * math.pi)
-    return np.column_stack([np.full_like(free, r), -free - params.attach_offset_m])
+    z = rest_height(np.asarray(rope_budget_m, dtype=float), r, params.attach_offset_m)
+    return np.column_stack([np.full_like(z, r), z])
 
 
 def mechanical_energy_j(params: FlipParams, state: FlipState) -> np.ndarray:
@@ -397,122 +382,47 @@ def mechanical_energy_j(params: FlipParams, state: FlipState) -> np.ndarray:
     return params.mass_kg * (0.5 * v2 + params.gravity_mps2 * state.pos_m[:, 1])
 
 
+@shared
+def slow_and_inverted(roll, speed, roll_tolerance: float, disarm_speed: float):
+    """Roll within ``roll_tolerance`` of pi and speed under ``disarm_speed`` (bool)."""
+    return (np.abs(roll - math.pi) < roll_tolerance) & (speed < disarm_speed)
+
+
 def inverted_and_slow(
     params: FlipParams, roll_rad: np.ndarray, speed_mps: np.ndarray
 ) -> np.ndarray:
     """The roll and speed half of the disarm test (§III-B): roll within
     ``success_roll_tolerance_rad`` of pi and speed under ``disarm_speed_mps``; bool like the
     inputs."""
-    roll_ok = np.abs(np.asarray(roll_rad) - math.pi) < params.success_roll_tolerance_rad
-    return roll_ok & (np.asarray(speed_mps) < params.disarm_speed_mps)
+    return slow_and_inverted(
+        np.asarray(roll_rad),
+        np.asarray(speed_mps),
+        params.success_roll_tolerance_rad,
+        params.disarm_speed_mps,
+    )
 
 
-def next_setpoint(setpoint_rad: np.ndarray, roll_step_rad: np.ndarray) -> np.ndarray:
+@shared
+def next_setpoint(setpoint_rad, roll_step_rad):
     """The roll set-point after a step: old + change, kept within [-pi/2, 3 pi/2]."""
-    return np.clip(setpoint_rad + roll_step_rad, _SETPOINT_MIN_RAD, _SETPOINT_MAX_RAD)
+    return np.minimum(
+        np.maximum(setpoint_rad + roll_step_rad, _SETPOINT_MIN_RAD), _SETPOINT_MAX_RAD
+    )
 
 
-def _attitude_into(sp, roll, c, s, droll, d2, cd, sd, t1, t2, gain, max_droll) -> None:
-    """One sub-step of the attitude loop in place: ``roll`` += ``droll`` and (c, s) turned by
-    it (``droll``, ``d2``, ``cd``, ``sd``, ``t1``, ``t2`` are written)."""
-    # Attitude loop: droll = clip((sp - roll) gain, +-max), a rate-limited first-order lag.
-    np.subtract(sp, roll, out=droll)
-    droll *= gain
-    np.maximum(droll, -max_droll, out=droll)
-    np.minimum(droll, max_droll, out=droll)
-    roll += droll
-    # Rotate (c, s) by droll: cd = 1 - d2 (1/2 - d2/24), sd = droll (1 - d2 (1/6 - d2/120)),
-    # exact to 1e-14 for droll < 0.1.
-    np.multiply(droll, droll, out=d2)
-    np.multiply(d2, -1.0 / 24.0, out=cd)
-    cd += 0.5
-    cd *= d2
-    np.subtract(1.0, cd, out=cd)
-    np.multiply(d2, -1.0 / 120.0, out=sd)
-    sd += 1.0 / 6.0
-    sd *= d2
-    np.subtract(1.0, sd, out=sd)
-    sd *= droll
-    np.multiply(s, sd, out=t1)
-    np.multiply(c, sd, out=t2)
-    c *= cd
-    c -= t1
-    s *= cd
-    s += t2
-
-
-def _kick_drift_into(p: FlipParams, py, pz, vy, vz, c, s, thrust_acc, kv, ay, az, qy, qz, t1):
-    """Forces, the first half kick and the drift of velocity Verlet in place: writes the
-    acceleration (``ay``, ``az``), the half-step velocity and the unprojected point q."""
-    half, dt = 0.5 * p.dt_s, p.dt_s
-    # Forces: a = thrust/m (-s, c) - g z - k |v| v (drag at the sub-step start).
-    np.multiply(vy, vy, out=kv)
-    kv += np.multiply(vz, vz, out=t1)
-    np.sqrt(kv, out=kv)
-    kv *= p.drag_per_mass_1_m
-    np.multiply(s, -thrust_acc, out=ay)
-    ay -= np.multiply(kv, vy, out=t1)
-    np.multiply(c, thrust_acc, out=az)
-    az -= p.gravity_mps2
-    az -= np.multiply(kv, vz, out=t1)
-    # Velocity Verlet: v += a dt/2; q = p + v dt.
-    vy += np.multiply(ay, half, out=t1)
-    vz += np.multiply(az, half, out=t1)
-    np.multiply(vy, dt, out=qy)
-    qy += py
-    np.multiply(vz, dt, out=qz)
-    qz += pz
-
-
-def _project_into(
-    p: FlipParams, g, budget, gy, gz, ny, nz, mu, raw, qy, qz, py, pz, vy, vz, ay, az, t1
-):
-    """RATTLE's position projection of the unilateral rope along the old gradient n, the
-    velocity it implies and the second half kick, in place; returns where the rope is taut
-    (``mu`` holds the projection's velocity change)."""
-    half, dt = 0.5 * p.dt_s, p.dt_s
-    # Unilateral rope, position: q -= mu n_old, mu = max(g - budget, 0) / (grad . n_old).
-    g -= budget
-    taut = g > 0.0
-    np.multiply(gy, ny, out=mu)
-    mu += np.multiply(gz, nz, out=raw)
-    np.maximum(g, 0.0, out=g)
-    np.divide(g, mu, out=mu)
-    np.subtract(qy, np.multiply(mu, ny, out=raw), out=py)
-    np.subtract(qz, np.multiply(mu, nz, out=raw), out=pz)
-    # ... and the half-step velocity it implies, then the second half kick.
-    mu *= 1.0 / dt
-    vy -= np.multiply(mu, ny, out=raw)
-    vz -= np.multiply(mu, nz, out=raw)
-    vy += np.multiply(ay, half, out=t1)
-    vz += np.multiply(az, half, out=t1)
-    return taut
-
-
-def _stop_outward_into(off, dt, droll, c, s, vy, vz, ny, nz, vn, t1, t2, taut) -> None:
-    """The taut rope's velocity constraint in place: ``vn``, the attachment point's outward
-    speed along n (pull only), is taken off the velocity."""
-    # Velocity: a taut rope stops the attachment point moving outwards (pull only);
-    # A moves with v + (off droll/dt) (c, s).
-    np.multiply(droll, off / dt, out=t1)
-    np.multiply(t1, c, out=t2)
-    t2 += vy
-    np.multiply(t2, ny, out=vn)
-    np.multiply(t1, s, out=t2)
-    t2 += vz
-    t2 *= nz
-    vn += t2
-    np.maximum(vn, 0.0, out=vn)
-    vn *= taut
-    vy -= np.multiply(vn, ny, out=t1)
-    vz -= np.multiply(vn, nz, out=t1)
+@shared
+def roll_change(setpoint_rad, roll_rad, gain, max_droll):
+    """One sub-step of the attitude loop: the roll's change clip((sp - roll) gain, +-max), a
+    rate-limited first-order lag (gain = 1 - exp(-dt/tau))."""
+    return np.minimum(np.maximum((setpoint_rad - roll_rad) * gain, -max_droll), max_droll)
 
 
 def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> FlipState:
-    """Advance N flips by one control step.
+    """Advance N flips by one control step (the compiled sub-step loop of ``flip.kernel``,
+    compiled on the first call).
 
     Args:
-        params: the flip's numbers.
+        params: the flip's numbers (mass, drag and roll lag may be per env (N,)).
         state: the current state.
         roll_step_rad: change of the roll set-point (N,) [rad]; ignored once disarmed
             (the drone then hangs: its roll turns to align body z with the rope).
@@ -520,65 +430,9 @@ def step(params: FlipParams, state: FlipState, roll_step_rad: np.ndarray) -> Fli
     Returns:
         The new state; its ``tension_n`` is the mean over this control step.
     """
-    p = params
-    dt = p.dt_s
-    r, off = p.branch_radius_m, p.attach_offset_m
-    roll = state.roll_rad.copy()
-    c, s = body_axes(roll)
-    py, pz = state.pos_m[:, 0].copy(), state.pos_m[:, 1].copy()
-    vy, vz = state.vel_mps[:, 0].copy(), state.vel_mps[:, 1].copy()
-    budget = state.rope_budget_m
-    thrust_acc = state.thrust_n / p.mass_kg
-    max_droll = p.max_roll_rate_rad_s * dt
-    # The sub-steps work in place on preallocated buffers (a third faster at 4096 envs
-    # than fresh temporaries); each block names the formula it evaluates.
-    n = state.n
-    buf = np.empty((21, n))
-    droll, d2, cd, sd, t1, t2, kv, ay, az, qy, qz, lsq, gy, gz, ny, nz, psi, raw, g, mu, vn = buf
-    theta = state.attach_angle_rad.copy()
-    impulse = np.zeros(n)  # constraint velocity change summed over the sub-steps
-    gain, r2 = p.roll_lag_gain, r * r
-    # Gradient at the current point A = p + off (s, -c), for the first projection (RATTLE
-    # uses the old one).
-    _attach_into(py, pz, s, c, off, t1, t2)
-    rope_into(t1, t2, theta, r, r2, lsq, raw, g, psi, ny, nz)
-    # Armed: the policy moves the set-point. Disarmed: the body swings to hang below its
-    # attachment point (body z along the rope, away from the branch), through the same lag.
-    sp = np.where(
-        state.disarmed,
-        math.pi + np.arctan2(ny, -nz),
-        next_setpoint(state.roll_setpoint_rad, roll_step_rad),
-    )
-    for _ in range(p.substeps):
-        _attitude_into(sp, roll, c, s, droll, d2, cd, sd, t1, t2, gain, max_droll)
-        _kick_drift_into(p, py, pz, vy, vz, c, s, thrust_acc, kv, ay, az, qy, qz, t1)
-        # Rope at the attachment point A = q + off (s, -c): g = l - r psi and its gradient.
-        _attach_into(qy, qz, s, c, off, t1, t2)
-        rope_into(t1, t2, theta, r, r2, lsq, raw, g, psi, gy, gz)
-        taut = _project_into(
-            p, g, budget, gy, gz, ny, nz, mu, raw, qy, qz, py, pz, vy, vz, ay, az, t1
-        )
-        ny, gy = gy, ny
-        nz, gz = gz, nz
-        _stop_outward_into(off, dt, droll, c, s, vy, vz, ny, nz, vn, t1, t2, taut)
-        impulse += mu
-        impulse += vn
-    # The tangent angle at the final (projected) point, so that the free length budget + r psi
-    # is the state's own (the loop's psi is the unprojected point's).
-    _attach_into(py, pz, s, c, off, t1, t2)
-    _tangent_angle_into(t1, t2, theta, r, r2, lsq, raw, psi)
-    return replace(
-        state,
-        pos_m=np.column_stack([py, pz]),
-        vel_mps=np.column_stack([vy, vz]),
-        roll_rad=roll,
-        roll_rate_rad_s=droll / dt,
-        roll_setpoint_rad=sp,
-        attach_angle_rad=theta,
-        free_length_m=budget + r * psi,
-        tension_n=p.mass_kg * impulse / p.control_dt_s,
-        time_s=state.time_s + p.control_dt_s,
-    )
+    from tetherperch.flip.kernel import step_states
+
+    return step_states(params, state, roll_step_rad)
 
 
 def roll_response(
@@ -586,14 +440,15 @@ def roll_response(
 ) -> np.ndarray:
     """Roll after each control step for a sequence of set-points (K,), the loop of ``step``.
 
-    The attitude loop alone (lag and rate limit, no translation), with the same arithmetic
-    as :func:`step`, so that a run of ``step`` with these set-points has exactly these rolls.
+    The attitude loop alone (lag and rate limit, no translation): :func:`roll_change`, as
+    :func:`step` runs it, so that a run of ``step`` with these set-points has exactly these
+    rolls.
     """
     gain, max_droll = params.roll_lag_gain, params.max_roll_rate_rad_s * params.dt_s
     roll = np.array([roll0_rad], dtype=float)
     out = np.empty(len(setpoints_rad))
     for k, sp in enumerate(np.asarray(setpoints_rad, dtype=float)):
         for _ in range(params.substeps):
-            roll = roll + np.clip((sp - roll) * gain, -max_droll, max_droll)
+            roll = roll + roll_change(sp, roll, gain, max_droll)
         out[k] = roll[0]
     return out

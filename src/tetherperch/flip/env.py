@@ -1,11 +1,14 @@
-"""The flip MDP as environments: a batched numpy core, a gymnasium Env and a VectorEnv.
+"""The flip MDP as environments: a batched core, a gymnasium Env and a VectorEnv.
 
-- :class:`FlipCore` steps N flips in one numpy call; it never resets on its own.
+- :class:`FlipCore` steps N flips in one call of the compiled step (``flip.kernel``,
+  numba; compiled on the first reset or step, spread over numba's threads from
+  ``kernel.PARALLEL_MIN_ENVS`` envs); it never resets on its own.
 - :class:`FlipEnv` is the single env of ``gymnasium.make("tetherperch/Flip-v0")``.
 - :class:`FlipVectorEnv` is the natively batched ``gymnasium.vector.VectorEnv`` of
   ``gymnasium.make_vec("tetherperch/Flip-v0", num_envs=N,
   vectorization_mode="vector_entry_point")``, with gymnasium's default next-step autoreset:
-  the step after an episode ends resets that env (its action is ignored, reward 0).
+  the step after an episode ends resets that env (its action is ignored, reward 0, and its
+  info's r2 0 and failure '', the new episode's).
 - ``tetherperch.flip.sb3.FlipSB3VecEnv`` is the stable-baselines3 VecEnv over the same core.
 
 Episodes (§III-B, docs/assumptions.md): t_max = 10 s of fixed length. A failure ends
@@ -37,27 +40,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from tetherperch.config import Scenario, load_scenario
 from tetherperch.errors import UserError
-from tetherperch.flip import ENV_ID, register_envs, rewards, rules
+from tetherperch.flip import ENV_ID, kernel, register_envs, rewards, rules
 from tetherperch.flip.baseline import baseline_rolls
-from tetherperch.flip.checks import FAILURE_CAUSES, check_failures
-from tetherperch.flip.dynamics import (
-    FlipParams,
-    FlipState,
-    initial_state,
-    rest_position,
-    step,
-)
+from tetherperch.flip.checks import FAILURE_CAUSES
+from tetherperch.flip.dynamics import FlipParams, FlipState, initial_state, rest_position
 from tetherperch.flip.randomize import N_UNIFORMS, draw_domain, nominal_domain
-from tetherperch.flip.rng import (
-    STREAM_DOMAIN,
-    STREAM_DROPOUT,
-    STREAM_OBS,
-    STREAM_RESET,
-    as_keys,
-    counter_normals,
-    counter_uniforms,
-    episode_hash,
-)
+from tetherperch.flip.rng import STREAM_DOMAIN, as_keys, counter_uniforms, episode_hash
 from tetherperch.kit.energy import electrical_power_w
 
 if TYPE_CHECKING:
@@ -111,6 +99,10 @@ RENDER_MODES = ("human", "rgb_array")
 class FlipCore:
     """N flips stepped together (batch first). No autoreset: the wrappers decide.
 
+    The state of every env lives in packed arrays that the compiled step (``flip.kernel``,
+    numba, compiled on the first step or reset) updates in place; the attributes below are
+    copies taken when read.
+
     Args:
         scenario: the Scenario.
         n_envs: number of envs.
@@ -118,7 +110,8 @@ class FlipCore:
             ``scenario.learn`` (``flip.randomize``); False: the nominal scenario.
 
     Attributes:
-        params: the flip's numbers. state: the dynamic state. weights: (N, 2) reward weights.
+        params: the flip's numbers. state: the dynamic state (a FlipState; assigning one
+        sets every env's). weights: (N, 2) reward weights (assign into it).
         domain: the per-episode draws (``flip.randomize.DomainDraws``) of each env.
     """
 
@@ -131,28 +124,155 @@ class FlipCore:
         self.randomize = bool(randomize)
         self.domain = nominal_domain(scenario, n_envs)
         self._step_params = p
-        self._drop_left = np.zeros(n_envs, dtype=np.int64)
-        self.dropped_frames = np.zeros(n_envs, dtype=np.int64)
-        self.dropped = np.zeros(n_envs, dtype=bool)  # whether the last frame was a dropout
-        self._held_pos = np.zeros((n_envs, 2))
         f = scenario.flip
         self.weights = np.tile([f.reward_weight_r1, f.reward_weight_r2], (n_envs, 1))
         self.baseline_roll = baseline_rolls(p, f.baseline_roll_rate_rad_s)
-        self._t_max, self._t_i = f.t_max_s, f.t_i_s
-        self._rope_length, self._drone_size = scenario.tether.length_m, scenario.drone.diagonal_m
-        self.keys = np.zeros(n_envs, dtype=np.uint64)
-        self.episode = np.zeros(n_envs, dtype=np.uint64)
-        self._hash = episode_hash(self.keys, self.episode)
-        self.steps = np.zeros(n_envs, dtype=np.int64)
-        z = np.zeros(n_envs)
-        self.r2_last, self.d_target, self.d_branch = z.copy(), z.copy(), z.copy()
-        self.r2_near = np.zeros(n_envs, dtype=bool)  # R2's near case latched (rewards.py)
-        self.energy_j, self.peak_tension_n = z.copy(), z.copy()
-        self.disarm_time_s = np.full(n_envs, np.nan)
-        self.failure = np.zeros(n_envs, dtype=np.int8)
-        self.target = np.zeros((n_envs, 2))
-        self.state: FlipState = initial_state(p, np.zeros((n_envs, 4)))
+        self._t_max = f.t_max_s
         self.obs_low, self.obs_high = rules.observation_bounds(scenario)
+        self._power_nominal = float(self._power(np.array([p.thrust_n]))[0])
+        self._P = kernel.core_params(
+            p,
+            t_max_s=f.t_max_s,
+            t_i_s=f.t_i_s,
+            rope_length_m=scenario.tether.length_m,
+            drone_size_m=scenario.drone.diagonal_m,
+            power_off_w=float(self._power(np.zeros(1))[0]),
+        )
+        self._X = np.zeros((n_envs, kernel.NX))
+        self._F = np.zeros((n_envs, kernel.NF), dtype=bool)
+        self._K = np.zeros((n_envs, kernel.NK), dtype=np.int64)
+        self._U = np.zeros((n_envs, kernel.NU), dtype=np.uint64)
+        self._U[:, kernel.U_HASH] = episode_hash(self._U[:, 0], self._U[:, 1])
+        self._X[:, kernel.C_DISARM_T] = np.nan
+        self._set_physics()
+        self._snapshot: FlipState | None = None
+        self._write_state(initial_state(p, np.zeros((n_envs, 4))))
+        self._buffers: tuple[np.ndarray, ...] | None = None  # FlipEnv's step, reused
+
+    # -- the packed state, read as arrays
+
+    @property
+    def state(self) -> FlipState:
+        """The dynamic state of every env (copies; assign a FlipState to set it)."""
+        if self._snapshot is None:
+            X, k = self._X, kernel
+            self._snapshot = FlipState(
+                pos_m=X[:, k.S_PY : k.S_PZ + 1].copy(),
+                vel_mps=X[:, k.S_VY : k.S_VZ + 1].copy(),
+                roll_rad=X[:, k.S_ROLL].copy(),
+                roll_rate_rad_s=X[:, k.S_RATE].copy(),
+                roll_setpoint_rad=X[:, k.S_SP].copy(),
+                thrust_n=X[:, k.S_THRUST].copy(),
+                rope_budget_m=X[:, k.S_BUDGET].copy(),
+                attach_angle_rad=X[:, k.S_THETA].copy(),
+                free_length_m=X[:, k.S_FREE].copy(),
+                tension_n=X[:, k.S_TENSION].copy(),
+                time_s=X[:, k.S_TIME].copy(),
+                disarmed=self._F[:, k.F_DISARMED].copy(),
+            )
+        return self._snapshot
+
+    @state.setter
+    def state(self, state: FlipState) -> None:
+        self._write_state(state)
+
+    def _write_state(self, s: FlipState) -> None:
+        X, k = self._X, kernel
+        X[:, k.S_PY : k.S_PZ + 1] = s.pos_m
+        X[:, k.S_VY : k.S_VZ + 1] = s.vel_mps
+        for col, arr in (
+            (k.S_ROLL, s.roll_rad),
+            (k.S_RATE, s.roll_rate_rad_s),
+            (k.S_SP, s.roll_setpoint_rad),
+            (k.S_THRUST, s.thrust_n),
+            (k.S_BUDGET, s.rope_budget_m),
+            (k.S_THETA, s.attach_angle_rad),
+            (k.S_FREE, s.free_length_m),
+            (k.S_TENSION, s.tension_n),
+            (k.S_TIME, s.time_s),
+        ):
+            X[:, col] = arr
+        self._F[:, k.F_DISARMED] = s.disarmed
+        self._F[:, k.F_ROPE] = False  # the kept rope is the old state's
+        X[:, k.C_POWER] = self._power(s.thrust_n)
+        self._snapshot = None
+
+    def _power(self, thrust_n: np.ndarray) -> np.ndarray:
+        """Electrical power at ``thrust_n`` (kit.energy): a step's energy is this x dt."""
+        return electrical_power_w(thrust_n, self.scenario)
+
+    def _column(self, col: int) -> np.ndarray:
+        return self._X[:, col].copy()
+
+    @property
+    def target(self) -> np.ndarray:
+        """(N, 2) each episode's final point (the hanging rest position)."""
+        return self._X[:, kernel.C_TARGET_Y : kernel.C_TARGET_Z + 1].copy()
+
+    @property
+    def energy_j(self) -> np.ndarray:
+        """(N,) electrical energy of each episode so far [J]."""
+        return self._column(kernel.C_ENERGY)
+
+    @property
+    def peak_tension_n(self) -> np.ndarray:
+        """(N,) the largest step tension of each episode so far [N]."""
+        return self._column(kernel.C_PEAK)
+
+    @property
+    def disarm_time_s(self) -> np.ndarray:
+        """(N,) when each episode disarmed (nan: not yet) [s]."""
+        return self._column(kernel.C_DISARM_T)
+
+    @property
+    def r2_last(self) -> np.ndarray:
+        """(N,) R2 of the last step (R_L of the next, rewards.py)."""
+        return self._column(kernel.C_R2)
+
+    @property
+    def d_target(self) -> np.ndarray:
+        """(N,) distance to the final point after the last step [m]."""
+        return self._column(kernel.C_DTARGET)
+
+    @property
+    def d_branch(self) -> np.ndarray:
+        """(N,) distance to the branch axis after the last step [m]."""
+        return self._column(kernel.C_DBRANCH)
+
+    @property
+    def r2_near(self) -> np.ndarray:
+        """(N,) bool, R2's near case latched (rewards.py)."""
+        return self._F[:, kernel.F_NEAR].copy()
+
+    @property
+    def dropped(self) -> np.ndarray:
+        """(N,) bool, whether the last frame was a dropout."""
+        return self._F[:, kernel.F_DROPPED].copy()
+
+    @property
+    def failure(self) -> np.ndarray:
+        """(N,) int8 the last step's failure code (FAILURE_CAUSES)."""
+        return self._K[:, kernel.K_FAILURE].astype(np.int8)
+
+    @property
+    def steps(self) -> np.ndarray:
+        """(N,) int64 control steps of each episode so far."""
+        return self._K[:, kernel.K_STEPS].copy()
+
+    @property
+    def dropped_frames(self) -> np.ndarray:
+        """(N,) int64 frames dropped in each episode so far."""
+        return self._K[:, kernel.K_DROPPED].copy()
+
+    @property
+    def keys(self) -> np.ndarray:
+        """(N,) uint64 each env's seed key."""
+        return self._U[:, kernel.U_KEY].copy()
+
+    @property
+    def episode(self) -> np.ndarray:
+        """(N,) uint64 each env's episode number under its key."""
+        return self._U[:, kernel.U_EPISODE].copy()
 
     # -- episodes
 
@@ -168,40 +288,43 @@ class FlipCore:
             The observations of the reset envs (len(mask true), 5).
         """
         mask = np.ones(self.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
-        idx = np.flatnonzero(mask)
-        if seeds is not None:
-            self.keys[idx] = as_keys(seeds)
-            self.episode[idx] = 0
-        else:
-            self.episode[idx] += np.uint64(1)
-        self._hash[idx] = episode_hash(self.keys[idx], self.episode[idx])
-        zero = np.zeros(idx.size, dtype=np.uint64)
-        normals = counter_normals(self._hash[idx], zero, STREAM_RESET, 2)
+        idx = np.arange(self.n)[np.flatnonzero(mask)]  # IndexError past n: no bounds checks
+        n = idx.size
+        keys = np.zeros(n, dtype=np.uint64) if seeds is None else as_keys(seeds)
+        if keys.shape != idx.shape:
+            raise ValueError(f"reset: {keys.size} seeds for {n} envs")
+        new = kernel.NEW_EPISODE if seeds is None else kernel.NEW_KEY
+        p = self.params
         if self.randomize:
-            self._redraw(idx, counter_uniforms(self._hash[idx], zero, STREAM_DOMAIN, N_UNIFORMS))
-            d, p = self.domain, self.params
-            fresh = initial_state(
-                p,
-                normals,
-                start_distance_m=p.start_distance_m * d.free_length_scale[idx],
-                thrust_n=p.thrust_n * d.thrust_scale[idx],
-            )
+            self._episodes(idx, new, keys)  # the episode's hash, for its draws
+            zero = np.zeros(n, dtype=np.uint64)
+            u = counter_uniforms(self._U[idx, kernel.U_HASH], zero, STREAM_DOMAIN, N_UNIFORMS)
+            self._redraw(idx, u)
+            d = self.domain
+            free = p.start_distance_m * d.free_length_scale[idx]
+            thrust = p.thrust_n * d.thrust_scale[idx]
+            power = self._power(thrust)
+            new = 0
         else:
-            fresh = initial_state(self.params, normals)
-        self._drop_left[idx] = 0
-        self.dropped_frames[idx] = 0
-        self.dropped[idx] = False
-        self.state = _merge(self.state, idx, fresh)
-        self.steps[idx] = 0
-        self.target[idx] = rest_position(self.params, fresh.rope_budget_m)
-        self.d_target[idx] = rules.distance_m(fresh.pos_m, self.target[idx])
-        self.d_branch[idx] = rules.distance_m(fresh.pos_m, 0.0)
-        for arr in (self.r2_last, self.energy_j, self.peak_tension_n):
-            arr[idx] = 0.0
-        self.r2_near[idx] = False
-        self.disarm_time_s[idx] = np.nan
-        self.failure[idx] = 0
-        return self.observe(idx)
+            free = np.full(n, p.start_distance_m)
+            thrust = np.full(n, p.thrust_n)
+            power = np.full(n, self._power_nominal)
+        return self._episodes(idx, new | kernel.RESET, keys, free, thrust, power)
+
+    def _episodes(self, idx: np.ndarray, what: int, keys=None, free=None, thrust=None, power=None):
+        """``kernel._episodes`` on the envs ``idx``; returns their observations."""
+        n = idx.size
+        keys = np.zeros(n, dtype=np.uint64) if keys is None else keys
+        free = np.zeros(n) if free is None else free
+        thrust = np.zeros(n) if thrust is None else thrust
+        power = np.zeros(n) if power is None else power
+        obs = np.empty((n, OBS_DIM), dtype=np.float32)
+        kernel.compiled().episodes(
+            self._P, self._X, self._F, self._K, self._U, idx, what, keys, free, thrust, power,
+            self.obs_low, self.obs_high, obs, self.randomize,
+        )  # fmt: skip
+        self._snapshot = None
+        return obs
 
     def place(self, state: FlipState) -> np.ndarray:
         """Start every env from ``state`` (N envs) instead of the drawn start, after
@@ -209,10 +332,12 @@ class FlipCore:
         follows from its rope. Returns the observations (N, 5)."""
         if state.n != self.n:
             raise ValueError(f"place: {state.n} states for {self.n} envs")
-        self.state = state
-        self.target = rest_position(self.params, state.rope_budget_m)
-        self.d_target = rules.distance_m(state.pos_m, self.target)
-        self.d_branch = rules.distance_m(state.pos_m, 0.0)
+        self._write_state(state)
+        X, k = self._X, kernel
+        target = rest_position(self.params, state.rope_budget_m)
+        X[:, k.C_TARGET_Y : k.C_TARGET_Z + 1] = target
+        X[:, k.C_DTARGET] = rules.distance_m(state.pos_m, target)
+        X[:, k.C_DBRANCH] = rules.distance_m(state.pos_m, 0.0)
         return self.observe()
 
     def _redraw(self, idx: np.ndarray, u: np.ndarray) -> None:
@@ -230,37 +355,26 @@ class FlipCore:
             drag_per_mass_1_m=p.drag_per_mass_1_m * p.mass_kg / d.mass_kg,
             roll_lag_gain=d.roll_lag_gain(p.dt_s),
         )
+        self._set_physics()
 
-    def _dropouts(self) -> None:
-        """Decide which envs lose this frame's position (bursts, within each budget)."""
-        d = self.domain
-        u = counter_uniforms(self._hash, self.steps.astype(np.uint64), STREAM_DROPOUT, 2)
-        burst = max(d.dropout_max_burst_steps, 1)
-        share = d.dropout_budget_steps / self.params.n_steps
-        # Burst starts per clean frame so that the expected dropped share is the budget's.
-        p_start = share / (0.5 * (1 + burst) * np.maximum(1.0 - share, 1e-9))
-        room = d.dropout_budget_steps - self.dropped_frames
-        going = self._drop_left > 0
-        # A burst starts only after a clean frame, so gaps never merge beyond the max burst.
-        start = ~self.dropped & (room > 0) & (u[:, 0] < p_start) & (d.dropout_max_burst_steps > 0)
-        length = np.minimum(1 + np.floor(u[:, 1] * burst).astype(np.int64), room)
-        self._drop_left = np.where(going, self._drop_left - 1, np.where(start, length - 1, 0))
-        self.dropped = going | start
-        self.dropped_frames += self.dropped
+    def _set_physics(self) -> None:
+        """The episode's physics (step params and draws) into the packed rows."""
+        X, k, sp, d = self._X, kernel, self._step_params, self.domain
+        X[:, k.D_MASS] = sp.mass_kg
+        X[:, k.D_DRAG] = sp.drag_per_mass_1_m
+        X[:, k.D_GAIN] = sp.roll_lag_gain
+        X[:, k.D_NOISE] = d.position_noise_std_m
+        self._K[:, k.K_DROP_BUDGET] = d.dropout_budget_steps
+        self._P[k.P_MAX_BURST] = d.dropout_max_burst_steps
 
     def observe(self, idx: np.ndarray | None = None) -> np.ndarray:
         """Observations (N, 5) float32 with sensor noise (or of the envs ``idx`` only).
 
         Under randomisation a dropped frame repeats the last observed position (Fig. 8).
         """
-        s = self.state
-        sel = slice(None) if idx is None else idx
-        noise = counter_normals(self._hash[sel], self.steps[sel].astype(np.uint64), STREAM_OBS, 1)
-        pos = s.pos_m[sel] + self.domain.position_noise_std_m[sel, None] * noise
-        if self.randomize:
-            pos = np.where(self.dropped[sel, None], self._held_pos[sel], pos)
-            self._held_pos[sel] = pos
-        return rules.observation(pos, s.roll_rad[sel], s.vel_mps[sel], self.obs_low, self.obs_high)
+        every = np.arange(self.n)
+        # numpy's indexing (masks, negative indices, IndexError): the kernel checks no bounds
+        return self._episodes(every if idx is None else every[idx].ravel(), kernel.OBSERVE)
 
     def critic_state(self) -> np.ndarray:
         """The state the critic sees besides the observation (N, len(CRITIC_NAMES)) float32.
@@ -269,17 +383,17 @@ class FlipCore:
         time, R2's level and latch, whether disarmed, the distance to the final point and the
         episode's physical draws (``CRITIC_NAMES``).
         """
-        s, d, sc = self.state, self.domain, self.scenario
+        X, F, k, d, sc = self._X, self._F, kernel, self.domain, self.scenario
         out = np.column_stack(
             [
-                s.pos_m,
-                s.roll_rate_rad_s / self.params.max_roll_rate_rad_s,
-                s.roll_setpoint_rad,
-                s.time_s / self._t_max,
-                self.r2_last / rewards.R1_MAX,
-                self.r2_near,
-                s.disarmed,
-                self.d_target,
+                X[:, k.S_PY : k.S_PZ + 1],
+                X[:, k.S_RATE] / self.params.max_roll_rate_rad_s,
+                X[:, k.S_SP],
+                X[:, k.S_TIME] / self._t_max,
+                X[:, k.C_R2] / rewards.R1_MAX,
+                F[:, k.F_NEAR],
+                F[:, k.F_DISARMED],
+                X[:, k.C_DTARGET],
                 d.free_length_scale,
                 d.thrust_scale,
                 d.mass_kg / sc.drone.mass_kg,
@@ -294,6 +408,27 @@ class FlipCore:
 
     # -- stepping
 
+    def _run_step(self, a: np.ndarray, out: tuple[np.ndarray, ...]) -> None:
+        """The compiled step of every env with actions ``a`` (N,) into the arrays ``out``."""
+        if self.weights.shape != (self.n, 2):  # the kernel checks no bounds
+            raise ValueError(f"weights: shape {self.weights.shape}, expected ({self.n}, 2)")
+        k = kernel.compiled()
+        run = k.step_parallel if self.n >= kernel.PARALLEL_MIN_ENVS else k.step
+        run(
+            self._P, self._X, self._F, self._K, self._U, self.weights, a, self.baseline_roll,
+            self.obs_low, self.obs_high, self.randomize, *out,
+        )  # fmt: skip
+        self._snapshot = None
+
+    def _new_outputs(self) -> tuple[np.ndarray, ...]:
+        """(obs, reward, r1, r2, failure, disarmed, tension_n, energy_j, step_energy_j,
+        time_s, terminated, truncated) to be written by the step."""
+        n, f = self.n, np.empty
+        return (
+            f((n, OBS_DIM), dtype=np.float32), f(n), f(n), f(n), f(n, dtype=np.int8),
+            f(n, dtype=bool), f(n), f(n), f(n), f(n), f(n, dtype=bool), f(n, dtype=bool),
+        )  # fmt: skip
+
     def step(
         self, action: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
@@ -307,79 +442,35 @@ class FlipCore:
             r1, r2, failure (cause code, see FAILURE_CAUSES), disarmed, tension_n, energy_j,
             step_energy_j (this step's electrical energy), time_s.
         """
-        p = self.params
-        a = np.asarray(action, dtype=float).reshape(self.n)
+        a = np.ascontiguousarray(np.asarray(action, dtype=float).reshape(self.n))
         if not np.all(np.isfinite(a)):
             raise ValueError("action: expected finite numbers in [-1, 1]")
-        prev = self.state
-        s = step(self._step_params, prev, rules.roll_step_rad(p, a))
-        self.steps += 1
-        if self.randomize:
-            self._dropouts()
-        step_energy_j = electrical_power_w(prev.thrust_n, self.scenario) * p.control_dt_s
-        self.energy_j += step_energy_j
-        # Checks: geometry only while armed (motors off, a touch harms nothing); the capstan
-        # always (a perch that slips is lost).
-        code = check_failures(p, s)
-        code = np.where(s.disarmed & (code != 1), 0, code).astype(np.int8)
-        self.peak_tension_n = np.maximum(self.peak_tension_n, s.tension_n)
-        d_target = rules.distance_m(s.pos_m, self.target)
-        d_branch = rules.distance_m(s.pos_m, 0.0)
-        speed = rules.distance_m(s.vel_mps, 0.0)
-        arrive = ~s.disarmed & (code == 0) & rules.arrived(p, d_target, s.roll_rad, speed)
-        if arrive.any():
-            s = _disarm(s, arrive)
-            self.disarm_time_s[arrive] = s.time_s[arrive]
-        self.state = s
-        k = np.minimum(self.steps, p.n_steps) - 1
-        r1 = rewards.r1(s.roll_rad, self.baseline_roll[k], s.time_s, self._t_max, self._t_i)
-        r2 = rewards.r2(
-            self.r2_last,
-            self.d_target,
-            d_target,
-            self.d_branch,
-            d_branch,
-            self._rope_length,
-            self._drone_size,
-            self.r2_near,
-        )
-        self.r2_near = rewards.near_case(d_target, self._drone_size, self.r2_near)
-        self.r2_last, self.d_target, self.d_branch = r2, d_target, d_branch
-        self.failure = code
-        terminated = code != 0
-        truncated = (self.steps >= p.n_steps) & ~terminated
+        out = self._new_outputs()
+        self._run_step(a, out)
+        obs, reward, r1, r2, code, disarmed, tension, energy, step_energy, time, term, trunc = out
         info = {
             "r1": r1,
             "r2": r2,
             "failure": code,
-            "disarmed": s.disarmed.copy(),
-            "tension_n": s.tension_n,
-            "energy_j": self.energy_j.copy(),
-            "step_energy_j": step_energy_j,
-            "time_s": s.time_s,
+            "disarmed": disarmed,
+            "tension_n": tension,
+            "energy_j": energy,
+            "step_energy_j": step_energy,
+            "time_s": time,
         }
-        return (
-            self.observe(),
-            rewards.total_reward(r1, r2, self.weights),
-            terminated,
-            truncated,
-            info,
-        )
+        return obs, reward, term, trunc, info
 
-
-def _merge(state: FlipState, idx: np.ndarray, fresh: FlipState) -> FlipState:
-    """``state`` with the envs ``idx`` replaced by ``fresh`` (len(idx) envs)."""
-    out = {}
-    for name in state.__dataclass_fields__:
-        arr = getattr(state, name).copy()
-        arr[idx] = getattr(fresh, name)
-        out[name] = arr
-    return FlipState(**out)
-
-
-def _disarm(s: FlipState, mask: np.ndarray) -> FlipState:
-    """Cut the thrust of the envs in ``mask``; from now on they hang (see dynamics.step)."""
-    return replace(s, thrust_n=np.where(mask, 0.0, s.thrust_n), disarmed=s.disarmed | mask)
+    def step_one(self, action: float) -> tuple[np.ndarray, ...]:
+        """:meth:`step` of a one-env core into buffers reused by every call (``FlipEnv``'s
+        path): the arrays of :meth:`_new_outputs`, valid until the next call."""
+        if self._buffers is None:
+            self._buffers = (np.zeros(1), *self._new_outputs())
+        a, *out = self._buffers
+        if not math.isfinite(action):
+            raise ValueError("action: expected finite numbers in [-1, 1]")
+        a[0] = action
+        self._run_step(a, tuple(out))
+        return tuple(out)
 
 
 def failure_names(codes: np.ndarray) -> np.ndarray:
@@ -482,39 +573,41 @@ class FlipEnv(gym.Env):
         if seed is None and not self._seeded:
             seed = random_key(self.np_random)
         self._seeded = True
-        obs = self._core.reset(seeds=None if seed is None else [seed])
-        self._trail = [self._core.state.pos_m[0].copy()]
+        c = self._core
+        obs = c.reset(seeds=None if seed is None else [seed])
+        self._trail = [c._X[0, 0:2].copy()]  # the CoM (kernel.S_PY, S_PZ)
         if self.render_mode == "human":
             self.render()
-        return obs[0], self._info(self._core.state.disarmed, np.zeros(1, dtype=np.int8))
-
-    def _info(self, disarmed, code, extra: dict | None = None) -> dict[str, Any]:
-        c = self._core
+        x = c._X[0]
         info = {
-            "failure": FAILURE_CAUSES[int(code[0])],
-            "disarmed": bool(disarmed[0]),
-            "tension_n": float(c.state.tension_n[0]),
-            "energy_j": float(c.energy_j[0]),
-            "time_s": float(c.state.time_s[0]),
+            "failure": "",
+            "disarmed": bool(c._F[0, kernel.F_DISARMED]),
+            "tension_n": float(x[kernel.S_TENSION]),
+            "energy_j": float(x[kernel.C_ENERGY]),
+            "time_s": float(x[kernel.S_TIME]),
         }
-        if extra is not None:
-            info.update(r1=float(extra["r1"][0]), r2=float(extra["r2"][0]))
-        return info
+        return obs[0], info
 
     def step(self, action):
         """One control step; info has r1, r2, failure ('' or the cause), tension, energy."""
-        obs, reward, term, trunc, info = self._core.step(np.asarray(action).reshape(1))
+        a = np.asarray(action, dtype=float).reshape(1)
+        obs, reward, r1, r2, code, disarmed, tension, energy, _, time, term, trunc = (
+            self._core.step_one(float(a[0]))
+        )
         if self.render_mode is not None:
-            self._trail.append(self._core.state.pos_m[0].copy())
+            self._trail.append(self._core._X[0, 0:2].copy())
         if self.render_mode == "human":
             self.render()
-        return (
-            obs[0],
-            float(reward[0]),
-            bool(term[0]),
-            bool(trunc[0]),
-            self._info(info["disarmed"], info["failure"], info),
-        )
+        info = {
+            "failure": FAILURE_CAUSES[int(code[0])],
+            "disarmed": bool(disarmed[0]),
+            "tension_n": float(tension[0]),
+            "energy_j": float(energy[0]),
+            "time_s": float(time[0]),
+            "r1": float(r1[0]),
+            "r2": float(r2[0]),
+        }
+        return obs[0].copy(), float(reward[0]), bool(term[0]), bool(trunc[0]), info
 
     def render(self) -> np.ndarray | None:
         """The current frame (H, W, 3) uint8 in ``"rgb_array"`` mode; ``"human"`` draws the
@@ -558,7 +651,7 @@ class FlipEnv(gym.Env):
 
 
 class FlipVectorEnv(VectorEnv):
-    """N flips as a natively batched gymnasium VectorEnv (one numpy step for all envs).
+    """N flips as a natively batched gymnasium VectorEnv (one compiled step for all envs).
 
     Autoreset: next-step (gymnasium's default, ``metadata["autoreset_mode"]``). Seeding:
     ``reset(seed=s)`` gives env i the seed ``s + i``, as SyncVectorEnv does. Infos: arrays
@@ -637,6 +730,9 @@ class FlipVectorEnv(VectorEnv):
             obs[again] = self.core.reset(again)
             reward = np.where(again, 0.0, reward)
             term, trunc = term & ~again, trunc & ~again
+            # the reset episode's R2 and failure start at 0 (its R_L and code are reset)
+            info["r2"][again] = 0.0
+            info["failure"][again] = 0
         self._autoreset = term | trunc
         infos: dict[str, Any] = {}
         for key, value in info.items():

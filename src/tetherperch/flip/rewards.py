@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from tetherperch.flip.kernel_shared import select, shared
+
 __all__ = [
     "R1_GAIN",
     "R1_MAX",
@@ -43,6 +45,7 @@ __all__ = [
     "r2",
     "time_decay",
     "total_reward",
+    "weighted",
 ]
 
 # The constants printed in the paper's reward definitions (§III-B).
@@ -53,33 +56,32 @@ R2_MIN_PROGRESS_M = 0.005  # (Delta X_target - 0.005) / l_r * 50
 R2_FAR_GAIN = 50.0
 R2_NEAR_GAIN = 100.0  # Delta X_branch / d_drone * 100
 
+# Each function below is @shared (flip.kernel_shared): the compiled step (flip.kernel) calls
+# it on one env's scalars, the numpy callers on arrays, with the same bits.
 
-def imitation_term(roll_rad: np.ndarray, baseline_roll_rad: np.ndarray) -> np.ndarray:
+
+@shared
+def imitation_term(roll_rad, baseline_roll_rad):
     """I(s, a) = 3e5 (0.1 - min(|s_alpha - s'_alpha|, 0.1))^4; at most 30 (§III-B)."""
     gap = np.minimum(np.abs(roll_rad - baseline_roll_rad), R1_ROLL_CAP_RAD)
-    return R1_GAIN * (R1_ROLL_CAP_RAD - gap) ** 4
+    return R1_GAIN * np.power(R1_ROLL_CAP_RAD - gap, 4.0)
 
 
-def time_decay(t_s: np.ndarray, t_max_s: float, t_i_s: float) -> np.ndarray:
+@shared
+def time_decay(t_s, t_max_s: float, t_i_s: float):
     """M(t) = (t_max - t) / (t_max - t_I): 1 at t_I, 0 at t_max (§III-B)."""
     return (t_max_s - t_s) / (t_max_s - t_i_s)
 
 
-def r1(
-    roll_rad: np.ndarray,
-    baseline_roll_rad: np.ndarray,
-    t_s: np.ndarray,
-    t_max_s: float,
-    t_i_s: float,
-) -> np.ndarray:
+@shared
+def r1(roll_rad, baseline_roll_rad, t_s, t_max_s: float, t_i_s: float):
     """R1 = I for t <= t_I, I M(t) after (§III-B)."""
     i = imitation_term(roll_rad, baseline_roll_rad)
-    return np.where(t_s <= t_i_s, i, i * time_decay(t_s, t_max_s, t_i_s))
+    return select(t_s <= t_i_s, i, i * time_decay(t_s, t_max_s, t_i_s))
 
 
-def near_case(
-    d_target_m: np.ndarray, drone_size_m: float, reached: np.ndarray | None = None
-) -> np.ndarray:
+@shared
+def near_case(d_target_m, drone_size_m: float, reached=None):
     """Whether R2 takes its near case: d_target / d_drone <= 1 now, or at an earlier step.
 
     The printed condition (§III-B) with the latch read in this module's docstring.
@@ -90,20 +92,21 @@ def near_case(
         reached: (N,) bool, the near case was taken at an earlier step of the episode
             (None: never, the printed condition alone).
     """
-    near = np.asarray(d_target_m) / drone_size_m <= 1.0
+    near = d_target_m / drone_size_m <= 1.0
     return near if reached is None else near | reached
 
 
+@shared
 def r2(
-    r_last: np.ndarray,
-    d_target_prev_m: np.ndarray,
-    d_target_m: np.ndarray,
-    d_branch_prev_m: np.ndarray,
-    d_branch_m: np.ndarray,
+    r_last,
+    d_target_prev_m,
+    d_target_m,
+    d_branch_prev_m,
+    d_branch_m,
     rope_length_m: float,
     drone_size_m: float,
-    near_reached: np.ndarray | None = None,
-) -> np.ndarray:
+    near_reached=None,
+):
     """R2 as printed (§III-B), read as documented in this module.
 
     R2 = R_L + (Delta X_target - 0.005) / l_r * 50     for d_target / d_drone > 1,
@@ -121,9 +124,15 @@ def r2(
     progress = d_target_prev_m - d_target_m
     far = r_last + (progress - R2_MIN_PROGRESS_M) / rope_length_m * R2_FAR_GAIN
     near = r_last + (d_branch_m - d_branch_prev_m) / drone_size_m * R2_NEAR_GAIN
-    return np.where(near_case(d_target_m, drone_size_m, near_reached), near, far)
+    return select(near_case(d_target_m, drone_size_m, near_reached), near, far)
+
+
+@shared
+def weighted(r1_value, r2_value, w1, w2):
+    """w1 R1 + w2 R2."""
+    return w1 * r1_value + w2 * r2_value
 
 
 def total_reward(r1_value: np.ndarray, r2_value: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """w1 R1 + w2 R2 with per-env weights ``weights`` (N, 2)."""
-    return weights[:, 0] * r1_value + weights[:, 1] * r2_value
+    return weighted(r1_value, r2_value, weights[:, 0], weights[:, 1])

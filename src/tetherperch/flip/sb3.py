@@ -53,7 +53,7 @@ class _SubEnv:
 
 
 class FlipSB3VecEnv(VecEnv):
-    """N flips as one stable-baselines3 VecEnv, stepped in one numpy call.
+    """N flips as one stable-baselines3 VecEnv, stepped in one compiled call.
 
     Args:
         num_envs: number of envs.
@@ -119,19 +119,33 @@ class FlipSB3VecEnv(VecEnv):
         obs, reward, term, trunc, info = self.core.step(self._actions)
         obs = self._with_critic_state(obs)
         done = term | trunc
+        # one dict per env (SB3's interface), built from Python lists (tolist: no per-item
+        # numpy scalars)
+        columns = zip(
+            info["r1"].tolist(),
+            info["r2"].tolist(),
+            [FAILURE_CAUSES[c] for c in info["failure"].tolist()],
+            info["disarmed"].tolist(),
+            info["tension_n"].tolist(),
+            info["energy_j"].tolist(),
+            info["step_energy_j"].tolist(),
+            info["time_s"].tolist(),
+            (trunc & ~term).tolist(),
+            strict=True,
+        )
         infos: list[dict[str, Any]] = [
             {
-                "r1": float(info["r1"][i]),
-                "r2": float(info["r2"][i]),
-                "failure": FAILURE_CAUSES[int(info["failure"][i])],
-                "disarmed": bool(info["disarmed"][i]),
-                "tension_n": float(info["tension_n"][i]),
-                "energy_j": float(info["energy_j"][i]),
-                "step_energy_j": float(info["step_energy_j"][i]),
-                "time_s": float(info["time_s"][i]),
-                "TimeLimit.truncated": bool(trunc[i] and not term[i]),
+                "r1": r1,
+                "r2": r2,
+                "failure": failure,
+                "disarmed": disarmed,
+                "tension_n": tension,
+                "energy_j": energy,
+                "step_energy_j": step_energy,
+                "time_s": time_s,
+                "TimeLimit.truncated": timeout,
             }
-            for i in range(self.num_envs)
+            for r1, r2, failure, disarmed, tension, energy, step_energy, time_s, timeout in columns
         ]
         if done.any():
             for i in np.flatnonzero(done):

@@ -1,0 +1,547 @@
+"""The flip MDP's step compiled with numba: one env's control step as scalar code (§III-B).
+
+This is THE implementation of the flip's sub-step loop (velocity Verlet, the rope's RATTLE
+projection, the rate-limited roll lag: ``flip.dynamics``' module docstring) and of the rest
+of an env step: the failure checks (``flip.checks``), the disarm test and the observation
+(``flip.rules``), the rewards (``flip.rewards``), the counter-based noise and dropouts
+(``flip.rng``, ``flip.randomize``) and the resets. The formulas that also have a numpy API
+live in those modules as ``@shared`` functions (``flip.kernel_shared``), which this module
+calls; what only the step needs (the sub-step loop, the dropout bursts, the bookkeeping of an
+episode) is here.
+
+Each env is one row of packed arrays that ``FlipCore`` owns (columns below): ``X`` float64
+(the dynamic state, the episode's sums, the per-episode physics, the checks' rope kept for
+the next step), ``F`` bool (disarmed, R2's latch, this frame dropped, that rope kept), ``K``
+int64 (steps, dropout counters, failure code), ``U`` uint64 (seed key, episode number,
+episode hash), ``W`` float64 (N, 2) (reward weights); the Scenario's numbers are one
+float64 vector ``P`` (:func:`core_params`).
+
+Bits: no fast-math, numpy's error model, the same IEEE operations in the same order as the
+numpy code it replaced (``tests/test_flip_kernel.py`` replays that code's trajectories
+bit for bit). Compiled on the first call (:func:`compiled`), never at import, and kept in
+numba's on-disk cache (``CACHE_COMPILED``, :func:`cache_dir`: a pickle; about 7 s of
+compile per process without it, 1 s to load with it); ``NUMBA_DISABLE_JIT=1`` runs the same
+code as Python (slowly). Batches of at least ``PARALLEL_MIN_ENVS`` envs are spread over
+numba's threads (``numba.set_num_threads`` or ``NUMBA_NUM_THREADS``); envs are independent,
+so the bits do not depend on the thread count.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import math
+import os
+import sys
+import tempfile
+import types
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tetherperch.flip import kernel_shared, rewards, rules
+from tetherperch.flip.checks import failure_of, outline, rope_at_body
+from tetherperch.flip.dynamics import (
+    FlipParams,
+    FlipState,
+    next_setpoint,
+    rest_height,
+    roll_change,
+    rope,
+    start_point,
+    start_rope,
+)
+from tetherperch.flip.rng import (
+    STREAM_DROPOUT,
+    STREAM_OBS,
+    STREAM_RESET,
+    counter_base,
+    episode_hash,
+    normal_pair,
+    pair_keys,
+    uniform,
+    uniform_key,
+)
+
+__all__ = [
+    "CACHE_COMPILED",
+    "NX",
+    "PARALLEL_MIN_ENVS",
+    "cache_dir",
+    "cache_enabled",
+    "compiled",
+    "core_params",
+    "is_private_folder",
+    "step_states",
+]
+
+PARALLEL_MIN_ENVS = 1024  # smaller batches run on one thread (thread start-up costs more)
+
+prange = range  # numba.prange in the parallel build (compiled())
+
+# -- columns of X: the FlipState's numbers, then the core's per-env bookkeeping
+S_PY, S_PZ, S_VY, S_VZ, S_ROLL, S_RATE, S_SP, S_THRUST = range(8)
+S_BUDGET, S_THETA, S_FREE, S_TENSION, S_TIME = range(8, 13)
+C_ENERGY, C_PEAK, C_DISARM_T, C_R2, C_DTARGET, C_DBRANCH = range(13, 19)
+C_TARGET_Y, C_TARGET_Z, C_HELD_Y, C_HELD_Z, C_POWER = range(19, 24)
+# the episode's physics (flip.randomize): mass, drag / mass, roll-lag gain, position noise
+D_MASS, D_DRAG, D_GAIN, D_NOISE = range(24, 28)
+# the checks' rope at the state (cos, sin of the roll, gradient, polar angle): where the
+# next step's first projection starts, kept while F_ROPE is set (the same numbers)
+R_COS, R_SIN, R_NY, R_NZ, R_THETA = range(28, 33)
+NX = 33
+# F (bool), K (int64), U (uint64)
+F_DISARMED, F_NEAR, F_DROPPED, F_ROPE = range(4)
+NF = 4
+K_STEPS, K_DROP_LEFT, K_DROPPED, K_DROP_BUDGET, K_FAILURE = range(5)
+NK = 5
+U_KEY, U_EPISODE, U_HASH = range(3)
+NU = 3
+
+# -- P: the Scenario's numbers (core_params)
+P_DT, P_HALF, P_INV_DT, P_OFF_DT, P_MAX_DROLL, P_CDT, P_SUBSTEPS = range(7)
+P_OFF, P_R, P_GRAVITY, P_MAX_STEP = range(7, 11)
+P_HUB2, P_RB2, P_ARM, P_ROTOR_LO, P_ROTOR_HI, P_ROTOR_H, P_ROTOR_R, P_CAPSTAN = range(11, 19)
+P_POS_TOL, P_ROLL_TOL, P_DISARM_SPEED, P_N_STEPS = range(19, 23)
+P_T_MAX, P_T_I, P_ROPE_LENGTH, P_DRONE_SIZE, P_POWER_OFF, P_MAX_BURST = range(23, 29)
+P_POS_JITTER, P_VEL_JITTER, P_SLACK = range(29, 32)
+NP_ = 32
+
+_OBS_KEYS = pair_keys(0)
+_JITTER_KEYS = (pair_keys(0), pair_keys(1))
+_DROPOUT_KEYS = (uniform_key(0), uniform_key(1))
+_STREAM_OBS = np.uint64(STREAM_OBS)
+_STREAM_RESET = np.uint64(STREAM_RESET)
+_STREAM_DROPOUT = np.uint64(STREAM_DROPOUT)
+_ZERO = np.uint64(0)
+
+
+def core_params(
+    p: FlipParams,
+    *,
+    t_max_s: float = 0.0,
+    t_i_s: float = 0.0,
+    rope_length_m: float = 1.0,
+    drone_size_m: float = 1.0,
+    power_off_w: float = 0.0,
+    max_burst_steps: int = 0,
+) -> np.ndarray:
+    """The vector P of the kernel: ``p``'s numbers, each computed as the numpy code did,
+    and the episode's (t_max, t_I, l_r, d_drone, the electrical power with thrust off, the
+    longest dropout burst)."""
+    dt = p.dt_s
+    out = np.zeros(NP_)
+    out[P_DT], out[P_HALF], out[P_INV_DT] = dt, 0.5 * dt, 1.0 / dt
+    out[P_OFF_DT], out[P_MAX_DROLL] = p.attach_offset_m / dt, p.max_roll_rate_rad_s * dt
+    out[P_CDT], out[P_SUBSTEPS] = p.control_dt_s, p.substeps
+    out[P_OFF], out[P_R], out[P_GRAVITY] = p.attach_offset_m, p.branch_radius_m, p.gravity_mps2
+    out[P_MAX_STEP] = p.max_roll_step_rad
+    geometry = outline(p)  # offset and r first: P_OFF, P_R above
+    out[P_HUB2 : P_CAPSTAN + 1] = geometry[2:]
+    out[P_POS_TOL] = p.success_position_tolerance_m
+    out[P_ROLL_TOL], out[P_DISARM_SPEED] = p.success_roll_tolerance_rad, p.disarm_speed_mps
+    out[P_N_STEPS], out[P_T_MAX], out[P_T_I] = p.n_steps, t_max_s, t_i_s
+    out[P_ROPE_LENGTH], out[P_DRONE_SIZE] = rope_length_m, drone_size_m
+    out[P_POWER_OFF], out[P_MAX_BURST] = power_off_w, max_burst_steps
+    out[P_POS_JITTER], out[P_VEL_JITTER] = p.start_position_jitter_m, p.start_velocity_jitter_mps
+    out[P_SLACK] = p.start_slack_m
+    return out
+
+
+# ------------------------------------------------------------------ the physics (§III-B)
+
+
+@kernel_shared.shared
+def _turn(c, s, droll):
+    """(c, s) turned by ``droll``: cd = 1 - d2 (1/2 - d2/24), sd = droll (1 - d2 (1/6 -
+    d2/120)), exact to 1e-14 for droll < 0.1."""
+    d2 = droll * droll
+    cd = 1.0 - (d2 * (-1.0 / 24.0) + 0.5) * d2
+    sd = (1.0 - (d2 * (-1.0 / 120.0) + 1.0 / 6.0) * d2) * droll
+    return c * cd - s * sd, s * cd + c * sd
+
+
+@kernel_shared.scalar
+def advance(P, X, i, disarmed, roll_step_rad, rope_kept):
+    """One control step of flip i on its row of X, in place (§III-B).
+
+    ``flip.dynamics``' module docstring: velocity Verlet with the RATTLE projection of the
+    pull-only rope, the set-point tracked by a rate-limited first-order lag, quadratic drag.
+    Disarmed, the set-point turns body z along the rope (the drone hangs) and the action is
+    ignored. Writes position, velocity, roll and its rate, set-point, polar angle, free
+    length, the mean tension of the step and the time. ``rope_kept``: the row's R_ columns
+    hold the rope at this state (env_step's checks computed it).
+    """
+    dt, half, r, off = P[P_DT], P[P_HALF], P[P_R], P[P_OFF]
+    py, pz, vy, vz = X[i, S_PY], X[i, S_PZ], X[i, S_VY], X[i, S_VZ]
+    roll, theta, budget = X[i, S_ROLL], X[i, S_THETA], X[i, S_BUDGET]
+    gain, drag, max_droll = X[i, D_GAIN], X[i, D_DRAG], P[P_MAX_DROLL]
+    thrust_acc = X[i, S_THRUST] / X[i, D_MASS]
+    # Gradient at the current point A = p + off (s, -c), for the first projection (RATTLE
+    # uses the old one).
+    if rope_kept:
+        c, s, ny, nz, theta = X[i, R_COS], X[i, R_SIN], X[i, R_NY], X[i, R_NZ], X[i, R_THETA]
+    else:
+        c, s, _, ny, nz, theta = rope_at_body(py, pz, roll, theta, off, r)
+    # Disarmed, the body swings to hang below its attachment point, through the same lag.
+    sp = math.pi + np.arctan2(ny, -nz) if disarmed else next_setpoint(X[i, S_SP], roll_step_rad)
+    impulse = 0.0  # constraint velocity change summed over the sub-steps
+    droll = 0.0
+    psi = 0.0
+    for _ in range(int(P[P_SUBSTEPS])):
+        droll = roll_change(sp, roll, gain, max_droll)
+        roll += droll
+        c, s = _turn(c, s, droll)
+        # Forces: a = thrust/m (-s, c) - g z - k |v| v (drag at the sub-step start).
+        kv = np.sqrt(vy * vy + vz * vz) * drag
+        ay = s * -thrust_acc - kv * vy
+        az = c * thrust_acc - P[P_GRAVITY] - kv * vz
+        # Velocity Verlet: v += a dt/2; q = p + v dt.
+        vy += ay * half
+        vz += az * half
+        qy = vy * dt + py
+        qz = vz * dt + pz
+        # Rope at the attachment point A = q + off (s, -c): g = l - r psi and its gradient.
+        g, psi, _, gy, gz, theta = rope(s * off + qy, c * -off + qz, theta, r)
+        # Unilateral rope, position: q -= mu n_old, mu = max(g - budget, 0) / (grad . n_old),
+        # and the half-step velocity it implies, then the second half kick.
+        g -= budget
+        taut = 1.0 if g > 0.0 else 0.0
+        mu = np.maximum(g, 0.0) / (gy * ny + gz * nz)
+        py = qy - mu * ny
+        pz = qz - mu * nz
+        mu *= P[P_INV_DT]
+        vy = vy - mu * ny + ay * half
+        vz = vz - mu * nz + az * half
+        ny, nz = gy, gz
+        # Velocity: a taut rope stops the attachment point moving outwards (pull only);
+        # A moves with v + (off droll/dt) (c, s).
+        t1 = droll * P[P_OFF_DT]
+        vn = np.maximum((t1 * c + vy) * ny + (t1 * s + vz) * nz, 0.0) * taut
+        vy -= vn * ny
+        vz -= vn * nz
+        impulse += mu
+        impulse += vn
+    # The tangent angle at the final (projected) point, so that the free length budget + r psi
+    # is the state's own (the loop's psi is the unprojected point's).
+    _, psi, _, _, _, theta = rope(s * off + py, c * -off + pz, theta, r)
+    X[i, S_PY], X[i, S_PZ], X[i, S_VY], X[i, S_VZ] = py, pz, vy, vz
+    X[i, S_ROLL], X[i, S_RATE], X[i, S_SP] = roll, droll / dt, sp
+    X[i, S_THETA], X[i, S_FREE] = theta, budget + r * psi
+    X[i, S_TENSION] = X[i, D_MASS] * impulse / P[P_CDT]
+    X[i, S_TIME] += P[P_CDT]
+
+
+# ----------------------------------------------------------- one env's MDP step (§III-B)
+
+
+@kernel_shared.scalar
+def _dropouts(P, F, K, i, ep_hash) -> None:
+    """Whether env i loses this frame's position: bursts of 1 .. max_burst frames, at most
+    its budget of frames an episode, a burst only after a clean frame (flip.randomize)."""
+    base = counter_base(ep_hash, np.uint64(K[i, K_STEPS]), _STREAM_DROPOUT)
+    u0 = uniform(base, _DROPOUT_KEYS[0])
+    u1 = uniform(base, _DROPOUT_KEYS[1])
+    max_burst = int(P[P_MAX_BURST])
+    burst = max(max_burst, 1)
+    share = K[i, K_DROP_BUDGET] / int(P[P_N_STEPS])
+    # Burst starts per clean frame so that the expected dropped share is the budget's.
+    p_start = share / (0.5 * (1 + burst) * np.maximum(1.0 - share, 1e-9))
+    room = K[i, K_DROP_BUDGET] - K[i, K_DROPPED]
+    going = K[i, K_DROP_LEFT] > 0
+    start = (not F[i, F_DROPPED]) and room > 0 and u0 < p_start and max_burst > 0
+    length = min(1 + int(np.floor(u1 * burst)), room)
+    if going:
+        K[i, K_DROP_LEFT] -= 1
+    elif start:
+        K[i, K_DROP_LEFT] = length - 1
+    else:
+        K[i, K_DROP_LEFT] = 0
+    F[i, F_DROPPED] = going or start
+    if going or start:
+        K[i, K_DROPPED] += 1
+
+
+@kernel_shared.scalar
+def observe(P, X, F, K, U, i, low, high, obs, j, randomize) -> None:
+    """Env i's observation into ``obs[j]`` (5 float32): its position plus Gaussian noise (the
+    counter-based stream of its episode and step), roll, velocity, clipped to the bounds;
+    under randomisation a dropped frame repeats the last observed position (Fig. 8)."""
+    base = counter_base(U[i, U_HASH], np.uint64(K[i, K_STEPS]), _STREAM_OBS)
+    n0, n1 = normal_pair(base, _OBS_KEYS[0], _OBS_KEYS[1])
+    oy = X[i, S_PY] + X[i, D_NOISE] * n0
+    oz = X[i, S_PZ] + X[i, D_NOISE] * n1
+    if randomize:
+        if F[i, F_DROPPED]:
+            oy, oz = X[i, C_HELD_Y], X[i, C_HELD_Z]
+        X[i, C_HELD_Y], X[i, C_HELD_Z] = oy, oz
+    obs[j, 0] = rules.bounded(np.float32(oy), low[0], high[0])
+    obs[j, 1] = rules.bounded(np.float32(oz), low[1], high[1])
+    obs[j, 2] = rules.bounded(np.float32(X[i, S_ROLL]), low[2], high[2])
+    obs[j, 3] = rules.bounded(np.float32(X[i, S_VY]), low[3], high[3])
+    obs[j, 4] = rules.bounded(np.float32(X[i, S_VZ]), low[4], high[4])
+
+
+@kernel_shared.scalar
+def env_step(P, X, F, K, U, W, i, action, baseline, low, high, obs, randomize):
+    """One control step of env i (§III-B): the physics, the checks, the disarm test, the
+    rewards and the next observation (into ``obs[i]``). Returns (reward, r1, r2, this step's
+    electrical energy, terminated, truncated).
+
+    Checks: geometry only while armed (motors off, a touch harms nothing); the capstan always
+    (a perch that slips is lost). Success disarms: thrust 0, the drone hangs to t_max.
+    """
+    disarmed = F[i, F_DISARMED]
+    advance(P, X, i, disarmed, rules.roll_step(action, P[P_MAX_STEP]), F[i, F_ROPE])
+    steps = K[i, K_STEPS] + 1
+    K[i, K_STEPS] = steps
+    if randomize:
+        _dropouts(P, F, K, i, U[i, U_HASH])
+    step_energy = X[i, C_POWER] * P[P_CDT]  # the thrust before this step's disarm
+    X[i, C_ENERGY] += step_energy
+    py, pz = X[i, S_PY], X[i, S_PZ]
+    c, s, line, gy, gz, theta = rope_at_body(py, pz, X[i, S_ROLL], X[i, S_THETA], P[P_OFF], P[P_R])
+    X[i, R_COS], X[i, R_SIN], X[i, R_NY], X[i, R_NZ], X[i, R_THETA] = c, s, gy, gz, theta
+    F[i, F_ROPE] = True
+    code = failure_of(
+        py, pz, c, s, line, gy, gz, X[i, S_TENSION], P[P_OFF], P[P_HUB2], P[P_RB2],
+        P[P_ARM], P[P_ROTOR_LO], P[P_ROTOR_HI], P[P_ROTOR_H], P[P_ROTOR_R], P[P_CAPSTAN],
+    )  # fmt: skip
+    if disarmed and code != 1:
+        code = 0
+    X[i, C_PEAK] = np.maximum(X[i, C_PEAK], X[i, S_TENSION])
+    d_target = rules.norm(X[i, S_PY] - X[i, C_TARGET_Y], X[i, S_PZ] - X[i, C_TARGET_Z])
+    d_branch = rules.norm(X[i, S_PY] - 0.0, X[i, S_PZ] - 0.0)
+    speed = rules.norm(X[i, S_VY] - 0.0, X[i, S_VZ] - 0.0)
+    if (
+        not disarmed
+        and code == 0
+        and rules.arrived_at(
+            d_target, X[i, S_ROLL], speed, P[P_POS_TOL], P[P_ROLL_TOL], P[P_DISARM_SPEED]
+        )
+    ):
+        X[i, S_THRUST] = 0.0
+        F[i, F_DISARMED] = True
+        X[i, C_DISARM_T] = X[i, S_TIME]
+        X[i, C_POWER] = P[P_POWER_OFF]
+    n_steps = int(P[P_N_STEPS])
+    r1 = rewards.r1(
+        X[i, S_ROLL], baseline[min(steps, n_steps) - 1], X[i, S_TIME], P[P_T_MAX], P[P_T_I]
+    )
+    near = F[i, F_NEAR]
+    r2 = rewards.r2(
+        X[i, C_R2], X[i, C_DTARGET], d_target, X[i, C_DBRANCH], d_branch,
+        P[P_ROPE_LENGTH], P[P_DRONE_SIZE], near,
+    )  # fmt: skip
+    F[i, F_NEAR] = rewards.near_case(d_target, P[P_DRONE_SIZE], near)
+    X[i, C_R2], X[i, C_DTARGET], X[i, C_DBRANCH] = r2, d_target, d_branch
+    K[i, K_FAILURE] = code
+    terminated = code != 0
+    truncated = steps >= n_steps and not terminated
+    observe(P, X, F, K, U, i, low, high, obs, i, randomize)
+    reward = rewards.weighted(r1, r2, W[i, 0], W[i, 1])
+    return reward, r1, r2, step_energy, terminated, truncated
+
+
+@kernel_shared.scalar
+def env_reset(P, X, F, K, U, i, free_m, thrust_n, power_w, low, high, obs, j, randomize) -> None:
+    """A new episode in env i (its key, episode and hash already set): the start of
+    ``flip.dynamics.initial_state`` (L_free ``free_m``, thrust ``thrust_n``, jitter from the
+    reset stream), its final point, zeroed sums, and its first observation into ``obs[j]``."""
+    base = counter_base(U[i, U_HASH], _ZERO, _STREAM_RESET)
+    n0, n1 = normal_pair(base, _JITTER_KEYS[0][0], _JITTER_KEYS[0][1])
+    n2, n3 = normal_pair(base, _JITTER_KEYS[1][0], _JITTER_KEYS[1][1])
+    py, pz, vy, vz = start_point(
+        free_m, n0, n1, n2, n3, P[P_OFF], P[P_R], P[P_POS_JITTER], P[P_VEL_JITTER]
+    )
+    budget, theta, free = start_rope(py, pz, 0.0, P[P_SLACK], P[P_OFF], P[P_R])
+    X[i, S_PY], X[i, S_PZ], X[i, S_VY], X[i, S_VZ] = py, pz, vy, vz
+    X[i, S_ROLL], X[i, S_RATE], X[i, S_SP], X[i, S_THRUST] = 0.0, 0.0, 0.0, thrust_n
+    X[i, S_BUDGET], X[i, S_THETA], X[i, S_FREE] = budget, theta, free
+    X[i, S_TENSION], X[i, S_TIME] = 0.0, 0.0
+    F[i, F_DISARMED], F[i, F_NEAR], F[i, F_DROPPED], F[i, F_ROPE] = False, False, False, False
+    K[i, K_STEPS], K[i, K_DROP_LEFT], K[i, K_DROPPED], K[i, K_FAILURE] = 0, 0, 0, 0
+    X[i, C_TARGET_Y] = P[P_R]
+    X[i, C_TARGET_Z] = rest_height(budget, P[P_R], P[P_OFF])
+    X[i, C_DTARGET] = rules.norm(py - X[i, C_TARGET_Y], pz - X[i, C_TARGET_Z])
+    X[i, C_DBRANCH] = rules.norm(py - 0.0, pz - 0.0)
+    X[i, C_R2], X[i, C_ENERGY], X[i, C_PEAK], X[i, C_DISARM_T] = 0.0, 0.0, 0.0, np.nan
+    X[i, C_POWER] = power_w
+    observe(P, X, F, K, U, i, low, high, obs, j, randomize)
+
+
+# ---------------------------------------------------------------- the compiled entries
+
+
+def _step_envs(
+    P, X, F, K, U, W, actions, baseline, low, high, randomize,
+    obs, reward, r1, r2, failure, disarmed, tension, energy, step_energy, time, term, trunc,
+):  # fmt: skip
+    """env_step for every env; the info arrays are written from the rows after it."""
+    for i in prange(X.shape[0]):
+        out = env_step(P, X, F, K, U, W, i, actions[i], baseline, low, high, obs, randomize)
+        reward[i], r1[i], r2[i], step_energy[i], term[i], trunc[i] = out
+        failure[i] = K[i, K_FAILURE]
+        disarmed[i] = F[i, F_DISARMED]
+        tension[i], energy[i], time[i] = X[i, S_TENSION], X[i, C_ENERGY], X[i, S_TIME]
+
+
+# what _episodes does to each env of idx (bits)
+NEW_KEY, NEW_EPISODE, RESET, OBSERVE = 1, 2, 4, 8
+
+
+def _episodes(
+    P, X, F, K, U, idx, what, keys, free_m, thrust_n, power_w, low, high, obs, randomize
+):  # fmt: skip
+    """Episode bookkeeping of the envs ``idx`` (the bits of ``what``): NEW_KEY, the key
+    ``keys[j]`` and episode 0, or NEW_EPISODE, the next episode of the env's key (either
+    sets the episode's hash); RESET, :func:`env_reset` with ``free_m[j]``, ``thrust_n[j]``,
+    ``power_w[j]``; OBSERVE (without RESET), :func:`observe`. Observations into ``obs[j]``."""
+    for j in range(idx.shape[0]):
+        i = idx[j]
+        if what & NEW_KEY:
+            U[i, U_KEY] = keys[j]
+            U[i, U_EPISODE] = 0
+        elif what & NEW_EPISODE:
+            U[i, U_EPISODE] += np.uint64(1)
+        if what & (NEW_KEY | NEW_EPISODE):
+            U[i, U_HASH] = episode_hash(U[i, U_KEY], U[i, U_EPISODE])
+        if what & RESET:
+            env_reset(
+                P, X, F, K, U, i, free_m[j], thrust_n[j], power_w[j], low, high, obs, j,
+                randomize,
+            )  # fmt: skip
+        elif what & OBSERVE:
+            observe(P, X, F, K, U, i, low, high, obs, j, randomize)
+
+
+def _advance_envs(P, X, disarmed, roll_step_rad):
+    """advance for every row of X (the numpy API's dynamics.step)."""
+    for i in prange(X.shape[0]):
+        advance(P, X, i, disarmed[i], roll_step_rad[i], False)
+
+
+# numba's on-disk cache of the compiled entries: a first-call compile costs about 6 s of CPU
+# per process (reset and step), a cached load a fraction of that. The cache is pickled
+# (numba's format); it lives in a directory named by a digest of every source compiled in,
+# so that an edit of any of them (not only of this file, numba's own check) starts afresh.
+CACHE_COMPILED = True
+
+
+def cache_dir() -> Path:
+    """Where the compiled entries are cached: ``$NUMBA_CACHE_DIR/tetherperch-<digest>`` if
+    set, else ``$XDG_CACHE_HOME`` (default ``~/.cache``) ``/tetherperch/numba-<digest>``; the
+    digest covers the source of each module with compiled functions and the numba and numpy
+    versions."""
+    import numba
+
+    files = sorted(
+        {sys.modules[fn.__module__].__file__ or "" for fn in kernel_shared.compiled_functions()}
+        | {__file__, kernel_shared.__file__}
+    )
+    h = hashlib.sha256(f"{numba.__version__} {np.__version__}".encode())
+    for f in files:
+        h.update(Path(f).read_bytes())
+    digest = h.hexdigest()[:16]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"]) / f"tetherperch-{digest}"
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return root / "tetherperch" / f"numba-{digest}"
+
+
+def is_private_folder(path: Path) -> bool:
+    """Whether ``path`` is a folder this user made, owns and alone may write (made 0700 if
+    missing): numba's cache is a pickle, read only from where no one else could have put it
+    (docs/security.md)."""
+    try:
+        path.mkdir(mode=0o700, parents=True, exist_ok=True)
+        st = path.stat()
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return False
+    mine = not hasattr(os, "getuid") or st.st_uid == os.getuid()
+    return mine and not st.st_mode & 0o022
+
+
+def cache_enabled() -> bool:
+    """Whether compiled code is cached on disk: ``CACHE_COMPILED``, unless numba runs as
+    Python (``NUMBA_DISABLE_JIT``) or ``TETHERPERCH_JIT_CACHE=0`` turns it off (each process
+    then compiles for about 7 s)."""
+    import numba
+
+    config: Any = numba.config  # its settings are set at run time (mypy cannot see them)
+    off = os.environ.get("TETHERPERCH_JIT_CACHE", "1") == "0"
+    return CACHE_COMPILED and not config.DISABLE_JIT and not off
+
+
+@functools.lru_cache(maxsize=1)
+def compiled() -> types.SimpleNamespace:
+    """The compiled entries (imports numba; each compiles on its first call, or loads from
+    :func:`cache_dir`): ``step`` (serial), ``step_parallel`` (prange over envs),
+    ``episodes``, ``advance`` and ``advance_parallel``."""
+    import numba
+
+    kernel_shared.register()
+    options: dict[str, Any] = {"fastmath": False, "error_model": "numpy", "nogil": True}
+    config: Any = numba.config  # its settings are set at run time (mypy cannot see them)
+    where = cache_dir() if cache_enabled() else None
+    # never numba's fallback (__pycache__, keyed by this file alone): only a private folder
+    cache = where is not None and is_private_folder(where)
+
+    def build(fn, parallel: bool = False):
+        glb = dict(fn.__globals__, prange=numba.prange if parallel else range)
+        clone = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
+        clone.__qualname__ = fn.__qualname__ + ("_parallel" if parallel else "")  # cache name
+        return numba.njit(parallel=parallel, cache=cache, **options)(clone)
+
+    saved = config.CACHE_DIR
+    config.CACHE_DIR = str(where) if cache else saved  # read when njit sets up its cache
+    try:
+        return types.SimpleNamespace(
+            step=build(_step_envs),
+            step_parallel=build(_step_envs, parallel=True),
+            episodes=build(_episodes),
+            advance=build(_advance_envs),
+            advance_parallel=build(_advance_envs, parallel=True),
+        )
+    finally:
+        config.CACHE_DIR = saved
+
+
+def step_states(params: FlipParams, state: FlipState, roll_step_rad) -> FlipState:
+    """``flip.dynamics.step``: N flips advanced one control step by :func:`advance`."""
+    n = state.n
+    X = np.zeros((n, NX))
+    X[:, S_PY : S_PZ + 1] = state.pos_m
+    X[:, S_VY : S_VZ + 1] = state.vel_mps
+    for col, arr in (
+        (S_ROLL, state.roll_rad),
+        (S_SP, state.roll_setpoint_rad),
+        (S_THRUST, state.thrust_n),
+        (S_BUDGET, state.rope_budget_m),
+        (S_THETA, state.attach_angle_rad),
+        (S_TIME, state.time_s),
+        (D_MASS, params.mass_kg),
+        (D_DRAG, params.drag_per_mass_1_m),
+        (D_GAIN, params.roll_lag_gain),
+    ):
+        X[:, col] = arr
+    roll_step = np.ascontiguousarray(np.broadcast_to(np.asarray(roll_step_rad, float), (n,)))
+    disarmed = np.ascontiguousarray(np.broadcast_to(state.disarmed, (n,)), dtype=bool)
+    k = compiled()
+    run = k.advance_parallel if n >= PARALLEL_MIN_ENVS else k.advance
+    run(core_params(params), X, disarmed, roll_step)
+    return replace(
+        state,
+        pos_m=X[:, S_PY : S_PZ + 1].copy(),
+        vel_mps=X[:, S_VY : S_VZ + 1].copy(),
+        roll_rad=X[:, S_ROLL].copy(),
+        roll_rate_rad_s=X[:, S_RATE].copy(),
+        roll_setpoint_rad=X[:, S_SP].copy(),
+        attach_angle_rad=X[:, S_THETA].copy(),
+        free_length_m=X[:, S_FREE].copy(),
+        tension_n=X[:, S_TENSION].copy(),
+        time_s=X[:, S_TIME].copy(),
+    )
