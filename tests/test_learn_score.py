@@ -196,10 +196,24 @@ def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatc
         assert (rec.score >= 0) == bool(kept) and cb.model.saved == kept
         confirm_end = CONFIRM_SEED + load_scenario("paper").learn.confirm_episodes
         assert confirm_end <= STRIKE_SEED  # no confirming episode is checked again
-    miss = _full(ev(ret=1.1))  # a model the small batch already refuses is not checked
-    checked.clear()
-    cb, _ = _callback(monkeypatch, miss, good, strike_check_episodes=10_000)
-    assert cb.evaluate().strike_check_episodes == 0 and checked == []
+    miss = _full(ev(ret=1.1))  # misses the return: no confirmation, still checked if kept
+    for strikes, kept in ((1, 0), (0, 1)):
+        checked = []
+        monkeypatch.setattr(
+            evaluate,
+            "evaluate_controller",
+            lambda sc, c, n, seed, record=None, randomize=False, _s=strikes, _c=checked: (
+                _c.append(n) or SimpleNamespace(failures={"propeller_tether": _s})
+            ),
+        )
+        cb, calls = _callback(monkeypatch, miss, good, strike_check_episodes=10_000)
+        rec = cb.evaluate()
+        assert len(calls) == 1 and rec.episodes == 64  # not confirmed: it misses a target
+        assert checked == [10_000] and cb.model.saved == kept  # checked before it is kept
+        cb.best = rec.score + 1.0 if kept else cb.best  # a model that would not be the best
+        checked.clear()
+        if kept:
+            assert cb.evaluate().strike_check_episodes == 0 and checked == []  # not checked
 
 
 def test_a_model_that_struck_is_never_kept_even_with_nothing_else(monkeypatch) -> None:

@@ -74,10 +74,11 @@ def test_train_writes_outputs_and_resumes(
     out = tmp_path / "run"
     from tetherperch.report.learn_figures import training_figures
 
-    res = train(tiny, out, timesteps=800, seed=3, progress=False, tensorboard=True)
+    unchecked = tiny.with_values(learn={"strike_check_episodes": 0})  # no 10 000 flips more
+    res = train(unchecked, out, timesteps=800, seed=3, progress=False, tensorboard=True)
     assert res.timesteps == 800 and not res.interrupted
     assert not list(out.glob("fig*"))  # figures are the caller's (tetherperch train's)
-    training_figures(tiny, res, out)
+    training_figures(unchecked, res, out)
     write_audit.check(out)  # policies, checkpoint, figures: written whole, then renamed
     for name in (
         "best_policy.safetensors",
@@ -102,7 +103,7 @@ def test_train_writes_outputs_and_resumes(
     log = res.weights_log
     assert log[0][1:] == (1.0, 0.0) and log[-1][1:] == pytest.approx((0.2, 0.8))
     # resume: same folder, more steps; the history goes on where it stopped
-    res2 = train(tiny, out, timesteps=1200, resume=True, progress=False)
+    res2 = train(unchecked, out, timesteps=1200, resume=True, progress=False)
     assert res2.timesteps == 1200 and res2.seed == 3
     assert [h["timesteps"] for h in res2.history] == [400, 800, 1200]
     assert read_state(out)["num_timesteps"] == 1200

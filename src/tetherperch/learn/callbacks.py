@@ -327,10 +327,11 @@ class EvalCallback(BaseCallback):
             against the baseline on the same seeds) and kept only on those numbers; 0: never.
             64 of 64 randomised flips is no proof of 99 %: the winner of many small batches
             is often lucky on them.
-        strike_check_episodes: a model that meets all five on the confirming batches flies
-            this many randomised episodes more (seeds from ``STRIKE_SEED``); one propeller
-            strike among them misses the no-strike target (a strike is a crash; 500 episodes
-            cannot see a rate of 1 in 10 000). 0: no check.
+        strike_check_episodes: a model that would be the new best (on the confirming
+            batches where it met all five on the small ones) flies this many randomised
+            episodes more before it is kept (seeds from ``STRIKE_SEED``); one propeller
+            strike among them misses the no-strike target and it is not kept (a strike is a
+            crash; 500 episodes cannot see a rate of 1 in 10 000). 0: no check.
     """
 
     def __init__(
@@ -373,11 +374,11 @@ class EvalCallback(BaseCallback):
         controller = PolicyController.from_model(self.model)
         s = evaluate_pair(self.sc, controller, self.episodes)
         ref, episodes = self.ref, self.episodes
-        if self.confirm_episodes and score(s, ref) > self.best and meets_all(s, ref):
+        if self.confirm_episodes and self._would_keep(s, ref) and meets_all(s, ref):
             s, episodes = self._confirm(controller), self.confirm_episodes
             ref = self._confirm_ref if self._confirm_ref is not None else ref
-            if self.strike_check_episodes and meets_all(s, ref):
-                s = self._strike_check(controller, s)
+        if self.confirm_episodes and self.strike_check_episodes and self._would_keep(s, ref):
+            s = self._strike_check(controller, s)  # every model kept has flown the check
         self.eval_s += time.perf_counter() - t
         rec = EvalRecord.of(
             int(self.num_timesteps),
@@ -397,6 +398,10 @@ class EvalCallback(BaseCallback):
         if self.on_eval is not None:
             self.on_eval(rec)
         return rec
+
+    def _would_keep(self, ev: Evaluation, ref: Evaluation) -> bool:
+        """Whether ``ev`` would be the new best: a higher score and no strike seen."""
+        return score(ev, ref) > self.best and ev.strikes == 0
 
     def _confirm(self, controller) -> Evaluation:
         """``controller`` and (once) the baseline on ``confirm_episodes`` fresh episodes."""
