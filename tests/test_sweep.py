@@ -667,3 +667,20 @@ def test_a_flag_is_swept_as_true_false_or_0_1() -> None:
     assert grid([False, True]).grid == grid([0, 1]).grid == (("learn.randomize", (0, 1)),)
     with pytest.raises(UserError, match=r"grid\.learn\.randomize"):
         grid(["yes"])  # not a flag's value at all (2 is a point the trial records as invalid)
+
+
+def _thread_counts(trial):
+    """A trial that reports its worker's thread settings (numba's as the kernel sees it)."""
+    import numba
+
+    return {"trial": trial.index, "numba_threads": numba.get_num_threads()}
+
+
+def test_local_workers_run_one_thread_each(tmp_path) -> None:
+    """Trials are the parallelism: no numba (or BLAS) threads on top of the --jobs processes,
+    which would oversubscribe the cores (the flip kernel spreads 1024+ envs over numba's)."""
+    from tetherperch.sweep.backends import run_local
+
+    rows: list[dict] = []
+    run_local(make_trials(spec_of(tmp_path), tmp_path)[:2], 2, rows.append, fn=_thread_counts)
+    assert sorted(r["numba_threads"] for r in rows) == [1, 1]

@@ -37,8 +37,8 @@ BACKENDS: tuple[str, ...] = ("local", "ray")
 TrialFn = Callable[[Trial], dict[str, Any]]
 OnRow = Callable[[dict[str, Any]], None]
 # One thread per trial, as Ray gives a num_cpus=1 task: trials are the parallelism, and
-# BLAS or torch threads on top of them oversubscribe the cores.
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+# BLAS, torch or numba threads (the flip kernel's large batches) on top oversubscribe the cores.
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 _PRELOAD = [
     "numpy",
     "scipy.integrate",
