@@ -121,16 +121,17 @@ _ZERO = np.uint64(0)
 def core_params(
     p: FlipParams,
     *,
-    t_max_s: float = 0.0,
-    t_i_s: float = 0.0,
-    rope_length_m: float = 1.0,
-    drone_size_m: float = 1.0,
-    power_off_w: float = 0.0,
+    t_max_s: float = math.nan,
+    t_i_s: float = math.nan,
+    rope_length_m: float = math.nan,
+    drone_size_m: float = math.nan,
+    power_off_w: float = math.nan,
     max_burst_steps: int = 0,
 ) -> np.ndarray:
     """The vector P of the kernel: ``p``'s numbers, each computed as the numpy code did,
     and the episode's (t_max, t_I, l_r, d_drone, the electrical power with thrust off, the
-    longest dropout burst)."""
+    longest dropout burst). ``FlipCore`` passes the episode's from its Scenario; left out
+    (``dynamics.step``, which reads none of them) they are NaN, never a plausible number."""
     dt = p.dt_s
     out = np.zeros(NP_)
     out[P_DT], out[P_HALF], out[P_INV_DT] = dt, 0.5 * dt, 1.0 / dt
