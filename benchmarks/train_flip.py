@@ -192,7 +192,8 @@ def ship(report: dict, notes: list[str]) -> None:
             "gymnasium": gymnasium.__version__,
             "numpy": numpy.__version__,
         },
-        **{k: report[k] for k in ("table", "targets_met", "strike_episodes")},
+        "table": _shipped_labels(report["table"]),
+        **{k: report[k] for k in ("targets_met", "strike_episodes")},
         "strikes_in_strike_episodes": report["strikes_in_strike_episodes"],
         "notes": notes,
     }
@@ -200,6 +201,15 @@ def ship(report: dict, notes: list[str]) -> None:
     shutil.copyfile(src / "training.json", dst / "flip_sac_training.json")
     write_text_atomic(dst / "flip_sac.json", json.dumps(info, indent=2) + "\n")
     model_card(info, dst / "flip_sac.md")
+
+
+def _shipped_labels(table: dict) -> dict:
+    """``table`` with the trained policy's rows labelled ``policy``, as `flip --controller
+    policy` labels the shipped file, not by the run's (temporary) folder."""
+    out = json.loads(json.dumps(table))
+    for where in out.values():
+        where["policy"]["controller"] = "policy"
+    return out
 
 
 def main() -> None:

@@ -72,6 +72,8 @@ def test_a_toml_file_gives_a_bool_or_the_old_0_or_1(tmp_path: Path, body: str, w
         ('"on"', "'on'"),
         ("[1]", "[1]"),
         ("True", "'True'"),  # not TOML: a bare word, and not one of the four
+        ("", "''"),  # empty: the flag's own message, not a generic "expected a number"
+        ("yes please", "'yes please'"),
         (str(10**30), str(10**30)),
     ],
 )

@@ -144,10 +144,10 @@ def test_simulate_writes_its_figures_in_the_chosen_format(tmp_path) -> None:
     """simulate's writer (a whole mission takes a minute: the writer gets a made-up one);
     the animation stays a GIF."""
     pytest.importorskip("mujoco")
-    from tetherperch.commands.simulate import write
+    from tetherperch.commands.simulate import write_mission_outputs
     from tetherperch.config import load_scenario
 
-    paths = write(tmp_path, load_scenario(), [{"seed": 0}], _mission_run(), "svg")
+    paths = write_mission_outputs(tmp_path, load_scenario(), [{"seed": 0}], _mission_run(), "svg")
     figs = assert_figures_are(tmp_path, "svg", 2)
     assert {paths["fig8"], paths["fig9"]} == {str(p) for p in figs}
     assert Path(paths["animation"]).read_bytes().startswith(b"GIF89a")

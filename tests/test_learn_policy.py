@@ -57,6 +57,7 @@ def test_shipped_policy_matches_its_model_card(evals) -> None:
     for ev, key in ((nominal, "nominal"), (rand, "randomised")):
         want = card["table"][key]["policy"]
         got = ev["policy"]
+        assert want["controller"] == got.controller == "policy"  # not the run's temp folder
         assert got.mean_return == pytest.approx(want["mean_return"], rel=1e-6)
         assert got.success_rate == want["success_rate"]
         assert got.mean_energy_j == pytest.approx(want["mean_energy_j"], rel=1e-6)

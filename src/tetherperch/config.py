@@ -494,9 +494,11 @@ def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any
     """Convert a TOML or --set value to the field's type, or raise ConfigError."""
     name = f"{section}.{key}"
     if isinstance(target, str):
-        if not isinstance(value, str):
-            raise ConfigError(f"{name} = {value!r} ({source}): expected a name")
-        return value
+        if not isinstance(value, str) or (
+            isinstance(value, _SetText) and not _BARE_NAME.fullmatch(value)
+        ):
+            raise ConfigError(f"{name} = {_show(value)} ({source}): expected a name")
+        return str(value)
     if isinstance(target, bool):
         return _coerce_flag(name, value, source)
     if isinstance(value, bool):
@@ -617,10 +619,14 @@ def parse_set(item: str) -> dict[str, Any]:
     try:
         value = tomllib.loads(f"v = {rhs.strip()}")["v"]
     except ValueError:  # TOMLDecodeError, or an integer beyond Python's 4300 digits
-        if not _BARE_NAME.fullmatch(rhs.strip()):
-            raise ConfigError(f"--set {section}.{key}={_show(rhs)}: expected a number") from None
-        value = rhs.strip()  # a bare name, for the fields that take one (twin.rope_model=chain)
+        # the field's type names what was expected (_coerce): a bare name for the fields
+        # that take one (twin.rope_model=chain), a number, true or false
+        value = _SetText(rhs.strip())
     return {section: {key: value}}
+
+
+class _SetText(str):
+    """A ``--set`` value that is not TOML: the text as typed, for :func:`_coerce`."""
 
 
 _BARE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*")

@@ -173,7 +173,7 @@ class _Bar:
         self.bar.update(self.task, completed=done)
 
 
-def write(
+def write_mission_outputs(
     out: Path, sc: Scenario, rows: list[dict], first: MissionRun, fmt: str = "png"
 ) -> dict[str, str]:
     """Write ``simulate --out``'s files: missions.csv and the first run's Fig. 8, Fig. 9
@@ -247,7 +247,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     paths: dict[str, str] = {}
     if out is not None:
         assert first is not None  # kept: keep_first above
-        paths = write(out, sc, rows, first, args.format)
+        paths = write_mission_outputs(out, sc, rows, first, args.format)
     if record is not None:
         from tetherperch.io import write_bytes_atomic
 
@@ -349,5 +349,5 @@ __all__ = [
     "play_in_viewer",
     "require_twin",
     "run",
-    "write",
+    "write_mission_outputs",
 ]
