@@ -171,22 +171,18 @@ def test_confirmed_model_is_kept_and_small_misses_are_not_confirmed(monkeypatch)
 
 def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatch) -> None:
     """Issue 19: a strike is a crash; one in the strike check's 10 000 misses the target."""
-    from types import SimpleNamespace
-
-    from tetherperch.flip import evaluate
+    from tetherperch.flip import strikes as flip_strikes
     from tetherperch.learn.callbacks import CONFIRM_SEED, STRIKE_SEED
 
     good = _full(ev(ret=1.3))
     for strikes, kept in ((1, 0), (0, 1)):
         checked = []
 
-        def fake_eval(
-            sc, controller, n, seed, record=None, randomize=False, _s=strikes, _c=checked
-        ):
+        def fake_count(sc, controller, n, seed, randomize=False, _s=strikes, _c=checked):
             _c.append((n, seed, randomize))
-            return SimpleNamespace(failures={"propeller_tether": _s})
+            return flip_strikes.StrikeCount(episodes=n, strikes=_s, control_steps=1)
 
-        monkeypatch.setattr(evaluate, "evaluate_controller", fake_eval)
+        monkeypatch.setattr(flip_strikes, "count_propeller_strikes", fake_count)
         cb, _ = _callback(monkeypatch, good, good, strike_check_episodes=10_000)
         # the best so far never disarms; still the striking model is not kept over it
         cb.best = score(_full(ev(ret=1.0, success=0.0, rand=0.0, energy=2.0)), REF)
@@ -200,10 +196,10 @@ def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatc
     for strikes, kept in ((1, 0), (0, 1)):
         checked = []
         monkeypatch.setattr(
-            evaluate,
-            "evaluate_controller",
-            lambda sc, c, n, seed, record=None, randomize=False, _s=strikes, _c=checked: (
-                _c.append(n) or SimpleNamespace(failures={"propeller_tether": _s})
+            flip_strikes,
+            "count_propeller_strikes",
+            lambda sc, c, n, seed, randomize=False, _s=strikes, _c=checked: (
+                _c.append(n) or flip_strikes.StrikeCount(episodes=n, strikes=_s, control_steps=1)
             ),
         )
         cb, calls = _callback(monkeypatch, miss, good, strike_check_episodes=10_000)

@@ -414,15 +414,13 @@ class EvalCallback(BaseCallback):
 
     def _strike_check(self, controller, ev: Evaluation) -> Evaluation:
         """``ev`` with the propeller strikes of ``controller`` in ``strike_check_episodes``
-        randomised flips."""
-        from tetherperch.flip.evaluate import evaluate_controller
+        randomised flips (each flown until it disarms or ends: the same count as a whole
+        evaluation's, ``flip.strikes``)."""
+        from tetherperch.flip.strikes import count_propeller_strikes
 
         n = self.strike_check_episodes
-        flown = evaluate_controller(
-            self.sc, controller, n, STRIKE_SEED, record=None, randomize=True
-        )
-        struck = flown.failures["propeller_tether"]
-        return replace(ev, strike_check_episodes=n, strike_check_strikes=struck)
+        flown = count_propeller_strikes(self.sc, controller, n, STRIKE_SEED, randomize=True)
+        return replace(ev, strike_check_episodes=n, strike_check_strikes=flown.strikes)
 
 
 class UpdateTimer(BaseCallback):
