@@ -466,6 +466,71 @@ def test_killed_sweep_resumes_without_rerunning(tmp_path) -> None:
     assert all(Path(p).stat().st_size > 10_000 for p in summary["figures"])
 
 
+def _descendants(pid: int) -> set[int]:
+    """The live processes below ``pid`` (Linux /proc): the fork server and its workers."""
+    parents: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # gone meanwhile
+            continue
+        parents[int(stat.parent.name)] = int(fields[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {p for p, pp in parents.items() if pp in frontier} - found
+        found |= frontier
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return text.rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has exited
+
+
+SLOW = """
+[sweep]
+name = "slow"
+[grid]
+tether.length_m = [1.5, 1.6]
+[stages.design]
+[stages.flip]
+episodes = 20000
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
+def test_sigterm_stops_the_sweeps_workers_too(tmp_path) -> None:
+    """`kill` of the driver (SIGTERM) is handled as Ctrl-C: its trial workers stop with it,
+    and no orphan goes on writing into the sweep's folder."""
+    sweep, out = write(tmp_path, SLOW), tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tetherperch.cli", "sweep", str(sweep), "--out", str(out),
+         "--jobs", "2", "--no-progress"],
+        env={**os.environ, "MPLBACKEND": "Agg"},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )  # fmt: skip
+    try:
+        deadline, below = time.monotonic() + 120, set()
+        while len(below) < 3 and proc.poll() is None and time.monotonic() < deadline:
+            below = _descendants(proc.pid)  # the fork server and two trial workers
+            time.sleep(0.1)
+        assert len(below) >= 3, "the sweep must be running its trials"
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and "interrupted" in err.decode(), err.decode()[-2000:]
+    deadline = time.monotonic() + 30
+    while any(_alive(p) for p in below) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [p for p in below if _alive(p)], "a worker outlived the sweep"
+
+
 def test_core_commands_do_not_import_ray(tmp_path) -> None:
     sweep = write(tmp_path, "[grid]\ntether.length_m = [1.5]\n[stages.design]\n")
     code = (

@@ -161,6 +161,19 @@ def test_ray_records_a_raising_and_a_crashed_trial(ray_local, tmp_path) -> None:
     assert rows[0]["status"] == "ok" and rows[3]["status"] == "invalid"
 
 
+def test_ray_tasks_run_one_numba_thread_each(ray_local, tmp_path) -> None:
+    """As the local backend's workers (test_sweep.py): Ray sets OMP_NUM_THREADS for a
+    num_cpus=1 task, and the backend sets numba's, before and after numba is imported."""
+    from test_sweep import _thread_counts
+    from tetherperch.sweep.backends import RayConnection, run_ray
+    from tetherperch.sweep.runner import make_trials
+
+    rows: list[dict] = []
+    trials = make_trials(spec_of(tmp_path), tmp_path)[:4]
+    run_ray(trials, 2, rows.append, RayConnection(ray_local, started=False), fn=_thread_counts)
+    assert sorted(r["numba_threads"] for r in rows) == [1, 1, 1, 1]
+
+
 def test_one_node_cluster_joined_with_address(ray_head, local_table, tmp_path) -> None:
     path, expected = local_table
     ray_head.wait_up()

@@ -142,3 +142,24 @@ def test_training_killed_at_drawn_moments_resumes_to_its_saved_steps(sc, tmp_pat
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     assert read_state(out)["num_timesteps"] == 1200
+
+
+def test_sigterm_saves_the_checkpoint_like_ctrl_c(sc, tmp_path) -> None:
+    """`kill` (SIGTERM, a batch scheduler's stop) is handled as Ctrl-C: the checkpoint of
+    the step it stopped at is saved whole (the test above resumes such runs), exit 130."""
+    import re
+
+    from tetherperch.learn.train import read_state
+
+    out = tmp_path / "run"
+    proc = _train(out, resume=False)
+    assert _saved_beyond(out, 0, proc), proc.stderr.read().decode()[-2000:]
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    text = err.decode()
+    assert proc.returncode == 130, text[-2000:]
+    stopped = re.search(r"interrupted at (\d+) steps; checkpoint saved", text)
+    assert stopped is not None and "Traceback" not in text, text[-2000:]
+    steps = int(stopped.group(1))
+    assert 0 < steps < 1200 and read_state(out)["num_timesteps"] == steps  # saved on the signal
+    assert ck.find_checkpoint(out)[1]["num_timesteps"] == steps  # whole: --resume reads it

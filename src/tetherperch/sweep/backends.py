@@ -22,6 +22,7 @@ import multiprocessing as mp
 import os
 import signal
 import socket
+import sys
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -58,6 +59,16 @@ def _child(fn: TrialFn, trial: Trial, conn: Connection) -> None:
         row = failed_row(trial, f"{type(exc).__name__}: {exc}")
     conn.send(row)
     conn.close()
+
+
+def _one_thread(fn: TrialFn, trial: Trial) -> dict[str, Any]:
+    """A Ray task: ``fn(trial)`` on one numba thread. Ray gives a ``num_cpus=1`` task one
+    OpenMP thread but leaves numba's at the node's cores (the local backend's workers get
+    ``NUMBA_NUM_THREADS=1`` from :data:`_THREAD_VARS`)."""
+    os.environ["NUMBA_NUM_THREADS"] = "1"  # read when numba is first imported here
+    if "numba" in sys.modules:  # an earlier task in this worker imported it
+        sys.modules["numba"].set_num_threads(1)
+    return fn(trial)
 
 
 def _preload(trials: list[Trial]) -> list[str]:
@@ -204,14 +215,14 @@ def run_ray(
     cluster's CPUs)."""
     ray = conn.ray
     limit = jobs or cluster_cpus(ray)
-    task = ray.remote(num_cpus=1, max_retries=0)(fn)
+    task = ray.remote(num_cpus=1, max_retries=0)(_one_thread)
     pending = deque(trials)
     running: dict[Any, Trial] = {}
     try:
         while pending or running:
             while pending and len(running) < limit:
                 trial = pending.popleft()
-                running[task.remote(trial)] = trial
+                running[task.remote(fn, trial)] = trial
             done, _ = ray.wait(list(running), num_returns=1)
             trial = running.pop(done[0])
             try:
