@@ -12,6 +12,8 @@ rolls 180 degrees while it swings down under the branch, then cuts thrust and di
 - ``baseline``: the constant-roll-rate baseline controller.
 - ``controllers``: controllers by name (a Protocol and a registry; learn registers its policy).
 - ``evaluate``: run a controller on a seeded batch; success rate, return, energy, tension.
+- ``strikes``: a controller's propeller strikes, each flip flown only until it disarms (the
+  training's strike check).
 - ``randomize``, ``rng``: the per-episode domain draws and the counter-based random streams.
 """
 
