@@ -8,11 +8,12 @@ happened; the other trials go on.
 
 - ``local``: one fresh process per trial from a ``forkserver`` that has the numerical
   modules imported, so a crash takes down only its own trial and memory is returned after
-  each one; one BLAS/OpenMP thread per trial, as Ray gives its tasks.
-- ``ray``: one Ray task per trial (``num_cpus=1``, no retries). ``address`` joins a running
-  cluster (``ray start --head`` prints it); without it Ray starts a new local instance
-  with ``jobs`` CPUs, bound to 127.0.0.1. An already initialised Ray (``ray.init`` by the
-  caller) is used as it is and left running. Ray is imported here only, inside :func:`connect_ray`.
+  each one; one BLAS/OpenMP and one numba thread per trial, as Ray gives its tasks.
+- ``ray``: one Ray task per trial (``num_cpus=1``, no retries; one numba thread, set by
+  the task itself). ``address`` joins a running cluster (``ray start --head`` prints
+  it); without it Ray starts a new local instance with ``jobs`` CPUs, bound to 127.0.0.1.
+  An already initialised Ray (``ray.init`` by the caller) is used as it is and left
+  running. Ray is imported here only, inside :func:`connect_ray`.
 """
 
 from __future__ import annotations
