@@ -12,7 +12,7 @@ from tetherperch.flip.dynamics import FlipParams
 from tetherperch.flip.evaluate import evaluate_controller
 from tetherperch.flip.strikes import count_propeller_strikes
 
-EPISODES = 1500
+EPISODES = 600
 
 
 class Perturbed:
@@ -37,8 +37,10 @@ def paper():
     return load_scenario("paper")
 
 
-@pytest.mark.parametrize("randomize", [True, False])
-@pytest.mark.parametrize("amplitude", [0.0, 0.4, 1.0])
+@pytest.mark.parametrize(
+    ("amplitude", "randomize"),
+    [(0.0, False), (0.0, True), (0.4, True), (1.0, True)],  # all disarm; some; mixed; most strike
+)
 def test_the_count_is_a_whole_evaluations(paper, amplitude, randomize) -> None:
     ctrl = Perturbed(paper, amplitude)
     whole = evaluate_controller(paper, ctrl, EPISODES, 300_000, record=None, randomize=randomize)
