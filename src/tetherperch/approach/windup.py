@@ -158,9 +158,9 @@ def _search(
     out = {k: np.full(n, np.nan) for k in ("t", "vw", "taut", "theta", "l1", "vd", "turns")}
     tmin = np.full(n, np.inf)
 
-    def acc(t: float) -> np.ndarray:
-        late = np.where(t < e2, -accel, 0.0)
-        return np.where(t < e0, -accel, np.where(t < e1, accel, late))
+    def acc(t: float, ends: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+        late = np.where(t < ends[2], -accel, 0.0)
+        return np.where(t < ends[0], -accel, np.where(t < ends[1], accel, late))
 
     def f(p: np.ndarray, w: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return w, -w2g * (g * np.sin(p) + a * np.cos(p))
@@ -168,16 +168,27 @@ def _search(
     def swing(offset: np.ndarray | None):
         """Swing every plan from y = ``offset`` (0 when None) until its tether reaches the
         aimed inclination, or one second after its end. With offsets, also look for a touch
-        of the branch before that moment (the rope line through the drone, any angle)."""
+        of the branch before that moment (the rope line through the drone, any angle).
+
+        The plans are swung as arrays over the working set ``idx``, which drops the plans
+        that are done once a quarter of it is: each plan's numbers are its own (elementwise
+        operations), so the set changes none of them."""
         nonlocal tmin
-        v = np.zeros(n)
-        phi, om = np.zeros(n), np.zeros(n)
-        live = np.ones(n, dtype=bool) if offset is None else np.isfinite(offset)
         early = np.zeros(n, dtype=bool)
         y_at = np.full(n, np.nan)
-        t, h = 0.0, _DT_S
+        idx = np.flatnonzero(np.ones(n, dtype=bool) if offset is None else np.isfinite(offset))
+        live = np.ones(idx.size, dtype=bool)  # within the working set
+        phi, om = np.zeros(idx.size), np.zeros(idx.size)
+        t, h, size = 0.0, _DT_S, -1
         while live.any():
-            a0, ah, a1 = acc(t), acc(t + 0.5 * h), acc(t + h)
+            if live.sum() < 0.75 * live.size:  # drop the plans that are done
+                idx, phi, om = idx[live], phi[live], om[live]
+                live = live[live]
+            if idx.size != size:  # the working set's own numbers
+                p1, p2, ends = t1[idx], t2[idx], (e0[idx], e1[idx], e2[idx])
+                shift = 0.0 if offset is None else offset[idx]
+                size = idx.size
+            a0, ah, a1 = acc(t, ends), acc(t + 0.5 * h, ends), acc(t + h, ends)
             k1 = f(phi, om, a0)
             k2 = f(phi + 0.5 * h * k1[0], om + 0.5 * h * k1[1], ah)
             k3 = f(phi + 0.5 * h * k2[0], om + 0.5 * h * k2[1], ah)
@@ -185,28 +196,29 @@ def _search(
             phi_new = phi + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
             om = om + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
             t += h
-            y, v = _line(t, t1, t2, accel)
+            y, v = _line(t, p1, p2, accel)
             if offset is not None:
-                y = y + offset
+                y = y + shift
             # the forward swing after the back-up (the weight lags ahead while the drone backs)
-            cross = live & (phi < phi_aim) & (phi_new >= phi_aim) & (om > 0.0) & (t > e0)
+            cross = live & (phi < phi_aim) & (phi_new >= phi_aim) & (om > 0.0) & (t > ends[0])
             phi = phi_new
             if offset is None:
                 # tension over m (point-mass reading): g cos phi - a_y sin phi + l phi'^2
                 tens = g * np.cos(phi) - a1 * np.sin(phi) + om**2 / w2g
-                tmin = np.where(live, np.minimum(tmin, tens), tmin)
+                tmin[idx] = np.where(live, np.minimum(tmin[idx], tens), tmin[idx])
                 if cross.any():
-                    out["t"][cross] = t
-                    out["vw"][cross] = v[cross] * np.cos(phi[cross]) + length * om[cross]
-                    out["vd"][cross] = np.abs(v[cross])
-                    out["theta"][cross] = np.clip(0.5 * math.pi - phi[cross], 0.0, 0.5 * math.pi)
-                    y_at[cross] = y[cross]
+                    at = idx[cross]
+                    out["t"][at] = t
+                    out["vw"][at] = v[cross] * np.cos(phi[cross]) + length * om[cross]
+                    out["vd"][at] = np.abs(v[cross])
+                    out["theta"][at] = np.clip(0.5 * math.pi - phi[cross], 0.0, 0.5 * math.pi)
+                    y_at[at] = y[cross]
             else:
                 ux, uz = np.sin(phi), -np.cos(phi)
                 foot = -(y * ux + height * uz)  # foot of the branch axis along the tether
                 touch = (np.abs(y * uz - height * ux) <= rc) & (foot > 0.0) & (foot < length)
-                early |= live & ~cross & touch
-            live &= ~cross & (t < e2 + 1.0)
+                early[idx] |= live & ~cross & touch
+            live &= ~cross & (t < ends[2] + 1.0)
         return y_at, early
 
     y_at, _ = swing(None)
@@ -333,13 +345,16 @@ def _plans(sc: Scenario) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray],
     # refine round the best few coarse plans by a soft score (turns, the aimed margin's
     # miss, each limit's overshoot), 12.5 ms apart, then take the best plan that meets every limit.
     seeds = np.argsort(-_soft_score(sc, coarse))[:8]
-    parts = [(t1, t2, coarse)]
-    for k in seeds:
-        f1, f2 = grid(t1[k] + np.linspace(-0.05, 0.05, 9), t2[k] + np.linspace(-0.05, 0.05, 9))
-        parts.append((f1, f2, _search(sc, f1, f2, accel, aim)))
-    t1 = np.concatenate([p[0] for p in parts])
-    t2 = np.concatenate([p[1] for p in parts])
-    r = {key: np.concatenate([p[2][key] for p in parts]) for key in coarse}
+    fine = [
+        grid(t1[k] + np.linspace(-0.05, 0.05, 9), t2[k] + np.linspace(-0.05, 0.05, 9))
+        for k in seeds
+    ]
+    f1 = np.concatenate([f[0] for f in fine])
+    f2 = np.concatenate([f[1] for f in fine])
+    # the eight fine grids swung together: each plan's swing is its own (elementwise)
+    refined = _search(sc, f1, f2, accel, aim)
+    t1, t2 = np.concatenate([t1, f1]), np.concatenate([t2, f2])
+    r = {key: np.concatenate([coarse[key], refined[key]]) for key in coarse}
     ok = _feasible(sc, r)
     if not ok.any():
         reasons = {
