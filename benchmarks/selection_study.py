@@ -100,34 +100,20 @@ def _replay(files: list[tuple[int, Path]], sc, scored, ref) -> tuple[tuple | Non
 
 
 def _card(sc, path: Path) -> dict:
-    """The kept model on the card's 500 + 500 flips and 10 000 randomised ones."""
-    from tetherperch.flip.strikes import count_propeller_strikes
-    from tetherperch.learn.policy import PolicyController
-    from tetherperch.learn.targets import TARGETS
-    from tetherperch.report.flip_outputs import evaluate, ratios
+    """The kept model on the card's 500 + 500 flips and 10 000 randomised ones (the table
+    of ``benchmarks/train_flip.py``)."""
+    from train_flip import _kept_model_table
 
-    t = {}
-    for where, rand in (("nominal", False), ("randomised", True)):
-        p = evaluate(sc, f"policy:{path}", 500, 0, rand)[f"policy:{path}"].to_dict()
-        b = evaluate(sc, "baseline", 500, 0, rand)["baseline"].to_dict()
-        t[where] = {"policy": p, "baseline": b, "ratios": ratios(p, b)}
-    nom, rnd = t["nominal"], t["randomised"]
-    many = count_propeller_strikes(sc, PolicyController.load(path), 10_000, 0)
-    met = TARGETS.met(
-        return_ratio=nom["ratios"]["mean_return"],
-        nominal_success_rate=nom["policy"]["success_rate"],
-        baseline_nominal_success_rate=nom["baseline"]["success_rate"],
-        randomised_success_rate=rnd["policy"]["success_rate"],
-        energy_ratio=nom["ratios"]["mean_energy_j"],
-        propeller_strikes=nom["policy"]["failures"]["propeller_tether"]
-        + rnd["policy"]["failures"]["propeller_tether"],
+    table, met, strikes = _kept_model_table(
+        sc, SimpleNamespace(best_path=path), SimpleNamespace(episodes=500, strike_episodes=10_000)
     )
+    nom = table["nominal"]
     return {
         "return_ratio": nom["ratios"]["mean_return"],
         "energy_ratio": nom["ratios"]["mean_energy_j"],
-        "randomised_success": rnd["policy"]["success_rate"],
-        "strikes_10000": many.strikes,
-        "all_targets": all(met.values()) and many.strikes == 0,
+        "randomised_success": table["randomised"]["policy"]["success_rate"],
+        "strikes_10000": strikes,
+        "all_targets": all(met.values()),
     }
 
 

@@ -231,10 +231,26 @@ def _search(
     out["l1"] = np.where(crossed, length - side, np.nan)
     start = offset
     end_y = offset + _line(e2, t1, t2, accel)[0]  # at rest there
-    # the least taut-wrap speed for each contact (one scalar ODE bound per contact), over
-    # tether.wraps turns or as many whole turns as the weight's side holds, if fewer
-    # (one ODE each: only for plans near the limits, the rest can neither win nor seed)
-    ap = sc.approach
+    _taut_speeds(sc, out, found, tmin, start)
+    out["start"] = start
+    out["end"] = end_y
+    out["tmin"] = tmin / g
+    out["vpeak"] = accel * np.maximum(t1, t3)  # the drone's peak: end of back or of forward
+    out["hit"] = crossed.astype(float)  # reached the aimed inclination at all
+    out["early"] = (crossed & early).astype(float)
+    out["found"] = found & np.isfinite(out["taut"])
+    return out
+
+
+def _taut_speeds(
+    sc: Scenario, out: dict[str, np.ndarray], found: np.ndarray, tmin: np.ndarray, start
+) -> None:
+    """Fill ``out["turns"]`` and ``out["taut"]``: the least taut-wrap speed of each contact
+    (one scalar ODE bound per contact), over tether.wraps turns or as many whole turns as
+    the weight's side holds, if fewer; only for plans near the limits (the rest can neither
+    win nor seed a finer grid)."""
+    ap, teth, g = sc.approach, sc.tether, sc.world.gravity_mps2
+    rc = sc.branch.radius_m + teth.radius_m
     near = (
         found
         & (out["l1"] > 0)
@@ -247,14 +263,6 @@ def _search(
         out["turns"][i] = turns
         if turns >= 1:
             out["taut"][i] = float(taut_wrap_speed(rc, out["l1"][i], turns, out["theta"][i], g))
-    out["start"] = start
-    out["end"] = end_y
-    out["tmin"] = tmin / g
-    out["vpeak"] = accel * np.maximum(t1, t3)  # the drone's peak: end of back or of forward
-    out["hit"] = crossed.astype(float)  # reached the aimed inclination at all
-    out["early"] = (crossed & early).astype(float)
-    out["found"] = found & np.isfinite(out["taut"])
-    return out
 
 
 def _feasible(sc: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:
