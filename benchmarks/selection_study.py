@@ -27,7 +27,6 @@ from types import SimpleNamespace
 import torch
 
 HORIZONS = (250, 1000, 4000)  # SAC updates
-UPDATES_PER_STEP = 4  # learn.n_envs = 16 transitions a step, one update per 4
 
 
 def train(seed: int, out: Path) -> None:
@@ -39,6 +38,9 @@ def train(seed: int, out: Path) -> None:
     from tetherperch.learn.callbacks import CheckpointCallback
     from tetherperch.learn.weights import actor_tensors, save_policy
 
+    sc = load_scenario("paper")
+    updates, envs = sc.learn.gradient_steps, sc.learn.n_envs  # per env step of n_envs
+
     class Snapshots(BaseCallback):
         def __init__(self, folder: Path, meta) -> None:
             super().__init__()
@@ -49,17 +51,16 @@ def train(seed: int, out: Path) -> None:
             if self.ema is None:
                 self.ema = {h: {k: v.clone() for k, v in cur.items()} for h in HORIZONS}
             for h in HORIZONS:
-                a = UPDATES_PER_STEP / h
+                a = updates / h
                 for k, v in cur.items():
                     self.ema[h][k].mul_(1.0 - a).add_(v, alpha=a)
             t = int(self.num_timesteps)
-            if t % 1000 < 16:  # the first step past each 1000 (16 envs a step)
+            if t % 1000 < envs:  # the first step past each 1000
                 save_policy(cur, self.meta, self.folder / f"{t:06d}_raw.safetensors")
                 for h, w in self.ema.items():
                     save_policy(w, self.meta, self.folder / f"{t:06d}_ema{h}.safetensors")
             return True
 
-    sc = load_scenario("paper")
     run = tr.open_run(sc, out, None, seed, False, False)
     folder = out / "snap"
     folder.mkdir(parents=True, exist_ok=True)

@@ -173,7 +173,6 @@ def _search(
         The plans are swung as arrays over the working set ``idx``, which drops the plans
         that are done once a quarter of it is: each plan's numbers are its own (elementwise
         operations), so the set changes none of them."""
-        nonlocal tmin
         early = np.zeros(n, dtype=bool)
         y_at = np.full(n, np.nan)
         idx = np.flatnonzero(np.ones(n, dtype=bool) if offset is None else np.isfinite(offset))
