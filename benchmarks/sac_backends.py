@@ -59,6 +59,10 @@ def _run(backend: str, sc, timesteps: int, seed: int) -> dict:
 
         policy = AsymmetricSACPolicy if critic else "MlpPolicy"
         model = SAC(policy, env, device="cpu", **kwargs)
+    if hasattr(model, "set_logger"):  # SB3: no SB3-<date> folder in the temp folder
+        from stable_baselines3.common.logger import Logger
+
+        model.set_logger(Logger(folder=None, output_formats=[]))
     calls: list[float] = []
     train = model.train
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import torch
 from stable_baselines3 import SAC
+from stable_baselines3.common.logger import Logger
 
 from tetherperch.config import load_scenario
 from tetherperch.learn.sac import LeanSAC, polyak_average
@@ -16,6 +17,7 @@ def _trained(cls, sc, steps: int, foreach: bool) -> list[torch.Tensor]:
         args["policy_kwargs"] = {**args["policy_kwargs"], "optimizer_kwargs": {}}
     torch.set_num_threads(1)
     model = cls(env=make_env(sc, 3), **args)
+    model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-<date> temp folder
     model.learn(steps)
     opt = [
         t

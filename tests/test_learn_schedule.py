@@ -36,6 +36,7 @@ def test_schedule_bounds_are_validated() -> None:
 
 def test_callback_changes_the_weights_the_env_sees(paper: Scenario) -> None:
     from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import Logger
 
     from tetherperch.flip.sb3 import FlipSB3VecEnv
     from tetherperch.learn.buffer import RelabelReplayBuffer
@@ -60,6 +61,7 @@ def test_callback_changes_the_weights_the_env_sees(paper: Scenario) -> None:
         seed=0,
         device="cpu",
     )
+    model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-<date> temp folder
     total = 800
     cb = CurriculumCallback(RewardSchedule.from_scenario(paper), total)
     model.learn(total, callback=cb)

@@ -83,10 +83,10 @@ class _FakeModel:
     """What EvalCallback reads of a SAC model: an actor, a logger; save() counts the keeps."""
 
     def __init__(self) -> None:
-        from stable_baselines3.common.logger import configure
+        from stable_baselines3.common.logger import Logger
 
         self.policy = type("P", (), {"actor": None})()
-        self.logger = configure(None, [])
+        self.logger = Logger(folder=None, output_formats=[])
         self.saved = 0
 
     def save(self, path, exclude=None) -> None:

@@ -111,12 +111,17 @@ def test_train_writes_outputs_and_resumes(
     assert t["timesteps"] == 1200 and t["update_s"] > 0 and t["env_s"] > 0
 
 
-def test_ctrl_c_saves_a_checkpoint_that_resumes(tiny: Scenario, tmp_path) -> None:
+def test_ctrl_c_saves_a_checkpoint_that_resumes(tiny: Scenario, tmp_path, monkeypatch) -> None:
+    import tempfile
+
     from tetherperch.learn.train import read_state, train
 
     def interrupt(rec) -> None:
         raise KeyboardInterrupt
 
+    system_tmp = tmp_path / "system-tmp"  # SB3's default logger writes SB3-<date> here
+    system_tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(system_tmp))
     out = tmp_path / "run"
     res = train(
         tiny,
@@ -130,6 +135,7 @@ def test_ctrl_c_saves_a_checkpoint_that_resumes(tiny: Scenario, tmp_path) -> Non
     assert read_state(out)["num_timesteps"] == 400
     res2 = train(tiny, out, resume=True, progress=False, tensorboard=False)
     assert res2.timesteps == 1200 and not res2.interrupted  # the run's own total
+    assert not list(system_tmp.iterdir())  # no TensorBoard: nothing written outside out
 
 
 def test_resume_errors(tiny: Scenario, tmp_path) -> None:

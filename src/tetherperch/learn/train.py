@@ -241,9 +241,15 @@ def new_model(sc: Scenario, env: FlipSB3VecEnv, seed: int, tb: Path | None) -> S
     Returns:
         The untrained model (a resumed run loads its checkpoint into it).
     """
+    from stable_baselines3.common.logger import Logger
+
     from tetherperch.learn.sac import LeanSAC
 
-    return LeanSAC(env=env, **sac_arguments(sc, seed, tb))
+    model = LeanSAC(env=env, **sac_arguments(sc, seed, tb))
+    if tb is None:
+        # SB3's own logger would make an empty SB3-<date> folder in the system temp folder
+        model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 def _source(seed: int) -> str:
