@@ -713,6 +713,26 @@ def test_resume_refuses_a_table_it_cannot_trust(finished, edit, needle) -> None:
     assert table.read_bytes() == before  # nothing rewritten
 
 
+@pytest.mark.parametrize("name", ["results.csv", "sweep.json"])
+def test_resume_never_reads_a_file_larger_than_the_sweep_writes(finished, name) -> None:
+    """A sparse 20 GB table or manifest in the --out folder is refused by its size, unread."""
+    spec, out, _ = finished
+    with open(out / name, "r+b") as fh:
+        fh.truncate(20 << 30)
+    with pytest.raises(UserError) as err:
+        run_sweep(spec, out, jobs=1, figures=False, resume=True)
+    msg = str(err.value)
+    assert msg.startswith("--resume") and name in msg and "bytes" in msg and "\n" not in msg
+
+
+def test_resume_names_a_manifest_that_is_a_folder(finished) -> None:
+    spec, out, _ = finished
+    (out / "sweep.json").unlink()
+    (out / "sweep.json").mkdir()
+    with pytest.raises(UserError, match="holds no sweep"):
+        run_sweep(spec, out, jobs=1, figures=False, resume=True)
+
+
 def test_resume_of_a_sound_table_runs_only_the_missing_trials(finished) -> None:
     spec, out, lines = finished
     (out / "results.csv").write_text("".join(lines[:3]))  # trials 0 and 1 kept

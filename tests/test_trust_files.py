@@ -79,6 +79,7 @@ def test_an_sb3_zip_is_never_opened_by_any_command(cli, tmp_path) -> None:
     assert not (tmp_path / "a.onnx").exists()
     # a zip that is not there is not there: no advice to convert it
     _one_line(cli("flip", "--controller", f"policy:{tmp_path / 'gone.zip'}"), "no such file")
+    _one_line(cli("flip", "--controller", "policy:/dev/null"), "not a regular file")
 
 
 def test_convert_policy_needs_the_users_word_and_reads_no_data_pickle(cli, tmp_path) -> None:

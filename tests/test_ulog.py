@@ -105,6 +105,10 @@ def test_missing_topic_not_ulog_truncated(tmp_path) -> None:
         read_ulog(cut)
     with pytest.raises(LogError, match="no such file"):
         read_ulog(tmp_path / "absent.ulg")
+    with pytest.raises(LogError, match=r": a folder; expected a PX4 ULog"):
+        read_ulog(tmp_path)  # there, but not a file: said so, not "no such file"
+    with pytest.raises(LogError, match=r": not a regular file; expected a PX4 ULog"):
+        read_ulog("/dev/null")
 
 
 def test_compare_log_command(cli, tmp_path) -> None:

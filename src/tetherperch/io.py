@@ -26,6 +26,7 @@ __all__ = [
     "fsync_dir",
     "json_safe",
     "make_folder",
+    "not_a_file_reason",
     "out_lock",
     "read_small_text",
     "removed_if_failed",
@@ -123,6 +124,15 @@ def save_figure(fig, path: Path | str, dpi: int = 120, fmt: str | None = None) -
     return path
 
 
+def not_a_file_reason(path: Path | str) -> str:
+    """Why ``path`` is not a regular file, in the words of an error: "no such file", "a
+    folder" or "not a regular file" (a device, a FIFO, a socket)."""
+    path = Path(path)
+    if not path.exists():
+        return "no such file"
+    return "a folder" if path.is_dir() else "not a regular file"
+
+
 def read_small_text(
     path: Path | str, option: str, max_bytes: int, expected: str, error: type = ValueError
 ) -> str:
@@ -137,9 +147,7 @@ def read_small_text(
     shown = f"{option} {str(path)!r}"
     try:
         if not path.is_file():
-            what = "a folder" if path.is_dir() else "not a regular file"
-            what = what if path.exists() else "no such file"
-            raise error(f"{shown}: cannot read ({what}); expected {expected}")
+            raise error(f"{shown}: cannot read ({not_a_file_reason(path)}); expected {expected}")
         with open(path, "rb") as fh:
             data = fh.read(max_bytes + 1)
     except OSError as exc:

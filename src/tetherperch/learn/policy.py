@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from tetherperch.errors import UserError
+from tetherperch.io import not_a_file_reason
 
 __all__ = [
     "BEST_POLICY",
@@ -76,7 +77,8 @@ def resolve_policy_path(path: str | Path | None, option: str) -> Path:
         raise _zip_refusal(option, p)
     if not p.is_file():
         raise UserError(
-            f"{option} {str(p)!r}: no such file; expected a .safetensors policy (or .onnx)"
+            f"{option} {str(p)!r}: {not_a_file_reason(p)}; expected a .safetensors policy "
+            f"(or .onnx)"
         )
     return p
 

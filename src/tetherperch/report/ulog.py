@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from tetherperch.errors import UserError
+from tetherperch.io import not_a_file_reason
 
 __all__ = [
     "MAX_LOG_BYTES",
@@ -236,7 +237,7 @@ def read_ulog(path: str | Path, gap_factor: float = 5.0) -> FlightLog:
 
     p = str(path)
     if not Path(p).is_file():
-        raise LogError(f"{p}: no such file; expected a PX4 ULog (.ulg)")
+        raise LogError(f"{p}: {not_a_file_reason(p)}; expected a PX4 ULog (.ulg)")
     _check_size(p)
     with open(p, "rb") as fh:
         magic = fh.read(7)

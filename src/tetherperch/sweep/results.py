@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from tetherperch.errors import UserError
-from tetherperch.io import write_text_atomic
+from tetherperch.io import read_small_text, write_text_atomic
 from tetherperch.sweep.spec import SweepSpec, expand_points, spec_hash
 from tetherperch.sweep.trials import HEADLINE, ID_COLUMNS, TAIL_COLUMNS, metric_columns
 
@@ -42,6 +42,8 @@ __all__ = [
 
 TABLE = "results.csv"
 MANIFEST = "sweep.json"
+MAX_MANIFEST_BYTES = 1 << 20  # a digest, a count and a header: a few kB
+MAX_ROW_BYTES = 1 << 16  # a table row of this sweep: its cells are numbers and short names
 _TEXT = frozenset({"status", "reason", "success_source", "host", "extra"})
 
 
@@ -189,9 +191,11 @@ def check_resume(out: Path, spec: SweepSpec, columns: list[str]) -> set[int]:
             f"--resume: {str(out)!r} holds no sweep ({TABLE} and {MANIFEST}); "
             f"expected the --out folder of an interrupted sweep"
         )
+    expected = f"the {MANIFEST} a sweep writes"
+    text = read_small_text(manifest, "--resume:", MAX_MANIFEST_BYTES, expected, UserError)
     try:
-        digest = json.loads(manifest.read_text())["hash"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+        digest = json.loads(text)["hash"]
+    except (ValueError, KeyError, TypeError) as exc:
         raise UserError(
             f"--resume: {manifest}: unreadable ({exc.__class__.__name__}); expected the "
             f"{MANIFEST} a sweep writes"
@@ -200,6 +204,12 @@ def check_resume(out: Path, spec: SweepSpec, columns: list[str]) -> set[int]:
         raise UserError(
             f"--resume: {str(out)!r} holds sweep {digest}, this file is {spec_hash(spec)}; "
             f"expected the same sweep file and base Scenario as the interrupted run"
+        )
+    size = table.stat().st_size
+    if size > (spec.n_trials + 1) * MAX_ROW_BYTES:  # never read a file no sweep of this size writes
+        raise UserError(
+            f"--resume: {table}: {size} bytes; expected the table of this sweep's "
+            f"{spec.n_trials} trials (at most {(spec.n_trials + 1) * MAX_ROW_BYTES} bytes)"
         )
     _repair(table)
     header, rows = read_table(table)
