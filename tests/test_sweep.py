@@ -181,6 +181,13 @@ BAD_FILES = [
         f"[grid]\ntether.length_m = {{min = 1, max = {'9' * 400}, num = 2}}\n[stages.design]\n",
         "400-digit integer",
     ),
+    # a range table with a key too many, or a table for a number: the key named, not min
+    (
+        "[grid]\ntether.length_m = {min = 1, max = 2, num = 3, step = 0.1}\n[stages.design]\n",
+        "grid.tether.length_m = {'min': 1, 'max': 2, 'num': 3, 'step': 0.1}: expected a list",
+    ),
+    ("[grid]\ntether.length_m = {min = 1}\n[stages.design]\n", "table {min, max, num}"),
+    ("[base.set]\ndrone.mass_kg = {a = 1}\n[stages.design]\n", "base.set.drone.mass_kg = {"),
     (f"[sweep]\nseeds = [{2**64}]\n[stages.design]\n", f"sweep.seeds = {2**64}"),
     (f"[sweep]\nseeds = [{2**32}]\n[stages.design]\n", "an integer in [0, 4294967295]"),
     (

@@ -142,11 +142,14 @@ class SweepSpec:
 
 
 def _flat(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """``{"tether": {"length_m": v}}`` and ``{"tether.length_m": v}`` both to dotted keys."""
+    """``{"tether": {"length_m": v}}`` and ``{"tether.length_m": v}`` both to dotted keys.
+
+    Only a section's table is opened: below section.key a table is the key's value (a range
+    {min, max, num}, or a mistake that the key's reader names as it is)."""
     out: dict[str, Any] = {}
     for k, v in table.items():
         name = f"{prefix}{k}"
-        if isinstance(v, dict) and not (v and set(v) <= _RANGE):
+        if isinstance(v, dict) and "." not in name:
             out.update(_flat(v, f"{name}."))
         else:
             out[name] = v
