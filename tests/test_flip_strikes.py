@@ -1,5 +1,7 @@
 """flip.strikes: the strike check flies each episode only until it disarms or ends, and
-counts what a whole evaluation counts (issue 19)."""
+counts what a whole evaluation counts; an evaluation calls its controller only while a flip
+of the batch is armed and running (issue 19). Both rest on a disarmed drone's action being
+ignored, which the first test asserts."""
 
 from __future__ import annotations
 
@@ -9,7 +11,8 @@ import pytest
 from tetherperch.config import load_scenario
 from tetherperch.flip.baseline import BaselineController
 from tetherperch.flip.dynamics import FlipParams
-from tetherperch.flip.evaluate import evaluate_controller
+from tetherperch.flip.env import FlipCore
+from tetherperch.flip.evaluate import evaluate_controller, run_episodes
 from tetherperch.flip.strikes import count_propeller_strikes
 
 EPISODES = 600
@@ -65,3 +68,44 @@ def test_the_mixed_case_is_mixed(paper) -> None:
 def test_no_episodes_is_refused(paper) -> None:
     with pytest.raises(ValueError, match="episodes = 0: expected >= 1"):
         count_propeller_strikes(paper, Perturbed(paper, 0.0), 0)
+
+
+def test_a_disarmed_drone_ignores_its_action(paper) -> None:
+    """Two batches of the same flips, one given random actions wherever the drone has
+    disarmed: every output of every step is the same bits."""
+    keys = [int(k) for k in 300_000 + np.arange(200)]
+    a, b = FlipCore(paper, 200, True), FlipCore(paper, 200, True)
+    obs, obs_b = a.reset(seeds=keys), b.reset(seeds=keys)
+    ctrl, junk = Perturbed(paper, 0.0), np.random.default_rng(1)
+    ctrl.reset(200)
+    disarmed = np.zeros(200, dtype=bool)
+    for _ in range(FlipParams.from_scenario(paper).n_steps):
+        act = ctrl(obs)
+        other = np.where(disarmed[:, None], junk.uniform(-1, 1, act.shape), act)
+        obs, *out_a, info_a = a.step(act)
+        obs_b, *out_b, info_b = b.step(other)
+        assert np.array_equal(obs, obs_b)
+        assert all(np.array_equal(x, y) for x, y in zip(out_a, out_b, strict=True))
+        assert all(np.array_equal(info_a[k], info_b[k], equal_nan=True) for k in info_a)
+        disarmed = info_a["disarmed"]
+    assert 0 < disarmed.mean() < 1  # both cases were flown: disarmed and not
+
+
+class Counted(Perturbed):
+    calls = 0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        return super().__call__(obs)
+
+
+@pytest.mark.parametrize(("amplitude", "randomize"), [(0.0, False), (0.4, True)])
+def test_the_controller_flies_only_while_a_flip_is_armed(paper, amplitude, randomize) -> None:
+    ctrl = Counted(paper, amplitude)
+    batch = run_episodes(paper, ctrl, 300_000 + np.arange(EPISODES), None, randomize)
+    n_steps = FlipParams.from_scenario(paper).n_steps
+    if batch.success.all():  # all disarm by about 1.3 s: the hang to 10 s needs no controller
+        assert ctrl.calls < n_steps / 2
+        assert np.all(batch.length_s == batch.length_s.max())  # yet every hang was flown
+    else:  # some fly armed to t_max (the mixed case above): called every step
+        assert ctrl.calls == n_steps

@@ -4,7 +4,9 @@
 A controller is any callable ``obs (N, 5) -> action (N, 1)`` over the batch, with an
 optional ``reset(n_envs)`` called once before the batch starts (the baseline uses it; a
 policy wraps ``model.predict``). All episodes start together, run without autoreset and
-end at a failure or at t_max.
+end at a failure or at t_max. Once every episode of the batch has disarmed or ended, the
+controller is called no more: the rest is the hang to t_max, motors off, and a disarmed
+drone's action is ignored (``flip.kernel.advance``), so the results are the same bits.
 """
 
 from __future__ import annotations
@@ -166,8 +168,10 @@ def run_episodes(
 
     if record is not None:
         snapshot(0.0, 0.0, 0.0)
+    idle = None  # the action once every flip has disarmed or ended: the kernel ignores it
     for _ in range(core.params.n_steps):
-        obs, reward, term, trunc, info = core.step(controller(obs))
+        action = controller(obs) if idle is None else idle
+        obs, reward, term, trunc, info = core.step(action)
         live = ~done
         ret += np.where(live, reward, 0.0)
         ret1 += np.where(live, info["r1"], 0.0)
@@ -182,6 +186,9 @@ def run_episodes(
         done |= term | trunc
         if done.all():
             break
+        if idle is None and np.all(done | info["disarmed"]):
+            # the rest is the hang to t_max (the return's tail): motors off, no controller
+            idle = np.zeros_like(np.asarray(action))
     disarm = np.where(failure == 0, core.disarm_time_s, np.nan)
     traj = None
     if record is not None:
