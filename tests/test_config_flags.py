@@ -131,6 +131,15 @@ def test_an_old_checkpoint_with_0_and_1_still_loads(paper: Scenario) -> None:
     assert scenario_from_state(new) == sc
 
 
+def test_a_checkpoint_from_before_dropout_position_resumes_as_it_was_trained(paper) -> None:
+    """A stored Scenario without learn.dropout_position held dropped frames: it resumes so,
+    not under today's default; a stored value is kept."""
+    state = json.loads(json.dumps({"scenario": scenario_state(paper)}))
+    assert state["scenario"]["learn"].pop("dropout_position") == "predicted"
+    assert scenario_from_state(state).learn.dropout_position == "held"
+    assert scenario_from_state({"scenario": scenario_state(paper)}) == paper
+
+
 def test_a_checkpoint_with_a_bad_flag_is_one_user_error(paper: Scenario) -> None:
     state = {"scenario": scenario_state(paper)}
     state["scenario"]["learn"] = {**state["scenario"]["learn"], "randomize": 2}

@@ -18,13 +18,22 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from tetherperch.config import Scenario
+from tetherperch.config import Scenario, load_scenario
 from tetherperch.flip import ENV_ID, register_envs
 from tetherperch.flip.checks import check_failures
 from tetherperch.flip.dynamics import FlipParams, FlipState, step
 from tetherperch.flip.env import FlipCore, FlipVectorEnv
 
 GOLDEN = Path(__file__).parent / "data" / "flip_golden.npz"
+# The goldens hold a dropped frame's position (recorded before learn.dropout_position); the
+# predicted position has its own tests (tests/test_learn_randomize.py).
+HELD = "learn.dropout_position=held"
+
+
+@pytest.fixture(scope="module")
+def paper() -> Scenario:
+    """The paper preset as the goldens were recorded: dropped frames held."""
+    return load_scenario("paper", sets=[HELD])
 
 
 @pytest.fixture(scope="module")
@@ -112,10 +121,10 @@ def test_baseline_episodes_replay_golden(golden, paper: Scenario, rand: bool) ->
 
 
 @pytest.mark.parametrize("rand", [False, True], ids=["nominal", "rand"])
-def test_gym_env_replays_golden(golden, rand: bool) -> None:
+def test_gym_env_replays_golden(golden, paper: Scenario, rand: bool) -> None:
     register_envs()
     key = f"env/{'rand' if rand else 'nominal'}"
-    env = gym.make(ENV_ID, randomize=rand)
+    env = gym.make(ENV_ID, scenario=paper, randomize=rand)
     acts = golden[f"{key}/actions"]
     obs0, _ = env.reset(seed=42)
     names = ("obs", "reward", "terminated", "truncated", *(str(k) for k in golden["env_info"]))
@@ -175,7 +184,7 @@ from tetherperch.flip.env import FlipCore
 with np.load({path!r}, allow_pickle=False) as g:
     acts, seeds = g["core/n1/actions"], g["core/n1/seeds"]
     want = g["core/n1/rand/full/obs"], g["core/n1/rand/full/reward"]
-core = FlipCore(load_scenario("paper"), 1, randomize=True)
+core = FlipCore(load_scenario("paper", sets=[{held!r}]), 1, randomize=True)
 core.reset(seeds=[int(s) for s in seeds])
 for t in range(60):
     obs, reward, term, trunc, _ = core.step(acts[t])
@@ -188,7 +197,7 @@ for t in range(60):
 def test_plain_python_kernel_gives_the_same_bits() -> None:
     # NUMBA_DISABLE_JIT=1 runs the kernel as Python (for debugging): the same numbers
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
-    code = _PLAIN_PYTHON.format(path=str(GOLDEN))
+    code = _PLAIN_PYTHON.format(path=str(GOLDEN), held=HELD)
     subprocess.run([sys.executable, "-W", "ignore", "-c", code], check=True, env=env)
 
 

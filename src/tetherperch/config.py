@@ -254,6 +254,9 @@ class LearnConfig:
     attitude_lag_max_s: float = _p(0.10, unit="s", le=10.0)
     dropout_max_fraction: float = _p(0.10, ge=0.0, gt=None, lt=1.0)  # Fig. 8 mocap gaps
     dropout_max_burst_s: float = _p(0.3, ge=0.0, gt=None, unit="s", le=60.0)
+    # In a dropout the estimator that gives the velocity carries the position on with it
+    # ("predicted"), or the last frame is held ("held") (docs/assumptions.md, "Mocap dropouts").
+    dropout_position: str = _c("predicted", ("predicted", "held"))
     # SAC (stable-baselines3), sized for 2 CPU cores (docs/assumptions.md, BENCHMARKS.md).
     timesteps: int = _i(120_000, le=MAX_STEPS)
     n_envs: int = _i(16, le=256)

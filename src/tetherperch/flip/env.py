@@ -137,6 +137,7 @@ class FlipCore:
             rope_length_m=scenario.tether.length_m,
             drone_size_m=scenario.drone.diagonal_m,
             power_off_w=float(self._power(np.zeros(1))[0]),
+            predict_dropped=scenario.learn.dropout_position == "predicted",
         )
         self._X = np.zeros((n_envs, kernel.NX))
         self._F = np.zeros((n_envs, kernel.NF), dtype=bool)
@@ -370,7 +371,8 @@ class FlipCore:
     def observe(self, idx: np.ndarray | None = None) -> np.ndarray:
         """Observations (N, 5) float32 with sensor noise (or of the envs ``idx`` only).
 
-        Under randomisation a dropped frame repeats the last observed position (Fig. 8).
+        Under randomisation a dropped frame (Fig. 8) carries the last observed position on
+        with the velocity, or repeats it (``learn.dropout_position``).
         """
         every = np.arange(self.n)
         # numpy's indexing (masks, negative indices, IndexError): the kernel checks no bounds

@@ -91,7 +91,10 @@ D_MASS, D_DRAG, D_GAIN, D_NOISE = range(24, 28)
 # the checks' rope at the state (cos, sin of the roll, gradient, polar angle): where the
 # next step's first projection starts, kept while F_ROPE is set (the same numbers)
 R_COS, R_SIN, R_NY, R_NZ, R_THETA = range(28, 33)
-NX = 33
+# the position observed at the previous control step: what a dropped frame holds or predicts
+# from, kept apart from C_HELD so that observing twice in one step gives the same numbers
+C_LAST_Y, C_LAST_Z = range(33, 35)
+NX = 35
 # F (bool), K (int64), U (uint64)
 F_DISARMED, F_NEAR, F_DROPPED, F_ROPE = range(4)
 NF = 4
@@ -106,8 +109,8 @@ P_OFF, P_R, P_GRAVITY, P_MAX_STEP = range(7, 11)
 P_HUB2, P_RB2, P_ARM, P_ROTOR_LO, P_ROTOR_HI, P_ROTOR_H, P_ROTOR_R, P_CAPSTAN = range(11, 19)
 P_POS_TOL, P_ROLL_TOL, P_DISARM_SPEED, P_N_STEPS = range(19, 23)
 P_T_MAX, P_T_I, P_ROPE_LENGTH, P_DRONE_SIZE, P_POWER_OFF, P_MAX_BURST = range(23, 29)
-P_POS_JITTER, P_VEL_JITTER, P_SLACK = range(29, 32)
-NP_ = 32
+P_POS_JITTER, P_VEL_JITTER, P_SLACK, P_PREDICT_DROPPED = range(29, 33)
+NP_ = 33
 
 _OBS_KEYS = pair_keys(0)
 _JITTER_KEYS = (pair_keys(0), pair_keys(1))
@@ -127,10 +130,12 @@ def core_params(
     drone_size_m: float = math.nan,
     power_off_w: float = math.nan,
     max_burst_steps: int = 0,
+    predict_dropped: bool = False,
 ) -> np.ndarray:
     """The vector P of the kernel: ``p``'s numbers, each computed as the numpy code did,
     and the episode's (t_max, t_I, l_r, d_drone, the electrical power with thrust off, the
-    longest dropout burst). ``FlipCore`` passes the episode's from its Scenario; left out
+    longest dropout burst, whether a dropped frame's position is predicted with the velocity
+    or held). ``FlipCore`` passes the episode's from its Scenario; left out
     (``dynamics.step``, which reads none of them) they are NaN, never a plausible number."""
     dt = p.dt_s
     out = np.zeros(NP_)
@@ -148,6 +153,7 @@ def core_params(
     out[P_POWER_OFF], out[P_MAX_BURST] = power_off_w, max_burst_steps
     out[P_POS_JITTER], out[P_VEL_JITTER] = p.start_position_jitter_m, p.start_velocity_jitter_mps
     out[P_SLACK] = p.start_slack_m
+    out[P_PREDICT_DROPPED] = float(predict_dropped)
     return out
 
 
@@ -269,14 +275,19 @@ def _dropouts(P, F, K, i, ep_hash) -> None:
 def observe(P, X, F, K, U, i, low, high, obs, j, randomize) -> None:
     """Env i's observation into ``obs[j]`` (5 float32): its position plus Gaussian noise (the
     counter-based stream of its episode and step), roll, velocity, clipped to the bounds;
-    under randomisation a dropped frame repeats the last observed position (Fig. 8)."""
+    under randomisation a dropped frame (Fig. 8) has the last observed position carried on
+    by the velocity over the control step (``learn.dropout_position = "predicted"``) or
+    repeated (``"held"``)."""
     base = counter_base(U[i, U_HASH], np.uint64(K[i, K_STEPS]), _STREAM_OBS)
     n0, n1 = normal_pair(base, _OBS_KEYS[0], _OBS_KEYS[1])
     oy = X[i, S_PY] + X[i, D_NOISE] * n0
     oz = X[i, S_PZ] + X[i, D_NOISE] * n1
     if randomize:
-        if F[i, F_DROPPED]:
-            oy, oz = X[i, C_HELD_Y], X[i, C_HELD_Z]
+        if F[i, F_DROPPED] and P[P_PREDICT_DROPPED] != 0.0:
+            oy = X[i, C_LAST_Y] + X[i, S_VY] * P[P_CDT]
+            oz = X[i, C_LAST_Z] + X[i, S_VZ] * P[P_CDT]
+        elif F[i, F_DROPPED]:
+            oy, oz = X[i, C_LAST_Y], X[i, C_LAST_Z]
         X[i, C_HELD_Y], X[i, C_HELD_Z] = oy, oz
     obs[j, 0] = rules.bounded(np.float32(oy), low[0], high[0])
     obs[j, 1] = rules.bounded(np.float32(oz), low[1], high[1])
@@ -341,6 +352,7 @@ def env_step(P, X, F, K, U, W, i, action, baseline, low, high, obs, randomize):
     K[i, K_FAILURE] = code
     terminated = code != 0
     truncated = steps >= n_steps and not terminated
+    X[i, C_LAST_Y], X[i, C_LAST_Z] = X[i, C_HELD_Y], X[i, C_HELD_Z]
     observe(P, X, F, K, U, i, low, high, obs, i, randomize)
     reward = rewards.weighted(r1, r2, W[i, 0], W[i, 1])
     return reward, r1, r2, step_energy, terminated, truncated

@@ -206,6 +206,9 @@ def scenario_from_state(state: dict[str, Any], option: str = "--resume") -> Scen
     try:
         d = dict(state["scenario"])
         name = str(d.pop("name"))
+        if isinstance(d.get("learn"), dict) and "dropout_position" not in d["learn"]:
+            # stored before the key existed: those runs held a dropped frame's position
+            d["learn"] = {**d["learn"], "dropout_position": "held"}
         return Scenario(name=name).with_values(**d)
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(
