@@ -72,7 +72,9 @@ def run_recipe(code: str, obs: np.ndarray, cwd: Path, tmp: Path) -> np.ndarray:
 
 
 # float32 in another summation order than torch's: a few ulps of pre-activations that reach
-# tens where the velocities are large (2e-6 seen over the bounds, 3e-7 along flown flips)
+# tens where the velocities are large (2e-6 seen over the bounds; along flown flips 3e-7 with
+# the seed-9 policy, 1.1e-6 with the seed-6 one, whose hidden units reach larger values)
+FLOWN_TOL = 2e-6
 WIDE_TOL = 1e-5
 
 
@@ -105,7 +107,7 @@ def _check(recipe, observations) -> None:
     want = PolicyController.load()(np.vstack([flown, wide]))
     assert got.shape == want.shape == (len(flown) + len(wide), 1)
     err = np.abs(got - want)[:, 0]
-    assert np.max(err[: len(flown)]) <= 1e-6
+    assert np.max(err[: len(flown)]) <= FLOWN_TOL
     assert np.max(err[len(flown) :]) <= WIDE_TOL
     assert np.ptp(want[: len(flown)]) > 0.5  # the observations ask for different actions
 

@@ -91,10 +91,10 @@ def test_twin_example_runs_the_twin_stage() -> None:
 
 def test_training_example_trains_a_policy_per_kit(paper) -> None:
     """examples/train_per_kit.toml (issue 19): a SAC run per tether length at the [learn]
-    defaults, its kept policy flown against the baseline; seed 9 at 1.6 m is the paper
+    defaults, its kept policy flown against the baseline; seed 6 at 1.6 m is the paper
     preset itself, the shipped policy's run (docs/sweep.md has its measured table)."""
     spec = load_spec(ROOT / "examples" / "train_per_kit.toml")
-    assert dict(spec.grid) == {"tether.length_m": (1.4, 1.6)} and spec.seeds == (9,)
+    assert dict(spec.grid) == {"tether.length_m": (1.4, 1.6)} and spec.seeds == (6,)
     assert spec.stages.names() == ("design", "energy", "train", "flip")
     assert spec.stages.train.timesteps == 0  # 0: learn.timesteps
     assert spec.controller == "policy" and "policy" in spec.stages.flip.controllers
