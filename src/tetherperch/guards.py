@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from tetherperch.config import Scenario, available_presets, load_scenario
-from tetherperch.errors import UserError
+from tetherperch.errors import DegenerateInputError, UserError
 
 __all__ = [
     "carried_mass_kg",
@@ -68,7 +68,9 @@ def numerics_checked_after(what: str, sc: Scenario) -> Iterator[None]:
     floating-point warnings off (the NaN is reported as one error line, not as
     RuntimeWarnings followed by a number), and Python's own float errors that degenerate
     inputs raise in the core (ZeroDivisionError, OverflowError: a 1e-308 m propeller has no
-    disc area) turned into the same one line, naming the Scenario's changed values.
+    disc area) and the core's own domain checks (DegenerateInputError: a 5e-324 m/s^2 gravity
+    gives a 0 N holding force) turned into the same one line, naming the Scenario's changed
+    values.
 
     Raises:
         UserError: the computation divided by zero or overflowed.
@@ -76,7 +78,7 @@ def numerics_checked_after(what: str, sc: Scenario) -> Iterator[None]:
     with np.errstate(all="ignore"):
         try:
             yield
-        except (ZeroDivisionError, OverflowError, FloatingPointError) as exc:
+        except (ZeroDivisionError, OverflowError, FloatingPointError, DegenerateInputError) as exc:
             raise UserError(
                 f"{what}: {type(exc).__name__} ({exc}) with {scenario_changes(sc)}: "
                 "degenerate inputs; expected values that give finite results"

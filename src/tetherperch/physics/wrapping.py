@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from tetherperch.constants import STANDARD_GRAVITY_MPS2
+from tetherperch.errors import DegenerateInputError
 
 __all__ = [
     "WrapTrajectory",
@@ -76,7 +77,8 @@ def checked_array(
     high: float | None = None,
     unit: str = "",
 ) -> np.ndarray:
-    """``value`` as a float array, or ValueError naming ``name`` and the bound it breaks."""
+    """``value`` as a float array, or DegenerateInputError (a ValueError) naming ``name`` and the
+    bound it breaks."""
     arr = np.asarray(value, dtype=float)
     bad = ~np.isfinite(arr)
     want = "finite numbers"
@@ -87,7 +89,7 @@ def checked_array(
         bad, want = arr > high, f"<= {high:g}{unit}"
     if np.any(bad):
         got = f"= {float(arr):g}" if arr.ndim == 0 else f"contains {float(arr[bad].flat[0]):g}"
-        raise ValueError(f"{name} {got}: expected {want}")
+        raise DegenerateInputError(f"{name} {got}: expected {want}")
     return arr
 
 
