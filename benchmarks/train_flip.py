@@ -213,6 +213,9 @@ def _shipped_labels(table: dict) -> dict:
 
 
 def main() -> None:
+    from tetherperch.commands.train import quiet_openmp_workers
+
+    quiet_openmp_workers()  # as tetherperch train does, before torch loads
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--timesteps", type=int, default=None, help="default: learn.timesteps")
     ap.add_argument("--seed", type=int, default=0)

@@ -4,6 +4,7 @@ bad input on the train command."""
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -172,3 +173,38 @@ def test_train_bad_input(cli, tmp_path, args, needle) -> None:
     assert needle in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o").exists()  # nothing written half-way
+
+
+_SPY = """
+import json, os, sys
+import tetherperch.commands.train as command
+real = command.quiet_openmp_workers
+def spy():
+    real()
+    seen = {"torch_loaded": "torch" in sys.modules, "policy": os.environ.get("OMP_WAIT_POLICY")}
+    print(json.dumps(seen))
+    raise SystemExit(0)  # before any training
+command.quiet_openmp_workers = spy
+from tetherperch.cli import main
+main(["train", "--out", sys.argv[1], "--timesteps", "400"])
+"""
+
+
+@pytest.mark.parametrize(("given", "want"), [(None, "PASSIVE"), ("ACTIVE", "ACTIVE")])
+def test_train_quiets_openmp_workers_before_torch_loads(tmp_path, given, want) -> None:
+    """Two trainings at once took 3.3x as long each while idle OpenMP workers spun
+    (BENCHMARKS.md): ``tetherperch train`` sets OMP_WAIT_POLICY=PASSIVE, unless the user set
+    it, before torch loads the OpenMP runtime that reads it once."""
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    if given is not None:
+        env["OMP_WAIT_POLICY"] = given
+    proc = subprocess.run(
+        [sys.executable, "-c", _SPY, str(tmp_path / "run")],
+        capture_output=True, text=True, env=env, timeout=120, check=True,
+    )  # fmt: skip
+    seen = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert seen == {"torch_loaded": False, "policy": want}
+    assert not (tmp_path / "run").exists()  # stopped before the run began

@@ -8,6 +8,7 @@ where the run in DIR stopped. Every parameter is in the ``[learn]`` section of t
 from __future__ import annotations
 
 import argparse
+import os
 
 from tetherperch.commands._output import check_seed, print_json, print_table
 from tetherperch.config import Scenario
@@ -97,10 +98,19 @@ def _kept_words(res) -> str:
     return "none yet"
 
 
+def quiet_openmp_workers() -> None:
+    """``OMP_WAIT_POLICY=PASSIVE`` unless it is set, before torch loads its OpenMP runtime
+    (which numba's parallel kernels then share): idle workers sleep instead of spinning on
+    the core a second training's SAC updates need. Two trainings at once took 2.8x as long
+    each, one alone no longer (BENCHMARKS.md, "Two trainings at once")."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+
 def run(args: argparse.Namespace, sc: Scenario) -> int:
     """Train; print where the policy is and how it scored."""
     _check(args)
     sc = _scenario(args, sc)
+    quiet_openmp_workers()
     from tetherperch.learn.train import train
 
     out = args.resume or args.out or DEFAULT_OUT
