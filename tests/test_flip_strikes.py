@@ -99,12 +99,17 @@ class Counted(Perturbed):
         return super().__call__(obs)
 
 
-@pytest.mark.parametrize(("amplitude", "randomize"), [(0.0, False), (0.4, True)])
-def test_the_controller_flies_only_while_a_flip_is_armed(paper, amplitude, randomize) -> None:
+@pytest.mark.parametrize(
+    ("amplitude", "randomize", "all_disarm"), [(0.0, False, True), (0.4, True, False)]
+)
+def test_the_controller_flies_only_while_a_flip_is_armed(
+    paper, amplitude, randomize, all_disarm
+) -> None:
     ctrl = Counted(paper, amplitude)
     batch = run_episodes(paper, ctrl, 300_000 + np.arange(EPISODES), None, randomize)
     n_steps = FlipParams.from_scenario(paper).n_steps
-    if batch.success.all():  # all disarm by about 1.3 s: the hang to 10 s needs no controller
+    assert bool(batch.success.all()) is all_disarm  # the case the row is for
+    if all_disarm:  # all disarm by about 1.3 s: the hang to 10 s needs no controller
         assert ctrl.calls < n_steps / 2
         assert np.all(batch.length_s == batch.length_s.max())  # yet every hang was flown
     else:  # some fly armed to t_max (the mixed case above): called every step

@@ -71,11 +71,26 @@ def run_recipe(code: str, obs: np.ndarray, cwd: Path, tmp: Path) -> np.ndarray:
     return np.load(tmp / "act.npy")
 
 
-# float32 in another summation order than torch's: a few ulps of pre-activations that reach
-# tens where the velocities are large (2e-6 seen over the bounds; along flown flips 3e-7 with
-# the seed-9 policy, 1.1e-6 with the seed-6 one, whose hidden units reach larger values)
-FLOWN_TOL = 2e-6
-WIDE_TOL = 1e-5
+# Two float32 forward passes that sum in different orders (the recipe's numpy, torch) agree
+# to a few ulps of the output layer's sum |W||h| + |b|, which reaches tens where the hidden
+# units are large: that bound per observation, derived from the shipped weights, and never
+# above the 1e-5 of the ONNX export's parity (issue 19).
+ULPS = 4
+PARITY = 1e-5
+
+
+def _allowed(obs: np.ndarray) -> np.ndarray:
+    """Per observation: ULPS float32 ulps of the output layer's sum of magnitudes, capped."""
+    from safetensors.numpy import load_file
+
+    from tetherperch.learn.policy import shipped_policy_path
+
+    w = {k: v.astype(np.float64) for k, v in load_file(shipped_policy_path()).items()}
+    h = obs.astype(np.float64)
+    for i in sorted({int(k.split(".")[1]) for k in w if k.startswith("latent_pi.")}):
+        h = np.maximum(h @ w[f"latent_pi.{i}.weight"].T + w[f"latent_pi.{i}.bias"], 0.0)
+    size = np.abs(h) @ np.abs(w["mu.weight"].T) + np.abs(w["mu.bias"])
+    return np.minimum(ULPS * np.finfo(np.float32).eps * size[:, 0], PARITY)
 
 
 @pytest.fixture(scope="module")
@@ -107,8 +122,7 @@ def _check(recipe, observations) -> None:
     want = PolicyController.load()(np.vstack([flown, wide]))
     assert got.shape == want.shape == (len(flown) + len(wide), 1)
     err = np.abs(got - want)[:, 0]
-    assert np.max(err[: len(flown)]) <= FLOWN_TOL
-    assert np.max(err[len(flown) :]) <= WIDE_TOL
+    assert np.all(err <= _allowed(np.vstack([flown, wide])))
     assert np.ptp(want[: len(flown)]) > 0.5  # the observations ask for different actions
 
 
