@@ -72,7 +72,9 @@ def run_seed(sc, seed: int, out: Path, args) -> dict:
         "env_s": res.env_s,
         "update_s": res.update_s,
         "eval_s": res.eval_s,
-        "other_s": wall - res.env_s - res.update_s - res.eval_s,
+        "polish_s": res.polish_s,
+        "polish_generations": res.polish_generations,
+        "other_s": wall - res.env_s - res.update_s - res.eval_s - res.polish_s,
         "updates": updates,
         "updates_per_s": updates / res.update_s if res.update_s else float("nan"),
         "env_steps_per_s": res.timesteps / res.env_s if res.env_s else float("nan"),
@@ -124,6 +126,7 @@ def _print_run(report: dict, episodes: int) -> None:
         f"seed {report['seed']}: trained {report['timesteps']} steps in {report['wall_s']:.1f} "
         f"s: env {report['env_s']:.1f} s, updates {report['update_s']:.1f} s "
         f"({report['updates_per_s']:.0f} updates/s), evaluation {report['eval_s']:.1f} s, "
+        f"polish {report['polish_s']:.1f} s ({report['polish_generations']} generations), "
         f"other {report['other_s']:.1f} s"
     )
     if first is None:

@@ -21,6 +21,7 @@ TINY = [
     "learn.eval_interval=400",
     "learn.eval_episodes=4",
     "learn.checkpoint_interval=300",
+    "learn.polish_generations=0",  # the polish has its own tests (test_learn_polish.py)
 ]
 
 

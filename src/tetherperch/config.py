@@ -287,6 +287,16 @@ class LearnConfig:
     confirm_episodes: int = _i(500, ge=0, le=100_000)  # 0: no confirmation, no strike check
     strike_check_episodes: int = _i(10_000, ge=0, le=100_000)  # 0: no strike check
     checkpoint_interval: int = _i(20_000, le=MAX_STEPS)  # and on Ctrl-C (docs/learning.md)
+    # The polish (learn/polish.py; docs/assumptions.md, "The polish"): OpenAI-ES on the score,
+    # from the kept model of a SAC phase that met not all five targets; 0 generations: off.
+    polish_generations: int = _i(80, ge=0, le=10_000)  # at most; it stops once all are met
+    polish_pairs: int = _i(24, le=128)  # antithetic pairs per generation
+    polish_sigma: float = _p(0.01, le=1.0)  # the perturbation's std, per weight
+    polish_learning_rate: float = _p(0.003, le=1.0)  # Adam's step on the weights
+    polish_nominal_episodes: int = _i(16, le=256)  # nominal flips per member (the return)
+    polish_randomised_episodes: int = _i(64, le=512)  # randomised flips per member
+    polish_widen: float = _p(1.25, ge=1.0, gt=None, le=3.0)  # of the randomisation ranges
+    polish_eval_every: int = _i(5, le=10_000)  # generations between evaluations of the centre
 
 
 @dataclass(frozen=True)

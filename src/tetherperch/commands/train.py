@@ -98,6 +98,20 @@ def _kept_words(res) -> str:
     return "none yet"
 
 
+def _polish_words(res) -> str:
+    """The table's "polish" cell (docs/learning.md, "The polish")."""
+    if not res.polish_generations:
+        return "not needed (a model meeting all five kept)" if _met(res) else "none"
+    return f"{res.polish_generations} generations, {res.polish_s:.0f} s"
+
+
+def _met(res) -> bool:
+    from tetherperch.learn.callbacks import kept_record
+
+    best = kept_record(res.history)
+    return best is not None and best["score"] >= 0
+
+
 def quiet_openmp_workers() -> None:
     """``OMP_WAIT_POLICY=PASSIVE`` unless it is set, before torch loads its OpenMP runtime
     (which numba's parallel kernels then share): idle workers sleep instead of spinning on
@@ -139,6 +153,8 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         "env_s": res.env_s,
         "update_s": res.update_s,
         "eval_s": res.eval_s,
+        "polish_s": res.polish_s,
+        "polish_generations": res.polish_generations,
         "best": best,
         "baseline": res.reference,
     }
@@ -152,11 +168,16 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
                 f"{res.wall_s:.0f} s (env {res.env_s:.0f} s, updates "
                 f"{res.update_s:.0f} s, evaluation {res.eval_s:.0f} s)",
             ),
+            ("polish", _polish_words(res)),
             ("best policy", _kept_words(res)),
         ]
         if best is not None:
+            gen = best.get("polish_generation", 0)
             rows += [
-                ("best at", f"{best['timesteps']} steps"),
+                (
+                    "best at",
+                    f"{best['timesteps']} steps" + (f", polish generation {gen}" if gen else ""),
+                ),
                 ("return / baseline", f"{best['mean_return'] / res.reference['return']:.3f}"),
                 (
                     "success nominal / randomised",
@@ -164,7 +185,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
                 ),
                 ("energy / baseline", f"{best['energy_j'] / res.reference['energy_j']:.3f}"),
             ]
-        print_table("SAC training of the flip (§III-B)", rows)
+        print_table("SAC training of the flip (§III-B), then the polish", rows)
     if res.interrupted:
         import sys
 

@@ -21,7 +21,7 @@ from tetherperch.flip.checks import FAILURE_CAUSES
 from tetherperch.flip.controllers import Controller
 from tetherperch.flip.env import FlipCore
 
-__all__ = ["StrikeCount", "count_propeller_strikes"]
+__all__ = ["ArmedFlights", "StrikeCount", "count_propeller_strikes", "fly_while_armed"]
 
 PROPELLER = FAILURE_CAUSES.index("propeller_tether")
 
@@ -33,6 +33,62 @@ class StrikeCount:
     episodes: int
     strikes: int
     control_steps: int  # of the batch, until every episode had disarmed or ended
+
+
+@dataclass(frozen=True)
+class ArmedFlights:
+    """How each flip of a batch ended while armed (:func:`fly_while_armed`)."""
+
+    disarmed: np.ndarray  # (N,) bool: disarmed before any failure
+    failure: np.ndarray  # (N,) int8: the failure that ended it while armed (FAILURE_CAUSES), 0 none
+    control_steps: int  # of the batch, until every episode had disarmed or ended (or the cap)
+
+
+def fly_while_armed(
+    sc: Scenario,
+    controller: Controller,
+    keys: np.ndarray,
+    randomize: bool = True,
+    max_steps: int | None = None,
+) -> ArmedFlights:
+    """Fly one episode per seed in ``keys`` together until each has disarmed or ended.
+
+    A controller with a ``live_actions(obs, live)`` method is asked only for the rows where
+    ``live`` (not yet disarmed or ended); the others' actions are ignored by the kernel.
+
+    Args:
+        sc: the Scenario.
+        controller: obs (N, 5) -> action (N, 1), with an optional ``reset(n_envs)``.
+        keys: the seed of each episode (N,), N >= 1.
+        randomize: under the training randomisation (``sc.learn``).
+        max_steps: stop after this many control steps (flips still armed then are neither
+            disarmed nor failed); None: the episode's length.
+    """
+    n = len(keys)
+    if n < 1:
+        raise ValueError(f"episodes = {n}: expected >= 1")
+    core = FlipCore(sc, n, randomize)
+    obs = core.reset(seeds=[int(k) for k in keys])
+    if hasattr(controller, "reset"):
+        controller.reset(n)
+    live_actions = getattr(controller, "live_actions", None)
+    ended = np.zeros(n, dtype=bool)
+    disarmed = np.zeros(n, dtype=bool)
+    failure = np.zeros(n, dtype=np.int8)
+    limit = core.params.n_steps if max_steps is None else min(max_steps, core.params.n_steps)
+    steps = 0
+    while steps < limit:
+        live = ~(ended | disarmed)
+        action = controller(obs) if live_actions is None else live_actions(obs, live)
+        obs, _, term, trunc, info = core.step(action)
+        steps += 1
+        failed = live & term & (info["failure"] > 0)
+        failure[failed] = info["failure"][failed]
+        disarmed |= live & ~failed & info["disarmed"]
+        ended |= term | trunc
+        if np.all(ended | disarmed):  # a disarmed episode can fail no more while armed
+            break
+    return ArmedFlights(disarmed=disarmed, failure=failure, control_steps=steps)
 
 
 def count_propeller_strikes(
@@ -50,18 +106,9 @@ def count_propeller_strikes(
     """
     if episodes < 1:
         raise ValueError(f"episodes = {episodes}: expected >= 1")
-    core = FlipCore(sc, episodes, randomize)
-    obs = core.reset(seeds=[int(k) for k in seed + np.arange(episodes)])
-    if hasattr(controller, "reset"):
-        controller.reset(episodes)
-    ended = np.zeros(episodes, dtype=bool)
-    struck = np.zeros(episodes, dtype=bool)
-    steps = 0
-    while steps < core.params.n_steps:
-        obs, _, term, trunc, info = core.step(controller(obs))
-        steps += 1
-        struck |= ~ended & term & (info["failure"] == PROPELLER)
-        ended |= term | trunc
-        if np.all(ended | info["disarmed"]):  # a disarmed episode can strike no more
-            break
-    return StrikeCount(episodes=episodes, strikes=int(struck.sum()), control_steps=steps)
+    flown = fly_while_armed(sc, controller, seed + np.arange(episodes), randomize)
+    return StrikeCount(
+        episodes=episodes,
+        strikes=int(np.sum(flown.failure == PROPELLER)),
+        control_steps=flown.control_steps,
+    )

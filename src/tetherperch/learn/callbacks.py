@@ -192,10 +192,19 @@ class EvalRecord:
     # propeller strikes among them (STRIKE_SEED's episodes, learn.strike_check_episodes)
     strike_check_episodes: int = 0
     strike_check_strikes: int = 0
+    # 0: an evaluation of SAC's actor; g >= 1: of the polish's centre after generation g
+    # (learn.polish), at the SAC phase's last step; stored only when not 0
+    polish_generation: int = 0
 
     @classmethod
     def of(
-        cls, timesteps: int, wall_s: float, ev: Evaluation, score: float, episodes: int
+        cls,
+        timesteps: int,
+        wall_s: float,
+        ev: Evaluation,
+        score: float,
+        episodes: int,
+        polish_generation: int = 0,
     ) -> EvalRecord:
         """The record of evaluation ``ev`` (its numbers, as :func:`score` saw them): every
         field the two share, by name, and the record's own."""
@@ -204,6 +213,7 @@ class EvalRecord:
             "wall_s": wall_s,
             "score": score,
             "episodes": episodes,
+            "polish_generation": polish_generation,
         }
         shared = {f.name: getattr(ev, f.name) for f in fields(cls) if f.name not in own}
         return cls(**own, **shared)
@@ -214,8 +224,12 @@ class EvalRecord:
         return self.propeller_strikes + self.rand_propeller_strikes + self.strike_check_strikes
 
     def to_dict(self) -> dict[str, Any]:
-        """The stored form (``training.json``'s "history"): the field names, in order."""
-        return asdict(self)
+        """The stored form (``training.json``'s "history"): the field names, in order; the
+        polish generation only where it is not 0 (SAC's records read as before)."""
+        d = asdict(self)
+        if not self.polish_generation:
+            del d["polish_generation"]
+        return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> EvalRecord:
@@ -366,12 +380,26 @@ class EvalCallback(BaseCallback):
             self.evaluate()
         return True
 
-    def evaluate(self) -> EvalRecord:
-        """Evaluate now, record, keep the model if it is the best so far."""
+    def evaluate(
+        self,
+        controller: Callable[[np.ndarray], np.ndarray] | None = None,
+        save: Callable[[], None] | None = None,
+        timesteps: int | None = None,
+        polish_generation: int = 0,
+    ) -> EvalRecord:
+        """Evaluate now, record, keep the model if it is the best so far.
+
+        Args:
+            controller: what to evaluate; None: SAC's live actor (``PolicyController``).
+            save: what keeping it writes; None: ``save_best`` (the live actor).
+            timesteps: the record's step count; None: the model's.
+            polish_generation: the polish's generation (``learn.polish``), 0 for SAC.
+        """
         from tetherperch.learn.policy import PolicyController
 
         t = time.perf_counter()
-        controller = PolicyController.from_model(self.model)
+        if controller is None:
+            controller = PolicyController.from_model(self.model)
         s = evaluate_pair(self.sc, controller, self.episodes)
         ref, episodes = self.ref, self.episodes
         if self.confirm_episodes and self._would_keep(s, ref) and meets_all(s, ref):
@@ -381,11 +409,12 @@ class EvalCallback(BaseCallback):
             s = self._strike_check(controller, s)  # every model kept has flown the check
         self.eval_s += time.perf_counter() - t
         rec = EvalRecord.of(
-            int(self.num_timesteps),
+            int(self.num_timesteps if timesteps is None else timesteps),
             self.wall_offset_s + time.perf_counter() - self._t0,
             s,
             score(s, ref),
             episodes,
+            polish_generation,
         )
         self.history.append(rec)
         for k, v in rec.to_dict().items():
@@ -394,7 +423,7 @@ class EvalCallback(BaseCallback):
         self.logger.record("eval/return_ratio", s.return_ratio(ref))
         if rec.score > self.best and rec.strikes == 0:
             self.best = rec.score
-            self.save_best()
+            (save or self.save_best)()
         if self.on_eval is not None:
             self.on_eval(rec)
         return rec

@@ -3,8 +3,10 @@
 ``train(sc, out)`` runs SAC on the batched ``FlipSB3VecEnv`` (randomised per episode unless
 ``learn.randomize = false``) with the curriculum of Fig. 4, evaluates every
 ``learn.eval_interval`` steps (keeping the best model), checkpoints every
-``learn.checkpoint_interval`` steps and on Ctrl-C, and writes TensorBoard logs.
-``train(sc, out, resume=True)`` continues the run in ``out`` where it stopped. Fig. 4 and
+``learn.checkpoint_interval`` steps and on Ctrl-C, and writes TensorBoard logs; when no
+model it kept meets all five targets, it then polishes the kept one on the score itself
+(``learn.polish``, ``learn.polish_run``). ``train(sc, out, resume=True)`` continues the run in
+``out`` where it stopped. Fig. 4 and
 Fig. 6 of a run are the caller's (``report.learn_figures.training_figures``; ``tetherperch
 train`` draws them).
 
@@ -12,7 +14,8 @@ Output folder::
 
     best_policy.safetensors   the best evaluation so far that struck no propeller (what
                         ``tetherperch flip`` uses); absent when every model struck
-    final_policy.safetensors  the actor at the end of the run
+    final_policy.safetensors  SAC's actor at the end of the run
+    sac_policy.safetensors    where the polish started (SAC's kept model), when it ran
     checkpoint/         what --resume reads: weights, optimizers, replay buffer, state
                         (``learn.checkpoint``; no pickle anywhere)
     training.json       evaluation history, applied weights, baseline reference, timings
@@ -38,6 +41,7 @@ if TYPE_CHECKING:  # callbacks imports stable-baselines3: only when a run opens
 
     from tetherperch.flip.sb3 import FlipSB3VecEnv
     from tetherperch.learn.callbacks import Evaluation
+    from tetherperch.learn.polish_run import PolishOutcome
 
 __all__ = [
     "TrainResult",
@@ -48,6 +52,7 @@ __all__ = [
     "make_env",
     "new_model",
     "open_run",
+    "polish",
     "read_state",
     "sac_arguments",
     "sac_numbers",
@@ -68,7 +73,7 @@ class TrainResult:
     wall_s: float  # whole run, all sessions
     env_s: float  # stepping the env (this session)
     update_s: float  # SAC gradient updates (this session)
-    eval_s: float  # evaluations during training (this session)
+    eval_s: float  # evaluations during training (this session), the polish's included
     interrupted: bool
     # the kept model's file; None when the run kept none (every evaluated model struck a
     # propeller, or none was evaluated yet)
@@ -77,6 +82,8 @@ class TrainResult:
     history: list[dict[str, Any]] = field(repr=False)
     weights_log: list[tuple[int, float, float]] = field(repr=False)
     reference: dict[str, Any] = field(repr=False)
+    polish_s: float = 0.0  # the polish's flights and steps (this session; its evaluations: eval_s)
+    polish_generations: int = 0  # flown (this session)
 
 
 def final_scenario(sc: Scenario) -> Scenario:
@@ -351,6 +358,7 @@ def open_run(
         evaluate_pair,
     )
     from tetherperch.learn.policy import BEST_POLICY
+    from tetherperch.learn.polish_run import SAC_POLICY, restore_sac_kept
     from tetherperch.learn.weights import policy_meta
 
     state = read_state(out) if resume else None
@@ -365,6 +373,7 @@ def open_run(
         out.mkdir(parents=True, exist_ok=True)
         # a new run's kept model is its own: never an earlier run's left in the folder
         (out / BEST_POLICY).unlink(missing_ok=True)
+        (out / SAC_POLICY).unlink(missing_ok=True)
         reference = evaluate_pair(scored, BaselineController.from_scenario(sc), lc.eval_episodes)
         env = make_env(sc, seed)
         model = new_model(sc, env, seed, tb)
@@ -377,6 +386,7 @@ def open_run(
         _resume_into(model, out, state)
         history = [EvalRecord.from_dict(r) for r in state["history"]]
         weights_log = [tuple(w) for w in state["weights_log"]]
+        restore_sac_kept(out, history)  # the checkpoint holds SAC's records alone
     meta = policy_meta(sc, (lc.hidden_units, lc.hidden_units), source=_source(seed))
     curriculum = CurriculumCallback(RewardSchedule.from_scenario(sc), total)
     curriculum.log = list(weights_log)
@@ -399,6 +409,7 @@ def open_run(
 def _save(run: TrainingRun) -> None:
     """The run's checkpoint (``learn.checkpoint``): weights, optimizers, buffer, state."""
     from tetherperch.learn.checkpoint import save_checkpoint, scenario_state
+    from tetherperch.learn.polish_run import sac_records
 
     save_checkpoint(
         run.out,
@@ -407,7 +418,7 @@ def _save(run: TrainingRun) -> None:
             "seed": run.seed,
             "total_timesteps": run.total,
             "wall_s": run.wall_s(),
-            "history": [r.to_dict() for r in run.evaluator.history],
+            "history": [r.to_dict() for r in sac_records(run.evaluator.history)],
             "weights_log": run.curriculum.log,
             "reference": run.reference.to_dict(),
             "scenario": scenario_state(run.sc),
@@ -428,6 +439,9 @@ def fit(run: TrainingRun, progress: bool) -> bool:
     try:
         remaining = run.total - int(model.num_timesteps)
         if remaining > 0:
+            from tetherperch.learn.polish_run import SAC_POLICY
+
+            (run.out / SAC_POLICY).unlink(missing_ok=True)  # a new SAC phase, a new start
             model.learn(
                 remaining,
                 callback=callbacks,
@@ -442,7 +456,20 @@ def fit(run: TrainingRun, progress: bool) -> bool:
     return False
 
 
-def finish(run: TrainingRun, interrupted: bool) -> TrainResult:
+def polish(run: TrainingRun, progress: bool) -> tuple[bool, PolishOutcome | None]:
+    """The polish (``learn.polish_run``) where :func:`~tetherperch.learn.polish_run.needs_polish`:
+    (whether Ctrl-C cut it, what it did or None)."""
+    from tetherperch.learn.polish_run import needs_polish, run_polish
+
+    if not needs_polish(run):
+        return False, None
+    done = run_polish(run, progress)
+    return done.interrupted, done
+
+
+def finish(
+    run: TrainingRun, interrupted: bool, polished: PolishOutcome | None = None
+) -> TrainResult:
     """Save the checkpoint and (unless interrupted) the final actor; write training.json."""
     from tetherperch.learn.policy import BEST_POLICY, FINAL_POLICY
 
@@ -463,6 +490,8 @@ def finish(run: TrainingRun, interrupted: bool) -> TrainResult:
         history=[r.to_dict() for r in run.evaluator.history],
         weights_log=list(run.curriculum.log),
         reference=run.reference.to_dict(),
+        polish_s=0.0 if polished is None else polished.wall_s,
+        polish_generations=0 if polished is None else polished.generations,
     )
     _atomic_json(
         run.out / "training.json",
@@ -498,4 +527,7 @@ def train(
         UserError: bad timesteps, or (resume) no readable checkpoint in ``out``.
     """
     run = open_run(sc, Path(out), timesteps, seed, resume, tensorboard, on_eval)
-    return finish(run, fit(run, progress))
+    if fit(run, progress):
+        return finish(run, True)
+    interrupted, polished = polish(run, progress)
+    return finish(run, interrupted, polished)

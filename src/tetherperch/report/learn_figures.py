@@ -92,14 +92,16 @@ def plot_relative_reward(result, path: Path) -> Path:
 
     Two curves: scored with the weights the env had at that time (what training saw) and with
     the final weights (what the evaluation reports); the band is +- one standard deviation of
-    the per-episode return at the final weights, relative to the baseline.
+    the per-episode return at the final weights, relative to the baseline. A run that was
+    polished (``learn.polish``) gets a second panel: its centre's return per generation.
     """
-    h = result.history
+    sac = [r for r in result.history if not r.get("polish_generation", 0)]
+    polished = [r for r in result.history if r.get("polish_generation", 0)]
     ref = result.reference
-    t = np.array([r["timesteps"] for r in h], dtype=float)
-    r1 = np.array([r["return_r1"] for r in h])
-    r2 = np.array([r["return_r2"] for r in h])
-    std = np.array([r["return_std"] for r in h])
+    t = np.array([r["timesteps"] for r in sac], dtype=float)
+    r1 = np.array([r["return_r1"] for r in sac])
+    r2 = np.array([r["return_r2"] for r in sac])
+    std = np.array([r["return_std"] for r in sac])
     log = np.array(result.weights_log, dtype=float) if result.weights_log else None
     if log is not None:
         k = np.clip(np.searchsorted(log[:, 0], t, side="right") - 1, 0, len(log) - 1)
@@ -108,20 +110,29 @@ def plot_relative_reward(result, path: Path) -> Path:
         w1, w2 = np.full_like(t, np.nan), np.full_like(t, np.nan)
     now = (w1 * r1 + w2 * r2) / (w1 * ref["return_r1"] + w2 * ref["return_r2"])
     final = ref["return"]
-    fin = np.array([r["mean_return"] for r in h]) / final
-    fig = Figure(figsize=(6.4, 3.8), layout="constrained")
-    ax = fig.add_subplot()
+    fin = np.array([r["mean_return"] for r in sac]) / final
+    fig = Figure(figsize=(6.4 if not polished else 9.0, 3.8), layout="constrained")
+    axes = fig.subplots(1, 2, width_ratios=(2, 1), sharey=True) if polished else [fig.add_subplot()]
+    ax = axes[0]
     ax.fill_between(t, fin - std / final, fin + std / final, color="C1", alpha=0.2, lw=0)
     ax.plot(t, fin, "o-", color="C1", ms=3, label="final weights (scored)")
     ax.plot(t, now, "s--", color="C0", ms=3, label="weights at that time (trained on)")
-    ax.axhline(1.0, color="k", lw=0.8, label="baseline")
     goal = TARGETS.return_ratio
-    ax.axhline(goal, color="C3", lw=0.8, ls=":", label=f"paper: +{goal - 1:.0%}")
+    for a in axes:
+        a.axhline(1.0, color="k", lw=0.8, label="baseline")
+        a.axhline(goal, color="C3", lw=0.8, ls=":", label=f"paper: +{goal - 1:.0%}")
+        a.grid(alpha=0.3)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("mean return / baseline's")
     ax.set_title("Reward relative to the baseline during training (cf. paper Fig. 6)")
-    ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    if polished:
+        g = [r["polish_generation"] for r in polished]
+        ret = [r["mean_return"] / final for r in polished]
+        axes[1].plot(g, ret, "o-", color="C2", ms=3, label="polished centre (scored)")
+        axes[1].set_xlabel("polish generation")
+        axes[1].set_title("The polish (learn.polish)")
+        axes[1].legend(fontsize=8)
     save_figure(fig, path, dpi=120)
     return path
 
