@@ -187,6 +187,7 @@ def ship(report: dict, notes: list[str]) -> None:
         "command": f"tetherperch train --seed {report['seed']} --out tetherperch-out/train",
         **{k: report[k] for k in ("seed", "timesteps", "best_timesteps", "wall_s", "env_s")},
         **{k: report[k] for k in ("update_s", "eval_s", "time_to_targets_s")},
+        **{k: report.get(k, 0) for k in ("polish_s", "polish_generations")},
         "targets_first_met_timesteps": None if first is None else first["timesteps"],
         "machine": report["machine_words"],
         "versions": {

@@ -219,7 +219,7 @@ def _history(out):
 
 def test_a_run_polishes_when_sac_met_not_all_five(tmp_path, monkeypatch) -> None:
     """The tiny run meets nothing: it polishes every generation, each evaluated at SAC's last
-    step, kept by the same rule; the checkpoint holds SAC's records alone."""
+    step, kept by the same rule; the finished polish is in the checkpoint."""
     from tetherperch.learn.checkpoint import find_checkpoint
     from tetherperch.learn.policy import BEST_POLICY, load_actor
     from tetherperch.learn.polish_run import SAC_POLICY
@@ -234,7 +234,7 @@ def test_a_run_polishes_when_sac_met_not_all_five(tmp_path, monkeypatch) -> None
     assert res.polish_generations == 4 and res.polish_s > 0
     assert (out / SAC_POLICY).is_file() and (out / BEST_POLICY).is_file()
     state = find_checkpoint(out)[1]
-    assert [h.get("polish_generation", 0) for h in state["history"]] == [0, 0]
+    assert json.dumps(state["history"]) == json.dumps(res.history)
     # each generation raised the tiny run's return: the last centre is the kept model
     scores = [h["score"] for h in res.history]
     assert scores[2:] == sorted(scores[2:]) and max(scores) == scores[-1] > scores[1]
@@ -275,6 +275,11 @@ def test_a_polish_cut_short_resumes_to_what_an_uncut_run_keeps(tmp_path, monkeyp
     b = tmp_path / "b"
     first = train(sc, b, timesteps=800, seed=3, progress=False, tensorboard=False)
     assert first.interrupted and first.polish_generations == 3
+    from tetherperch.learn.checkpoint import find_checkpoint
+
+    cut_state = find_checkpoint(b)[1]  # the cut polish's records are not in the checkpoint
+    assert [h.get("polish_generation", 0) for h in cut_state["history"]] == [0, 0]
+    assert [h.get("polish_generation", 0) for h in _history(b)] == [0, 0, 1, 2]
     monkeypatch.setattr(polish_mod, "fly_generation", real)
     again = train(sc, b, resume=True, progress=False, tensorboard=False)
     assert not again.interrupted and again.polish_generations == 4
@@ -321,3 +326,66 @@ def test_polish_settings_are_checked(cli, tmp_path) -> None:
         assert r.code == 2 and words in r.stderr and "Traceback" not in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "x").exists()
+
+
+def test_a_finished_polish_is_not_flown_again_and_more_sac_steps_void_it(
+    tmp_path, monkeypatch
+) -> None:
+    """--resume of a polished run keeps its polish (none flown again); --resume with more
+    steps trains SAC on, drops the old polish's records and polishes the new kept model."""
+    from tetherperch.learn.checkpoint import find_checkpoint
+    from tetherperch.learn.policy import BEST_POLICY
+    from tetherperch.learn.polish_run import SAC_POLICY
+    from tetherperch.learn.train import train
+
+    _strike_free(monkeypatch)
+    out = tmp_path / "run"
+    first = train(_scenario(), out, timesteps=800, seed=3, progress=False, tensorboard=False)
+    kept = (out / BEST_POLICY).read_bytes()
+    assert [h.get("polish_generation", 0) for h in find_checkpoint(out)[1]["history"]] == [
+        0, 0, 1, 2, 3, 4,
+    ]  # fmt: skip
+    again = train(_scenario(), out, resume=True, progress=False, tensorboard=False)
+    assert again.polish_generations == 0
+    assert json.dumps(again.history) == json.dumps(first.history)
+    assert (out / BEST_POLICY).read_bytes() == kept
+    start = (out / SAC_POLICY).read_bytes()
+    more = train(_scenario(), out, timesteps=1200, resume=True, progress=False, tensorboard=False)
+    gens = [h.get("polish_generation", 0) for h in more.history]
+    assert [h["timesteps"] for h in more.history][:3] == [400, 800, 1200]
+    assert gens == [0, 0, 0, 1, 2, 3, 4] and more.polish_generations == 4
+    assert all(h["timesteps"] == 1200 for h in more.history[3:])
+    # the new polish started from the new SAC phase's kept model: the 800-step one again
+    # unless the 1200-step model scored higher
+    sac_kept = max(more.history[:3], key=lambda h: h["score"])
+    assert ((out / SAC_POLICY).read_bytes() == start) == (sac_kept["timesteps"] <= 800)
+
+
+def test_the_train_command_reports_the_polish(cli, tmp_path, monkeypatch) -> None:
+    from test_learn_train import TINY
+
+    _strike_free(monkeypatch)
+    sets = [x for kv in (*TINY, *POLISH) for x in ("--set", kv)]
+    out = tmp_path / "run"
+    r = cli("train", "--out", str(out), "--timesteps", "800", "--seed", "3", "--json", *sets)
+    assert r.code == 0, r.stderr
+    info = r.json()
+    assert info["polish_generations"] == 4 and info["polish_s"] > 0
+    assert info["best"]["polish_generation"] == 4  # the kept model is the last centre
+    table = cli("train", "--resume", str(out), "--no-progress")
+    assert table.code == 0, table.stderr
+    assert "4 generations (an earlier session)" in table.stdout
+    assert "polish generation 4" in table.stdout
+
+
+def test_the_model_card_says_when_a_policy_was_polished(tmp_path) -> None:
+    from importlib import resources
+
+    from tetherperch.learn.card import model_card
+
+    info = json.loads((resources.files("tetherperch") / "policies" / "flip_sac.json").read_text())
+    assert not info.get("polish_generations")  # the shipped policy is SAC's alone (seed 6)
+    plain = model_card(info, tmp_path / "a.md").read_text()
+    assert "polished" not in plain
+    card = model_card({**info, "polish_generations": 30, "polish_s": 41.0}, tmp_path / "b.md")
+    assert "for 30 generations, 41 s" in card.read_text()

@@ -99,10 +99,13 @@ def _kept_words(res) -> str:
 
 
 def _polish_words(res) -> str:
-    """The table's "polish" cell (docs/learning.md, "The polish")."""
-    if not res.polish_generations:
-        return "not needed (a model meeting all five kept)" if _met(res) else "none"
-    return f"{res.polish_generations} generations, {res.polish_s:.0f} s"
+    """The table's "polish" cell (docs/learning.md, step 6 of "What a run does")."""
+    flown = max((h.get("polish_generation", 0) for h in res.history), default=0)
+    if res.polish_generations:
+        return f"{res.polish_generations} generations, {res.polish_s:.0f} s"
+    if flown:
+        return f"{flown} generations (an earlier session)"
+    return "not needed (a model meeting all five kept)" if _met(res) else "none"
 
 
 def _met(res) -> bool:

@@ -50,6 +50,14 @@ def model_card(info: dict[str, Any], path: str | Path) -> Path:
         f"{info['eval_s']:.0f} s",
         *(
             [
+                f"- polished by the evolution strategy on the score (learn.polish) for "
+                f"{info['polish_generations']} generations, {info.get('polish_s', 0.0):.0f} s"
+            ]
+            if info.get("polish_generations")
+            else []
+        ),
+        *(
+            [
                 f"- all five targets first met by an evaluation during training (after "
                 f"learn.confirm_episodes) at {info['targets_first_met_timesteps']} steps, "
                 f"{info['time_to_targets_s']:.0f} s into the run"

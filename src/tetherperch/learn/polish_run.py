@@ -4,11 +4,13 @@ the strike check, the score).
 
 It runs after SAC's steps when no model SAC kept meets all five targets, from that kept model
 (or SAC's last actor when every model struck), for at most ``learn.polish_generations``, and
-stops at the first evaluation that keeps a model meeting all five. The start is written as
-``sac_policy.safetensors`` so that a polish cut short (Ctrl-C, SIGTERM) is flown again from the
-same start on ``--resume``: the polish is deterministic, so the resumed run keeps what an
-uncut one would. Its evaluations are in the history with ``polish_generation`` >= 1; the
-checkpoint stores SAC's alone.
+stops at the first evaluation that keeps a model meeting all five. Its evaluations are in
+the history with ``polish_generation`` >= 1. The start is written as
+``sac_policy.safetensors``: a polish cut short (Ctrl-C, SIGTERM) leaves its records out of
+the checkpoint, and ``--resume`` flies it again from the same start (it is deterministic, so
+the resumed run keeps what an uncut one keeps); a finished polish is in the checkpoint and
+is not flown again; more SAC steps (``--resume --timesteps`` beyond the run's) make it void
+(:func:`forget_polish`).
 """
 
 from __future__ import annotations
@@ -28,7 +30,15 @@ if TYPE_CHECKING:
     from tetherperch.learn.callbacks import EvalRecord
     from tetherperch.learn.train import TrainingRun
 
-__all__ = ["SAC_POLICY", "PolishOutcome", "needs_polish", "restore_sac_kept", "run_polish"]
+__all__ = [
+    "SAC_POLICY",
+    "PolishOutcome",
+    "forget_polish",
+    "needs_polish",
+    "restore_sac_kept",
+    "run_polish",
+    "sac_records",
+]
 
 SAC_POLICY = "sac_policy.safetensors"  # the SAC phase's kept model: where the polish starts
 ES_STREAM = 19  # the polish's random stream beside the run's seed (issue 19)
@@ -57,10 +67,25 @@ def _kept_meets_all(history: Sequence[EvalRecord]) -> bool:
 
 
 def needs_polish(run: TrainingRun) -> bool:
-    """Whether ``run`` polishes: generations asked for, and no kept SAC model meets all five."""
-    return run.sc.learn.polish_generations > 0 and not _kept_meets_all(
-        sac_records(run.evaluator.history)
+    """Whether ``run`` polishes: generations asked for, no kept SAC model meets all five, and
+    no finished polish of this SAC phase is in the history."""
+    history = run.evaluator.history
+    sac = sac_records(history)
+    return (
+        run.sc.learn.polish_generations > 0
+        and len(sac) == len(history)
+        and not _kept_meets_all(sac)
     )
+
+
+def forget_polish(run: TrainingRun) -> None:
+    """Before more SAC steps: the polish's records leave the history, the kept file is SAC's
+    kept model again, and the polish's start is void."""
+    ev = run.evaluator
+    ev.history[:] = sac_records(ev.history)
+    ev.best = max((r.score for r in ev.history if r.strikes == 0), default=-np.inf)
+    restore_sac_kept(run.out, ev.history)
+    (run.out / SAC_POLICY).unlink(missing_ok=True)
 
 
 def restore_sac_kept(out: Path, sac_history: Sequence[EvalRecord]) -> None:

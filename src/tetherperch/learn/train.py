@@ -358,7 +358,7 @@ def open_run(
         evaluate_pair,
     )
     from tetherperch.learn.policy import BEST_POLICY
-    from tetherperch.learn.polish_run import SAC_POLICY, restore_sac_kept
+    from tetherperch.learn.polish_run import SAC_POLICY
     from tetherperch.learn.weights import policy_meta
 
     state = read_state(out) if resume else None
@@ -386,7 +386,6 @@ def open_run(
         _resume_into(model, out, state)
         history = [EvalRecord.from_dict(r) for r in state["history"]]
         weights_log = [tuple(w) for w in state["weights_log"]]
-        restore_sac_kept(out, history)  # the checkpoint holds SAC's records alone
     meta = policy_meta(sc, (lc.hidden_units, lc.hidden_units), source=_source(seed))
     curriculum = CurriculumCallback(RewardSchedule.from_scenario(sc), total)
     curriculum.log = list(weights_log)
@@ -406,8 +405,10 @@ def open_run(
     )
 
 
-def _save(run: TrainingRun) -> None:
-    """The run's checkpoint (``learn.checkpoint``): weights, optimizers, buffer, state."""
+def _save(run: TrainingRun, polish_cut: bool = False) -> None:
+    """The run's checkpoint (``learn.checkpoint``): weights, optimizers, buffer, state; the
+    history without the polish's records where the polish was cut (``--resume`` flies it
+    again from its start, ``learn.polish_run``)."""
     from tetherperch.learn.checkpoint import save_checkpoint, scenario_state
     from tetherperch.learn.polish_run import sac_records
 
@@ -418,7 +419,12 @@ def _save(run: TrainingRun) -> None:
             "seed": run.seed,
             "total_timesteps": run.total,
             "wall_s": run.wall_s(),
-            "history": [r.to_dict() for r in sac_records(run.evaluator.history)],
+            "history": [
+                r.to_dict()
+                for r in (
+                    sac_records(run.evaluator.history) if polish_cut else run.evaluator.history
+                )
+            ],
             "weights_log": run.curriculum.log,
             "reference": run.reference.to_dict(),
             "scenario": scenario_state(run.sc),
@@ -439,9 +445,9 @@ def fit(run: TrainingRun, progress: bool) -> bool:
     try:
         remaining = run.total - int(model.num_timesteps)
         if remaining > 0:
-            from tetherperch.learn.polish_run import SAC_POLICY
+            from tetherperch.learn.polish_run import forget_polish
 
-            (run.out / SAC_POLICY).unlink(missing_ok=True)  # a new SAC phase, a new start
+            forget_polish(run)  # more SAC steps: a polish of the shorter run is void
             model.learn(
                 remaining,
                 callback=callbacks,
@@ -473,7 +479,7 @@ def finish(
     """Save the checkpoint and (unless interrupted) the final actor; write training.json."""
     from tetherperch.learn.policy import BEST_POLICY, FINAL_POLICY
 
-    _save(run)
+    _save(run, polish_cut=polished is not None and polished.interrupted)
     if not interrupted:
         _save_actor(run.model, run.meta, run.out / FINAL_POLICY)
     result = TrainResult(

@@ -62,7 +62,14 @@ _FLIP_METRICS = (
     "mean_energy_j",
     "max_peak_tension_n",
 )
-_TRAIN_METRICS = ("wall_s", "timesteps", "kept_policy", "best_return_ratio", "best_success_rate")
+_TRAIN_METRICS = (
+    "wall_s",
+    "timesteps",
+    "polish_generations",
+    "kept_policy",
+    "best_return_ratio",
+    "best_success_rate",
+)
 _GATED = ("train", "flip", "twin")  # skipped where the design cannot perch
 
 
@@ -212,6 +219,7 @@ def _train(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
     return {
         "train_wall_s": res.wall_s,
         "train_timesteps": res.timesteps,
+        "train_polish_generations": res.polish_generations,  # 0: SAC met all five (or off)
         "train_kept_policy": res.best_path is not None,
         "train_best_return_ratio": best["mean_return"] / ref if best else math.nan,
         "train_best_success_rate": best["success_rate"] if best else math.nan,
