@@ -207,63 +207,85 @@ def _strike_free(monkeypatch) -> None:
     clean(monkeypatch)
 
 
-def _scenario(extra=()):
+def _sets(extra=()) -> list[str]:
     from test_learn_train import TINY
 
-    return load_scenario("paper", sets=[*TINY, *POLISH, *extra])
+    return [*TINY, *POLISH, *extra]
 
 
 def _history(out):
     return json.loads((out / "training.json").read_text())["history"]
 
 
-def test_a_run_polishes_when_sac_met_not_all_five(tmp_path, monkeypatch) -> None:
+def _numbers(history) -> str:
+    """The records but their wall times, as JSON text (NaN, no disarm, equals NaN)."""
+    return json.dumps([{k: v for k, v in h.items() if k != "wall_s"} for h in history])
+
+
+@pytest.fixture(scope="module")
+def polished(tmp_path_factory):
+    """One tiny run (800 steps, 4 generations) by `tetherperch train --json`, its strikes not
+    counted (the tiny model strikes in every evaluation, and a model that struck is never
+    kept): the out folder and the command's JSON. Tests that change it work on a copy."""
+    from conftest import run_cli_in_process
+
+    out = tmp_path_factory.mktemp("polished") / "run"
+    with pytest.MonkeyPatch.context() as mp:
+        _strike_free(mp)
+        args = [x for kv in _sets() for x in ("--set", kv)]
+        r = run_cli_in_process(
+            "train", "--out", str(out), "--timesteps", "800", "--seed", "3", "--json", *args
+        )
+    assert r.code == 0, r.stderr
+    return out, r.json()
+
+
+def test_a_run_polishes_when_sac_met_not_all_five(polished, tmp_path) -> None:
     """The tiny run meets nothing: it polishes every generation, each evaluated at SAC's last
-    step, kept by the same rule; the finished polish is in the checkpoint."""
+    step, kept by the same rule; the finished polish is in the checkpoint; the command
+    reports it; Fig. 6 gets the polish's panel."""
+    import matplotlib.image
+
     from tetherperch.learn.checkpoint import find_checkpoint
     from tetherperch.learn.policy import BEST_POLICY, load_actor
     from tetherperch.learn.polish_run import SAC_POLICY
-    from tetherperch.learn.train import train
+    from tetherperch.report.learn_figures import TrainingHistory, plot_relative_reward
 
-    _strike_free(monkeypatch)
-    out = tmp_path / "run"
-    res = train(_scenario(), out, timesteps=800, seed=3, progress=False, tensorboard=False)
-    gens = [h.get("polish_generation", 0) for h in res.history]
-    assert gens == [0, 0, 1, 2, 3, 4]
-    assert [h["timesteps"] for h in res.history] == [400, 800, 800, 800, 800, 800]
-    assert res.polish_generations == 4 and res.polish_s > 0
+    out, info = polished
+    history = _history(out)
+    assert [h.get("polish_generation", 0) for h in history] == [0, 0, 1, 2, 3, 4]
+    assert [h["timesteps"] for h in history] == [400, 800, 800, 800, 800, 800]
+    assert info["polish_generations"] == 4 and info["polish_s"] > 0
     assert (out / SAC_POLICY).is_file() and (out / BEST_POLICY).is_file()
-    state = find_checkpoint(out)[1]
-    assert json.dumps(state["history"]) == json.dumps(res.history)
+    assert _numbers(find_checkpoint(out)[1]["history"]) == _numbers(history)
     # each generation raised the tiny run's return: the last centre is the kept model
-    scores = [h["score"] for h in res.history]
+    scores = [h["score"] for h in history]
     assert scores[2:] == sorted(scores[2:]) and max(scores) == scores[-1] > scores[1]
+    assert info["best"]["polish_generation"] == 4
     load_actor(out / BEST_POLICY)  # a valid policy file, not SAC's
     assert (out / BEST_POLICY).read_bytes() != (out / SAC_POLICY).read_bytes()
-    # Fig. 6 gets the polish's panel beside SAC's: 9.0 in wide at 120 dpi, not 6.4
-    import matplotlib.image
-
-    from tetherperch.report.learn_figures import plot_relative_reward
-
+    # Fig. 6: 9.0 in wide at 120 dpi with the polish's panel, 6.4 in without
+    res = TrainingHistory.from_json(json.loads((out / "training.json").read_text()))
     fig6 = plot_relative_reward(res, tmp_path / "fig6.png")
     assert matplotlib.image.imread(fig6).shape[1] == 1080
     sac_only = replace(res, history=[h for h in res.history if not h.get("polish_generation")])
-    assert (
-        matplotlib.image.imread(plot_relative_reward(sac_only, tmp_path / "f.png")).shape[1] == 768
-    )
+    sac_fig = plot_relative_reward(sac_only, tmp_path / "f.png")
+    assert matplotlib.image.imread(sac_fig).shape[1] == 768
 
 
-def test_a_polish_cut_short_resumes_to_what_an_uncut_run_keeps(tmp_path, monkeypatch) -> None:
-    """Ctrl-C in the polish's third generation saves SAC's checkpoint; --resume flies the
-    polish again from the same start and keeps the same file and records."""
+def test_a_polish_cut_short_resumes_to_what_an_uncut_run_keeps(
+    polished, tmp_path, monkeypatch
+) -> None:
+    """Ctrl-C in the polish's third generation saves SAC's checkpoint without the cut
+    polish's records; --resume flies the polish again from the same start and keeps the
+    uncut run's file and records."""
     from tetherperch.learn import polish as polish_mod
+    from tetherperch.learn.checkpoint import find_checkpoint
     from tetherperch.learn.policy import BEST_POLICY
     from tetherperch.learn.train import train
 
     _strike_free(monkeypatch)
-    sc = _scenario()
-    whole = train(sc, tmp_path / "a", timesteps=800, seed=3, progress=False, tensorboard=False)
-
+    sc = load_scenario("paper", sets=_sets())
     real = polish_mod.fly_generation
 
     def cut(*args, **kwargs):
@@ -275,20 +297,48 @@ def test_a_polish_cut_short_resumes_to_what_an_uncut_run_keeps(tmp_path, monkeyp
     b = tmp_path / "b"
     first = train(sc, b, timesteps=800, seed=3, progress=False, tensorboard=False)
     assert first.interrupted and first.polish_generations == 3
-    from tetherperch.learn.checkpoint import find_checkpoint
-
-    cut_state = find_checkpoint(b)[1]  # the cut polish's records are not in the checkpoint
+    cut_state = find_checkpoint(b)[1]
     assert [h.get("polish_generation", 0) for h in cut_state["history"]] == [0, 0]
     assert [h.get("polish_generation", 0) for h in _history(b)] == [0, 0, 1, 2]
     monkeypatch.setattr(polish_mod, "fly_generation", real)
     again = train(sc, b, resume=True, progress=False, tensorboard=False)
     assert not again.interrupted and again.polish_generations == 4
+    assert _numbers(again.history) == _numbers(_history(polished[0]))
+    assert (b / BEST_POLICY).read_bytes() == (polished[0] / BEST_POLICY).read_bytes()
 
-    def numbers(history):  # as JSON text: NaN (no disarm) equals NaN
-        return json.dumps([{k: v for k, v in h.items() if k != "wall_s"} for h in history])
 
-    assert numbers(again.history) == numbers(whole.history)
-    assert (b / BEST_POLICY).read_bytes() == (tmp_path / "a" / BEST_POLICY).read_bytes()
+def test_a_finished_polish_is_not_flown_again_and_more_sac_steps_void_it(
+    polished, tmp_path, monkeypatch, cli
+) -> None:
+    """--resume of a polished run keeps its polish (none flown again, the table says so);
+    --resume with more steps trains SAC on, drops the old polish's records and polishes the
+    new SAC phase's kept model."""
+    import shutil
+
+    from tetherperch.learn.policy import BEST_POLICY
+    from tetherperch.learn.polish_run import SAC_POLICY
+    from tetherperch.learn.train import train
+
+    _strike_free(monkeypatch)
+    out = tmp_path / "run"
+    shutil.copytree(polished[0], out)
+    kept, start = (out / BEST_POLICY).read_bytes(), (out / SAC_POLICY).read_bytes()
+    table = cli("train", "--resume", str(out), "--no-progress")
+    assert table.code == 0, table.stderr
+    assert "4 generations (an earlier session)" in table.stdout
+    assert "polish generation 4" in table.stdout
+    assert _numbers(_history(out)) == _numbers(_history(polished[0]))
+    assert (out / BEST_POLICY).read_bytes() == kept
+    sc = load_scenario("paper", sets=_sets())
+    more = train(sc, out, timesteps=1200, resume=True, progress=False, tensorboard=False)
+    gens = [h.get("polish_generation", 0) for h in more.history]
+    assert [h["timesteps"] for h in more.history][:3] == [400, 800, 1200]
+    assert gens == [0, 0, 0, 1, 2, 3, 4] and more.polish_generations == 4
+    assert all(h["timesteps"] == 1200 for h in more.history[3:])
+    # the new polish started from the new SAC phase's kept model: the 800-step one again
+    # unless the 1200-step model scored higher
+    sac_kept = max(more.history[:3], key=lambda h: h["score"])
+    assert ((out / SAC_POLICY).read_bytes() == start) == (sac_kept["timesteps"] <= 800)
 
 
 def test_no_polish_when_off_or_when_sac_met_all_five(tmp_path, monkeypatch) -> None:
@@ -326,56 +376,6 @@ def test_polish_settings_are_checked(cli, tmp_path) -> None:
         assert r.code == 2 and words in r.stderr and "Traceback" not in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "x").exists()
-
-
-def test_a_finished_polish_is_not_flown_again_and_more_sac_steps_void_it(
-    tmp_path, monkeypatch
-) -> None:
-    """--resume of a polished run keeps its polish (none flown again); --resume with more
-    steps trains SAC on, drops the old polish's records and polishes the new kept model."""
-    from tetherperch.learn.checkpoint import find_checkpoint
-    from tetherperch.learn.policy import BEST_POLICY
-    from tetherperch.learn.polish_run import SAC_POLICY
-    from tetherperch.learn.train import train
-
-    _strike_free(monkeypatch)
-    out = tmp_path / "run"
-    first = train(_scenario(), out, timesteps=800, seed=3, progress=False, tensorboard=False)
-    kept = (out / BEST_POLICY).read_bytes()
-    assert [h.get("polish_generation", 0) for h in find_checkpoint(out)[1]["history"]] == [
-        0, 0, 1, 2, 3, 4,
-    ]  # fmt: skip
-    again = train(_scenario(), out, resume=True, progress=False, tensorboard=False)
-    assert again.polish_generations == 0
-    assert json.dumps(again.history) == json.dumps(first.history)
-    assert (out / BEST_POLICY).read_bytes() == kept
-    start = (out / SAC_POLICY).read_bytes()
-    more = train(_scenario(), out, timesteps=1200, resume=True, progress=False, tensorboard=False)
-    gens = [h.get("polish_generation", 0) for h in more.history]
-    assert [h["timesteps"] for h in more.history][:3] == [400, 800, 1200]
-    assert gens == [0, 0, 0, 1, 2, 3, 4] and more.polish_generations == 4
-    assert all(h["timesteps"] == 1200 for h in more.history[3:])
-    # the new polish started from the new SAC phase's kept model: the 800-step one again
-    # unless the 1200-step model scored higher
-    sac_kept = max(more.history[:3], key=lambda h: h["score"])
-    assert ((out / SAC_POLICY).read_bytes() == start) == (sac_kept["timesteps"] <= 800)
-
-
-def test_the_train_command_reports_the_polish(cli, tmp_path, monkeypatch) -> None:
-    from test_learn_train import TINY
-
-    _strike_free(monkeypatch)
-    sets = [x for kv in (*TINY, *POLISH) for x in ("--set", kv)]
-    out = tmp_path / "run"
-    r = cli("train", "--out", str(out), "--timesteps", "800", "--seed", "3", "--json", *sets)
-    assert r.code == 0, r.stderr
-    info = r.json()
-    assert info["polish_generations"] == 4 and info["polish_s"] > 0
-    assert info["best"]["polish_generation"] == 4  # the kept model is the last centre
-    table = cli("train", "--resume", str(out), "--no-progress")
-    assert table.code == 0, table.stderr
-    assert "4 generations (an earlier session)" in table.stdout
-    assert "polish generation 4" in table.stdout
 
 
 def test_the_model_card_says_when_a_policy_was_polished(tmp_path) -> None:

@@ -93,7 +93,9 @@ class _FakeModel:
         self.saved += 1
 
 
-def _callback(monkeypatch, small, large, confirm_episodes=500, strike_check_episodes=0):
+def _callback(
+    monkeypatch, small, large, confirm_episodes=500, strike_check_episodes=0, screen=None
+):
     """An EvalCallback whose evaluations return ``small`` (64 episodes) or ``large``."""
     from tetherperch.learn import callbacks
 
@@ -121,6 +123,7 @@ def _callback(monkeypatch, small, large, confirm_episodes=500, strike_check_epis
         lambda: model.save(None),
         confirm_episodes=confirm_episodes,
         strike_check_episodes=strike_check_episodes,
+        strike_screen_episodes=screen,
     )
     cb.model = model
     return cb, calls
@@ -210,6 +213,36 @@ def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatc
         checked.clear()
         if kept:
             assert cb.evaluate().strike_check_episodes == 0 and checked == []  # not checked
+
+
+def test_a_model_meeting_all_five_flies_the_whole_check_one_that_misses_the_screen(
+    monkeypatch,
+) -> None:
+    """The defaults: 30 000 flips for a would-be best meeting all five (a rate of 1 in 10 000
+    seen with 95 % probability), the first 10 000 of them for one that misses a target."""
+    from tetherperch.flip import strikes as flip_strikes
+    from tetherperch.learn.callbacks import STRIKE_SEED
+
+    lc = load_scenario("paper").learn
+    assert (lc.strike_check_episodes, lc.strike_screen_episodes) == (30_000, 10_000)
+    assert 1 - (1 - 1e-4) ** lc.strike_check_episodes > 0.95 > 1 - (1 - 1e-4) ** 10_000
+    for model, flown in ((_full(ev(ret=1.3)), 30_000), (_full(ev(ret=1.1)), 10_000)):
+        checked = []
+        monkeypatch.setattr(
+            flip_strikes,
+            "count_propeller_strikes",
+            lambda sc, c, n, seed, randomize=False, _c=checked: (
+                _c.append((n, seed)) or flip_strikes.StrikeCount(n, 0, 1)
+            ),
+        )
+        cb, _ = _callback(
+            monkeypatch, model, model, strike_check_episodes=lc.strike_check_episodes,
+            screen=lc.strike_screen_episodes,
+        )  # fmt: skip
+        rec = cb.evaluate()
+        assert checked == [(flown, STRIKE_SEED)] and rec.strike_check_episodes == flown
+    cb, _ = _callback(monkeypatch, model, model, strike_check_episodes=5_000, screen=10_000)
+    assert cb.strike_screen_episodes == 5_000  # never more than the check itself
 
 
 def test_a_model_that_struck_is_never_kept_even_with_nothing_else(monkeypatch) -> None:

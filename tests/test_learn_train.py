@@ -22,6 +22,7 @@ TINY = [
     "learn.eval_episodes=4",
     "learn.checkpoint_interval=300",
     "learn.polish_generations=0",  # the polish has its own tests (test_learn_polish.py)
+    "learn.strike_check_episodes=2000",  # the check runs, in a fifteenth of the default's flips
 ]
 
 
@@ -76,7 +77,7 @@ def test_train_writes_outputs_and_resumes(
     out = tmp_path / "run"
     from tetherperch.report.learn_figures import training_figures
 
-    unchecked = tiny.with_values(learn={"strike_check_episodes": 0})  # no 10 000 flips more
+    unchecked = tiny.with_values(learn={"strike_check_episodes": 0})  # no strike-check flights
     res = train(unchecked, out, timesteps=800, seed=3, progress=False, tensorboard=True)
     assert res.timesteps == 800 and not res.interrupted
     assert not list(out.glob("fig*"))  # figures are the caller's (tetherperch train's)

@@ -285,8 +285,10 @@ class LearnConfig:
     eval_interval: int = _i(5_000, le=MAX_STEPS)
     eval_episodes: int = _i(64, le=100_000)
     confirm_episodes: int = _i(500, ge=0, le=100_000)  # 0: no confirmation, no strike check
-    # 30 000 flips see a rate of 1 in 10 000 with 95 % probability: 1 - e^-3 (docs/assumptions.md)
+    # A would-be best meeting all five flies 30 000 flips for strikes: they see a rate of 1 in
+    # 10 000 with 95 % probability, 1 - e^-3; one that misses another target the first 10 000.
     strike_check_episodes: int = _i(30_000, ge=0, le=100_000)  # 0: no strike check
+    strike_screen_episodes: int = _i(10_000, ge=0, le=100_000)  # at most the check's
     checkpoint_interval: int = _i(20_000, le=MAX_STEPS)  # and on Ctrl-C (docs/learning.md)
     # The polish (learn/polish.py; docs/assumptions.md, "The polish"): OpenAI-ES on the score,
     # from the kept model of a SAC phase that met not all five targets; 0 generations: off.

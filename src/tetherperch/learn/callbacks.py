@@ -341,11 +341,14 @@ class EvalCallback(BaseCallback):
             against the baseline on the same seeds) and kept only on those numbers; 0: never.
             64 of 64 randomised flips is no proof of 99 %: the winner of many small batches
             is often lucky on them.
-        strike_check_episodes: a model that would be the new best (on the confirming
-            batches where it met all five on the small ones) flies this many randomised
-            episodes more before it is kept (seeds from ``STRIKE_SEED``); one propeller
-            strike among them misses the no-strike target and it is not kept (a strike is a
-            crash; 500 episodes cannot see a rate of 1 in 10 000). 0: no check.
+        strike_check_episodes: a model that would be the new best and meets all five (on
+            the confirming batches) flies this many randomised episodes more before it is
+            kept (seeds from ``STRIKE_SEED``); one propeller strike among them misses the
+            no-strike target and it is not kept (a strike is a crash; 500 episodes cannot
+            see a rate of 1 in 10 000). 0: no check.
+        strike_screen_episodes: a would-be best that misses another target flies the first
+            this many of those episodes (at most ``strike_check_episodes``): it is kept only
+            until a better one comes, and never as one meeting every target.
     """
 
     def __init__(
@@ -359,11 +362,16 @@ class EvalCallback(BaseCallback):
         on_eval: Callable[[EvalRecord], None] | None = None,
         confirm_episodes: int = 0,
         strike_check_episodes: int = 0,
+        strike_screen_episodes: int | None = None,
     ) -> None:
         super().__init__()
         self.sc, self.ref, self.interval, self.episodes = sc, reference, interval, episodes
         self.confirm_episodes = int(confirm_episodes)
         self.strike_check_episodes = int(strike_check_episodes)
+        screen = (
+            self.strike_check_episodes if strike_screen_episodes is None else strike_screen_episodes
+        )
+        self.strike_screen_episodes = min(int(screen), self.strike_check_episodes)
         self._confirm_ref: Evaluation | None = None  # the baseline on CONFIRM_SEED
         self.save_best, self.on_eval = save_best, on_eval
         self.history: list[EvalRecord] = list(history or [])
@@ -406,7 +414,9 @@ class EvalCallback(BaseCallback):
             s, episodes = self._confirm(controller), self.confirm_episodes
             ref = self._confirm_ref if self._confirm_ref is not None else ref
         if self.confirm_episodes and self.strike_check_episodes and self._would_keep(s, ref):
-            s = self._strike_check(controller, s)  # every model kept has flown the check
+            # every model kept has flown the check; one meeting all five, the whole of it
+            n = self.strike_check_episodes if meets_all(s, ref) else self.strike_screen_episodes
+            s = self._strike_check(controller, s, n)
         self.eval_s += time.perf_counter() - t
         rec = EvalRecord.of(
             int(self.num_timesteps if timesteps is None else timesteps),
@@ -441,13 +451,14 @@ class EvalCallback(BaseCallback):
             self._confirm_ref = evaluate_pair(self.sc, base, self.confirm_episodes, CONFIRM_SEED)
         return evaluate_pair(self.sc, controller, self.confirm_episodes, CONFIRM_SEED)
 
-    def _strike_check(self, controller, ev: Evaluation) -> Evaluation:
-        """``ev`` with the propeller strikes of ``controller`` in ``strike_check_episodes``
-        randomised flips (each flown until it disarms or ends: the same count as a whole
+    def _strike_check(self, controller, ev: Evaluation, n: int) -> Evaluation:
+        """``ev`` with the propeller strikes of ``controller`` in ``n`` randomised flips from
+        ``STRIKE_SEED`` (each flown until it disarms or ends: the same count as a whole
         evaluation's, ``flip.strikes``)."""
         from tetherperch.flip.strikes import count_propeller_strikes
 
-        n = self.strike_check_episodes
+        if n < 1:
+            return ev
         flown = count_propeller_strikes(self.sc, controller, n, STRIKE_SEED, randomize=True)
         return replace(ev, strike_check_episodes=n, strike_check_strikes=flown.strikes)
 

@@ -399,6 +399,7 @@ def open_run(
         on_eval,
         confirm_episodes=lc.confirm_episodes,
         strike_check_episodes=lc.strike_check_episodes,
+        strike_screen_episodes=lc.strike_screen_episodes,
     )
     return TrainingRun(
         out, sc, seed, total, reference, env, model, meta, evaluator, curriculum, UpdateTimer()
