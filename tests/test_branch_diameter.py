@@ -72,9 +72,10 @@ def test_both_in_one_file_is_an_error_naming_both(cli, tmp_path) -> None:
 @pytest.mark.parametrize(
     ("value", "needle"),
     [
-        ("3", "branch.diameter_m = 3.0 (--set): expected > 0 and <= 2 m"),
-        ("0", "branch.diameter_m = 0.0 (--set): expected > 0 and <= 2 m"),
-        ("-0.1", "expected > 0 and <= 2 m"),
+        ("3", "branch.diameter_m = 3.0 (--set): expected >= 0.01 and <= 2 m"),
+        ("0", "branch.diameter_m = 0.0 (--set): expected >= 0.01 and <= 2 m"),
+        ("5e-324", "expected >= 0.01 and <= 2 m"),
+        ("-0.1", "expected >= 0.01 and <= 2 m"),
         ("inf", "branch.diameter_m = inf (--set): expected a finite number"),
         ("nan", "expected a finite number"),
         ("thick", "branch.diameter_m = 'thick' (--set): expected a number"),

@@ -69,7 +69,9 @@ def test_with_values_validates(paper: Scenario) -> None:
         (["drone.mass_kg=-1.2"], "drone.mass_kg", "> 0"),
         (["drone.mass_kg=nan"], "drone.mass_kg", "finite"),
         (["drone.mass_kg=inf"], "drone.mass_kg", "finite"),
-        (["branch.radius_m=0"], "branch.radius_m", "> 0"),
+        (["branch.radius_m=0"], "branch.radius_m", ">= 0.005"),
+        (["world.gravity_mps2=1e-308"], "world.gravity_mps2", ">= 0.8"),
+        (["world.air_density_kg_m3=1e-300"], "world.air_density_kg_m3", ">= 0.01"),
         (["tether.length_m=-1"], "tether.length_m", "> 0"),
         (["tether.wraps=0"], "tether.wraps", ">= 1"),
         (["tether.wraps=1.5"], "tether.wraps", "integer"),
@@ -175,7 +177,7 @@ def test_tether_length_rule_is_eq2(wraps: int, radius: float) -> None:
     candidate = Scenario(
         tether=type(sc.tether)(wraps=wraps), branch=type(sc.branch)(radius_m=radius)
     )
-    ok = wraps >= 1 and sc.tether.length_m >= 2 * wraps * 2 * radius * math.pi
+    ok = wraps >= 1 and radius >= 0.005 and sc.tether.length_m >= 2 * wraps * 2 * radius * math.pi
     if ok:
         validate(candidate)
     else:

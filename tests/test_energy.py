@@ -122,9 +122,9 @@ def test_a_drone_that_cannot_hover_is_refused(paper: Scenario) -> None:
 
 
 def test_a_perch_that_never_pays_says_never(cli) -> None:
-    """Perched power above the hover power (a drone hovering on 1.4 W in 0.5 m/s^2 of
-    gravity): no share pays the kit back; the table says never, the JSON gives null."""
-    args = ("energy", "--set", "world.gravity_mps2=0.5")
+    """Perched power above the hover power (200 W of sensors on a drone that hovers on
+    125 W): no share pays the kit back; the table says never, the JSON gives null."""
+    args = ("energy", "--set", "energy.perched_power_w=200")
     table = cli(*args)
     assert table.code == 0 and "never: no perched share pays the kit back" in table.stdout
     assert "inf" not in table.stdout

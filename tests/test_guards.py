@@ -80,15 +80,13 @@ def test_degenerate_dynamics_are_an_error_not_a_warning(cli, tmp_path, command, 
         ("energy", "drone.propeller_diameter_m=1e-308"),
         ("energy", "drone.battery_capacity_mah=5e-324"),
         ("flip", "drone.propeller_diameter_m=1e-308"),
-        ("design", "world.gravity_mps2=5e-324"),
     ],
 )
 def test_inputs_that_underflow_to_zero_are_one_line(cli, tmp_path, command, value) -> None:
     """Found by the property test: a 1e-308 m propeller has a disc area of 0.0, and the
-    energy budget divided 0 by 0 (ZeroDivisionError, a traceback); a 5e-324 m/s^2 gravity
-    gives the weight a 0 N pull, which the capstan's own check refused (a ValueError
-    traceback). Python's float errors and the core's domain checks (errors.DegenerateInputError)
-    are one line naming the inputs, as NaN is (guards.numerics_checked_after)."""
+    energy budget divided 0 by 0 (ZeroDivisionError, a traceback). Python's float errors and
+    the core's domain checks (errors.DegenerateInputError) are one line naming the inputs, as
+    NaN is (guards.numerics_checked_after)."""
     out = tmp_path / "out"
     episodes = ["--episodes", "2"] if command == "flip" else []
     run = cli(command, "--set", value, "--out", str(out), *episodes)

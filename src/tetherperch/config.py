@@ -94,8 +94,10 @@ class WorldConfig:
     """The environment the drone flies in."""
 
     # Bounds: 10 g, 8x sea-level air; far beyond any perch (docs/assumptions.md, "Upper bounds").
-    gravity_mps2: float = _p(STANDARD_GRAVITY_MPS2, unit="m/s^2", le=100.0)
-    air_density_kg_m3: float = _p(1.225, unit="kg/m^3", le=10.0)  # ISA sea level
+    # Below: half the Moon's gravity and half the air at Mars' surface (0.020 kg/m^3), where
+    # drones have flown; near 0 the wrap and swing times grow without bound (1e154 s).
+    gravity_mps2: float = _p(STANDARD_GRAVITY_MPS2, gt=None, ge=0.8, unit="m/s^2", le=100.0)
+    air_density_kg_m3: float = _p(1.225, gt=None, ge=0.01, unit="kg/m^3", le=10.0)  # ISA sea level
 
 
 @dataclass(frozen=True)
@@ -185,8 +187,11 @@ class TetherConfig:
 class BranchConfig:
     """The branch: a fixed horizontal cylinder along the world x axis (paper §V-A)."""
 
-    # Bound: a branch 2 m thick is a trunk (docs/assumptions.md, "Upper bounds").
-    radius_m: float = _p(0.036, unit="m", le=1.0)  # §V-A equivalent radius of the rectangular beam
+    # Bounds: a branch 2 m thick is a trunk; one under 1 cm is a wire or a twig that does not
+    # hold a drone (a 5e-324 m one gave a 1.9e-322 m tether; docs/assumptions.md).
+    radius_m: float = _p(
+        0.036, gt=None, ge=0.005, unit="m", le=1.0
+    )  # §V-A equivalent radius of the rectangular beam
 
     @property
     def diameter_m(self) -> float:
