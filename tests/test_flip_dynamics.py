@@ -116,7 +116,7 @@ def test_hanging_at_rest_holds_the_weight(paper: Scenario) -> None:
     assert np.abs(s.vel_mps).max() < 1e-9
 
 
-@pytest.mark.parametrize("radius", [1e-4, 0.036])
+@pytest.mark.parametrize("radius", [0.005, 0.036])  # the thinnest branch allowed, the paper's
 def test_small_swing_period_is_the_pendulum_limit(paper: Scenario, radius: float) -> None:
     p = _params(paper, branch={"radius_m": radius}, **FREE)
     free = 0.6

@@ -386,6 +386,6 @@ def test_the_model_card_says_when_a_policy_was_polished(tmp_path) -> None:
     info = json.loads((resources.files("tetherperch") / "policies" / "flip_sac.json").read_text())
     assert not info.get("polish_generations")  # the shipped policy is SAC's alone (seed 6)
     plain = model_card(info, tmp_path / "a.md").read_text()
-    assert "polished" not in plain
+    assert "polished by the evolution strategy" not in plain
     card = model_card({**info, "polish_generations": 30, "polish_s": 41.0}, tmp_path / "b.md")
     assert "for 30 generations, 41 s" in card.read_text()

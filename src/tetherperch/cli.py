@@ -27,7 +27,10 @@ COMMANDS: dict[str, str] = {
     "design": "tether length, wraps that hold, contact speed and angle, wrap time (Eq. 1-2)",
     "energy": "hover power, flight time with and without the kit, break-even perching",
     "flip": "evaluate a flip controller on the planar flip-over MDP (§III-B)",
-    "train": "learn the flip with SAC: the paper's reward curriculum, randomisation (§III-B)",
+    "train": (
+        "learn the flip with SAC: the paper's reward curriculum, randomisation (§III-B); "
+        "then an evolution strategy polishes a model that misses a target"
+    ),
     "export-policy": "export the trained flip policy as ONNX for the flight computer",
     "convert-policy": "your own stable-baselines3 SAC .zip as a weights-only .safetensors policy",
     "compare-log": "a flown PX4 ULog: position with gaps, angles, thrust, battery (Fig. 8-10)",
