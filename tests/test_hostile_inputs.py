@@ -399,6 +399,12 @@ _TRAIN_WORK = {
     "learn.eval_episodes": (256, None),
     "learn.confirm_episodes": (1000, None),
     "learn.strike_check_episodes": (20_000, None),
+    "learn.strike_screen_episodes": (10_000, None),
+    # the polish runs only from a kept model; where one is kept, at most 8 default generations
+    "learn.polish_generations": (8, None),
+    "learn.polish_pairs": (24, None),
+    "learn.polish_nominal_episodes": (16, None),
+    "learn.polish_randomised_episodes": (64, None),
     "learn.eval_interval": (None, 100),
     "learn.torch_threads": (2, None),
 }

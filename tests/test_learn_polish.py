@@ -341,14 +341,15 @@ def test_a_finished_polish_is_not_flown_again_and_more_sac_steps_void_it(
     assert ((out / SAC_POLICY).read_bytes() == start) == (sac_kept["timesteps"] <= 800)
 
 
-def test_no_polish_when_off_or_when_sac_met_all_five(tmp_path, monkeypatch) -> None:
+def test_no_polish_when_off_when_sac_met_all_five_or_kept_none(tmp_path, monkeypatch) -> None:
     from tetherperch.learn import polish_run
     from tetherperch.learn.callbacks import EvalRecord, Evaluation
 
     ev = Evaluation(1.0, 1.0, 1.0, 0.1, 1.0, 80.0, 1.1, 0, 2.0, 1.0, 0)
 
-    def run_with(scores, generations=80):
-        history = [EvalRecord.of(5000 * (i + 1), 1.0, ev, s, 64) for i, s in enumerate(scores)]
+    def run_with(scores, generations=80, strikes=0):
+        e = replace(ev, propeller_strikes=strikes)
+        history = [EvalRecord.of(5000 * (i + 1), 1.0, e, s, 64) for i, s in enumerate(scores)]
         lc = replace(load_scenario("paper").learn, polish_generations=generations)
         return type(
             "Run",
@@ -362,7 +363,8 @@ def test_no_polish_when_off_or_when_sac_met_all_five(tmp_path, monkeypatch) -> N
     assert polish_run.needs_polish(run_with([-100.0, -99.0]))
     assert not polish_run.needs_polish(run_with([-100.0, 1.19]))  # all five met and kept
     assert not polish_run.needs_polish(run_with([-100.0], generations=0))
-    assert polish_run.needs_polish(run_with([]))  # nothing evaluated, nothing kept
+    assert not polish_run.needs_polish(run_with([]))  # nothing evaluated, nothing kept
+    assert not polish_run.needs_polish(run_with([-1100.0], strikes=2))  # all struck: none kept
 
 
 def test_polish_settings_are_checked(cli, tmp_path) -> None:

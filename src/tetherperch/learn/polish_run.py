@@ -2,8 +2,10 @@
 the way SAC's models are (``learn.callbacks.EvalCallback``: 64 + 64 flips, the confirmation,
 the strike check, the score).
 
-It runs after SAC's steps when no model SAC kept meets all five targets, from that kept model
-(or SAC's last actor when every model struck), for at most ``learn.polish_generations``, and
+It runs after SAC's steps when SAC kept a model and that model misses a target, from that
+kept model (a finishing step: where every model struck there is none, and the ES from an
+untrained actor is slower than SAC, ``benchmarks/es_probe.py``), for at most
+``learn.polish_generations``, and
 stops at the first evaluation that keeps a model meeting all five. Its evaluations are in
 the history with ``polish_generation`` >= 1. The start is written as
 ``sac_policy.safetensors``: a polish cut short (Ctrl-C, SIGTERM) leaves its records out of
@@ -59,22 +61,22 @@ def sac_records(history: Sequence[EvalRecord]) -> list[EvalRecord]:
     return [r for r in history if r.polish_generation == 0]
 
 
-def _kept_meets_all(history: Sequence[EvalRecord]) -> bool:
+def _kept_misses_a_target(history: Sequence[EvalRecord]) -> bool:
     from tetherperch.learn.callbacks import kept_record
 
     kept = kept_record([r.to_dict() for r in history])
-    return kept is not None and kept["score"] >= 0  # score >= 0: all five met (callbacks)
+    return kept is not None and kept["score"] < 0  # score >= 0: all five met (callbacks)
 
 
 def needs_polish(run: TrainingRun) -> bool:
-    """Whether ``run`` polishes: generations asked for, no kept SAC model meets all five, and
-    no finished polish of this SAC phase is in the history."""
+    """Whether ``run`` polishes: generations asked for, SAC kept a model and it misses a
+    target, and no finished polish of this SAC phase is in the history."""
     history = run.evaluator.history
     sac = sac_records(history)
     return (
         run.sc.learn.polish_generations > 0
         and len(sac) == len(history)
-        and not _kept_meets_all(sac)
+        and _kept_misses_a_target(sac)
     )
 
 
@@ -106,19 +108,15 @@ def restore_sac_kept(out: Path, sac_history: Sequence[EvalRecord]) -> None:
 
 def _start_tensors(run: TrainingRun) -> dict[str, np.ndarray]:
     """The polish's start: ``sac_policy.safetensors`` if a polish of this SAC phase started
-    before, else SAC's kept model (or its last actor), written there first."""
+    before, else SAC's kept model, written there first."""
     from safetensors.numpy import load_file
 
     from tetherperch.learn.policy import BEST_POLICY
-    from tetherperch.learn.weights import actor_tensors, load_policy, save_policy
+    from tetherperch.learn.weights import load_policy
 
     start = run.out / SAC_POLICY
     if not start.is_file():
-        best = run.out / BEST_POLICY
-        if best.is_file():
-            write_bytes_atomic(start, best.read_bytes())
-        else:
-            save_policy(actor_tensors(run.model.policy.actor), run.meta, start)
+        write_bytes_atomic(start, (run.out / BEST_POLICY).read_bytes())
     load_policy(start, "--resume")  # every field checked before the weights are read
     restore_sac_kept(run.out, sac_records(run.evaluator.history))
     return {k: v for k, v in load_file(str(start)).items()}
