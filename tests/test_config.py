@@ -65,14 +65,14 @@ def test_with_values_validates(paper: Scenario) -> None:
 @pytest.mark.parametrize(
     ("sets", "field", "expected"),
     [
-        (["drone.mass_kg=0"], "drone.mass_kg", "> 0"),
-        (["drone.mass_kg=-1.2"], "drone.mass_kg", "> 0"),
+        (["drone.mass_kg=0"], "drone.mass_kg", ">= 0.02 kg"),
+        (["drone.mass_kg=-1.2"], "drone.mass_kg", ">= 0.02"),
         (["drone.mass_kg=nan"], "drone.mass_kg", "finite"),
         (["drone.mass_kg=inf"], "drone.mass_kg", "finite"),
         (["branch.radius_m=0"], "branch.radius_m", ">= 0.005"),
         (["world.gravity_mps2=1e-308"], "world.gravity_mps2", ">= 0.8"),
         (["world.air_density_kg_m3=1e-300"], "world.air_density_kg_m3", ">= 0.01"),
-        (["tether.length_m=-1"], "tether.length_m", "> 0"),
+        (["tether.length_m=-1"], "tether.length_m", ">= 0.05 m"),
         (["tether.wraps=0"], "tether.wraps", ">= 1"),
         (["tether.wraps=1.5"], "tether.wraps", "integer"),
         (["tether.friction_coefficient=-0.1"], "tether.friction_coefficient", ">= 0"),
@@ -160,10 +160,10 @@ def test_malformed_and_missing_files(tmp_path) -> None:
 
 
 @given(st.floats(allow_nan=True, allow_infinity=True))
-def test_drone_mass_accepted_iff_finite_and_positive(x: float) -> None:
+def test_drone_mass_accepted_iff_finite_and_within_its_bounds(x: float) -> None:
     sc = Scenario()
     candidate = Scenario(drone=type(sc.drone)(mass_kg=x))
-    ok = math.isfinite(x) and 0 < x <= 100.0  # drone.mass_kg's bounds
+    ok = math.isfinite(x) and 0.02 <= x <= 100.0  # drone.mass_kg's bounds
     if ok:
         assert validate(candidate).drone.mass_kg == x
     else:

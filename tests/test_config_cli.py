@@ -54,15 +54,15 @@ def test_each_line_carries_its_unit_and_bounds(cli) -> None:
         (hit,) = [ln for ln in lines if ln.startswith(f"{key} =")]
         return hit
 
-    assert line("mass_kg").endswith("# kg; > 0, <= 100")
+    assert line("mass_kg").endswith("# kg; >= 0.02, <= 100")
     assert line("rotor_count").endswith("# integer; >= 2, <= 16")
     assert line("attach_offset_m").endswith("# m; >= 0, <= 2")
-    assert line("gamma").endswith("# > 0, < 1")
+    assert line("gamma").endswith("# >= 0.01, < 1")
     assert line("rope_model").endswith("# one of subchains, chain")
     assert line("randomize").startswith("randomize = true ")  # a flag: TOML's bool
     assert line("randomize").endswith("# true or false")
     # a bound that :g would round is written exactly (1.5708 > pi / 2 would be refused)
-    assert line("max_tilt_rad").endswith(f"# rad; > 0, <= {math.pi / 2!r}")
+    assert line("max_tilt_rad").endswith(f"# rad; >= 0.05, <= {math.pi / 2!r}")
     assert line("strike_check_episodes").endswith("# integer; >= 0, <= 100000")
     keyed = [ln for ln in lines if ln and not ln.startswith(("#", "["))]
     assert all("  # " in ln for ln in keyed if not ln.startswith("name ="))

@@ -249,7 +249,7 @@ $ tetherperch config show --config mine.toml --json
     ...
 }
 $ tetherperch energy --set drone.mass_kg=-1
-tetherperch energy: error: drone.mass_kg = -1.0: expected > 0 kg
+tetherperch energy: error: drone.mass_kg = -1.0: expected >= 0.02 kg
 ```
 
 <!-- not run: about an hour -->

@@ -67,31 +67,60 @@ def test_require_finite_names_the_field_and_the_inputs(paper) -> None:
 
 @pytest.mark.parametrize(("command", "extra"), [("flip", ["--episodes", "2"]), ("plan", [])])
 def test_degenerate_dynamics_are_an_error_not_a_warning(cli, tmp_path, command, extra) -> None:
-    # drone.mass_kg = 1e-9: the flip model divides by ~0; it printed RuntimeWarnings and nan
+    # a 20 g drone (drone.mass_kg's floor) under 100 kg/m of drag (its bound): each step's
+    # drag overshoots; the flip model and the plan's swing printed RuntimeWarnings and nan
     out = tmp_path / "out"
-    run = cli(command, "--set", "drone.mass_kg=1e-9", "--out", str(out), *extra)
-    _one_line(run, "drone.mass_kg=1e-09", "degenerate inputs")
+    sets = ["drone.mass_kg=0.02", "drone.drag_coefficient_kg_m=100"]
+    run = cli(command, *(x for kv in sets for x in ("--set", kv)), "--out", str(out), *extra)
+    _one_line(run, "drone.mass_kg=0.02, drone.drag_coefficient_kg_m=100.0", "degenerate inputs")
     assert "RuntimeWarning" not in run.stderr and not out.exists()
 
 
 @pytest.mark.parametrize(
-    ("command", "value"),
+    ("command", "value", "floor"),
     [
-        ("energy", "drone.propeller_diameter_m=1e-308"),
-        ("energy", "drone.battery_capacity_mah=5e-324"),
-        ("flip", "drone.propeller_diameter_m=1e-308"),
+        ("energy", "drone.propeller_diameter_m=1e-308", ">= 0.02 m"),
+        ("energy", "drone.battery_capacity_mah=5e-324", ">= 10 mAh"),
+        ("energy", "drone.cell_voltage_v=1e-300", ">= 1 V"),
+        ("flip", "drone.mass_kg=1e-9", ">= 0.02 kg"),
     ],
 )
-def test_inputs_that_underflow_to_zero_are_one_line(cli, tmp_path, command, value) -> None:
-    """Found by the property test: a 1e-308 m propeller has a disc area of 0.0, and the
-    energy budget divided 0 by 0 (ZeroDivisionError, a traceback). Python's float errors and
-    the core's domain checks (errors.DegenerateInputError) are one line naming the inputs, as
-    NaN is (guards.numerics_checked_after)."""
+def test_sizes_that_underflow_are_refused_at_their_floor(cli, tmp_path, command, value, floor):
+    """Found by the property test: a 1e-308 m propeller has a disc area of 0.0 (the energy
+    budget divided 0 by 0), a 1e-300 V cell printed a flight time of 1e-298 s. Every float
+    has a floor now (docs/assumptions.md, "Lower bounds"): one line naming it."""
     out = tmp_path / "out"
     episodes = ["--episodes", "2"] if command == "flip" else []
     run = cli(command, "--set", value, "--out", str(out), *episodes)
-    _one_line(run, value.split("=")[0], "degenerate inputs")
+    _one_line(run, f"{value.split('=')[0]} = ", f"expected {floor}")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("exc", [ZeroDivisionError("float division by zero"), OverflowError])
+def test_float_errors_in_the_core_are_one_line(cli, tmp_path, monkeypatch, exc) -> None:
+    """Python's float errors and the core's domain checks (errors.DegenerateInputError)
+    inside a command's computation are one line naming the inputs, as NaN is
+    (guards.numerics_checked_after): the core raising is stood in for, since no input
+    within the bounds is known to reach it."""
+    from tetherperch.errors import DegenerateInputError
+    from tetherperch.report import energy_outputs
+
+    for err in (exc, DegenerateInputError("the pull is 0 N")):
+
+        def broken(*args, err=err, **kwargs):
+            raise err
+
+        monkeypatch.setattr(energy_outputs, "energy_budget", broken)
+        out = tmp_path / "out"
+        run = cli("energy", "--set", "drone.mass_kg=1.1", "--out", str(out))
+        _one_line(run, "energy: ", "with drone.mass_kg=1.1", "degenerate inputs")
+        assert not out.exists()
+
+
+def test_a_baseline_rate_beyond_the_step_names_the_rate_as_a_number(cli) -> None:
+    # it printed "flip.baseline_roll_rate_rad_s = np.float64(2.15)"
+    run = cli("flip", "--episodes", "2", "--set", "flip.control_rate_hz=1")
+    _one_line(run, "flip.baseline_roll_rate_rad_s = 2.15: expected <= ", "= 0.1 rad/s")
 
 
 @pytest.mark.parametrize("mu", ["0", "1e-300"])

@@ -84,6 +84,23 @@ def test_every_numeric_field_has_an_upper_bound(section, f) -> None:
         load_scenario(sets=[f"{section}.{f.name}={value}"])
 
 
+@pytest.mark.parametrize(
+    ("section", "f"), list(_numeric_fields()), ids=lambda x: getattr(x, "name", x)
+)
+def test_every_numeric_field_has_a_closed_lower_bound(section, f) -> None:
+    """Every float is bounded below by a floor it may take (``>=``), never by an open
+    ``> 0``: 1e-300 kg, V or m printed flight times of 1e-298 s and holding margins of
+    1e301 (docs/assumptions.md, "Lower bounds"). The floor is below the paper's value, and
+    a positive value under it is refused naming the field and the floor."""
+    md = f.metadata
+    assert md.get("gt") is None and md.get("ge") is not None, md
+    floor = md["ge"]
+    assert floor <= f.default
+    if floor > 0 and not md.get("int"):
+        with pytest.raises(ConfigError, match=rf"{section}\.{f.name} = .*expected >= {floor:g}"):
+            load_scenario(sets=[f"{section}.{f.name}={floor / 2!r}"])
+
+
 @pytest.mark.parametrize("command", ["flip", "simulate", "reproduce", "demo", "train"])
 @pytest.mark.parametrize("seed", ["-1", str(2**63), str(2**64 + 5)])
 def test_seeds_outside_numpys_range(cli, tmp_path, command, seed) -> None:
@@ -228,9 +245,9 @@ def test_demo_writes_nothing_when_a_later_stage_refuses(cli, tmp_path) -> None:
     run = cli(
         "demo",
         *("--episodes", "2", "--missions", "0", "--out", str(out)),
-        *("--set", "approach.max_speed_mps=0.01"),
+        *("--set", "approach.max_speed_mps=1"),
     )
-    refused(run, "approach.max_speed_mps")
+    refused(run, "approach.max_speed_mps = 1.0")
     assert not out.exists()
 
 

@@ -70,7 +70,10 @@ def _p(
     lt: float | None = None,
     unit: str = "",
 ) -> Any:
-    """A float field with bounds (default: strictly positive) and a unit for the docs."""
+    """A float field with bounds and a unit for the docs. Positive quantities name their
+    floor (``ge``, docs/assumptions.md, "Lower bounds"), which replaces the open ``> 0``."""
+    if ge is not None and gt == 0.0 and ge > 0.0:
+        gt = None
     return field(default=default, metadata={"gt": gt, "ge": ge, "le": le, "lt": lt, "unit": unit})
 
 
@@ -105,31 +108,43 @@ class DroneConfig:
     """The drone of Table I (paper §IV)."""
 
     # Bounds: the largest heavy-lift multirotors and more (docs/assumptions.md, "Upper bounds").
-    mass_kg: float = _p(1.2, unit="kg", le=100.0)  # Table I total take-off weight, without the kit
-    diagonal_m: float = _p(0.45, unit="m", le=5.0)  # Table I, motor-to-motor
+    mass_kg: float = _p(
+        1.2, ge=0.02, unit="kg", le=100.0
+    )  # Table I total take-off weight, without the kit
+    diagonal_m: float = _p(0.45, ge=0.05, unit="m", le=5.0)  # Table I, motor-to-motor
     rotor_count: int = _i(4, ge=2, le=16)
-    propeller_diameter_m: float = _p(0.2388, unit="m", le=2.0)  # Table I: 9450, 9.4 in
-    propeller_pitch_m: float = _p(0.127, unit="m", le=2.0)  # Table I: 9450, 5.0 in
-    motor_kv_rpm_per_v: float = _p(940.0, unit="rpm/V", le=50_000.0)  # Table I: DJI 2312E 940 KV
+    propeller_diameter_m: float = _p(0.2388, ge=0.02, unit="m", le=2.0)  # Table I: 9450, 9.4 in
+    propeller_pitch_m: float = _p(0.127, ge=0.005, unit="m", le=2.0)  # Table I: 9450, 5.0 in
+    motor_kv_rpm_per_v: float = _p(
+        940.0, ge=10.0, unit="rpm/V", le=50_000.0
+    )  # Table I: DJI 2312E 940 KV
     max_thrust_per_rotor_n: float = _p(
-        8.0, unit="N", le=5_000.0
+        8.0, ge=0.05, unit="N", le=5_000.0
     )  # 2312E + 9450 on 4S: ~820 gf (DJI E305 data; docs/assumptions.md)
     battery_cells: int = _i(4, le=24)  # Table I: 4S
-    battery_capacity_mah: float = _p(1500.0, unit="mAh", le=1e6)  # Table I: 1500 mAh
-    cell_voltage_v: float = _p(3.7, unit="V", le=5.0)  # LiPo nominal
-    body_radius_m: float = _p(0.06, unit="m", le=2.0)  # central hub, for branch collisions
+    battery_capacity_mah: float = _p(1500.0, ge=10.0, unit="mAh", le=1e6)  # Table I: 1500 mAh
+    cell_voltage_v: float = _p(3.7, ge=1.0, unit="V", le=5.0)  # LiPo nominal
+    body_radius_m: float = _p(
+        0.06, ge=0.005, unit="m", le=2.0
+    )  # central hub, for branch collisions
     attach_offset_m: float = _p(
         0.05, ge=0.0, gt=None, unit="m", le=2.0
     )  # tether point below the CoM
-    inertia_xx_kg_m2: float = _p(0.011, unit="kg*m^2", le=1_000.0)  # roll axis (F450-class frame)
-    inertia_yy_kg_m2: float = _p(0.011, unit="kg*m^2", le=1_000.0)
-    inertia_zz_kg_m2: float = _p(0.021, unit="kg*m^2", le=1_000.0)
+    inertia_xx_kg_m2: float = _p(
+        0.011, ge=1e-06, unit="kg*m^2", le=1_000.0
+    )  # roll axis (F450-class frame)
+    inertia_yy_kg_m2: float = _p(0.011, ge=1e-06, unit="kg*m^2", le=1_000.0)
+    inertia_zz_kg_m2: float = _p(0.021, ge=1e-06, unit="kg*m^2", le=1_000.0)
     drag_coefficient_kg_m: float = _p(0.03, ge=0.0, gt=None, unit="kg/m", le=100.0)  # F = -c |v| v
-    attitude_time_constant_s: float = _p(0.05, unit="s", le=10.0)  # roll loop first-order lag
-    max_roll_rate_rad_s: float = _p(6.0, unit="rad/s", le=100.0)  # PX4 MC_ROLLRATE_MAX ~ 220 deg/s
-    max_tilt_rad: float = _p(0.6, le=math.pi / 2, unit="rad")  # free-flight tilt limit
+    attitude_time_constant_s: float = _p(
+        0.05, ge=0.001, unit="s", le=10.0
+    )  # roll loop first-order lag
+    max_roll_rate_rad_s: float = _p(
+        6.0, ge=0.1, unit="rad/s", le=100.0
+    )  # PX4 MC_ROLLRATE_MAX ~ 220 deg/s
+    max_tilt_rad: float = _p(0.6, ge=0.05, le=math.pi / 2, unit="rad")  # free-flight tilt limit
     # X frame: arms at 45 deg, rotor centres +-0.159 m in the roll plane (docs/assumptions.md).
-    arm_angle_rad: float = _p(math.pi / 4, le=math.pi / 2, unit="rad")
+    arm_angle_rad: float = _p(math.pi / 4, ge=0.01, le=math.pi / 2, unit="rad")
     # Propeller discs above the CoM: an F450's motor and prop adapter (docs/assumptions.md).
     rotor_plane_height_m: float = _p(0.03, ge=0.0, gt=None, unit="m", le=2.0)
 
@@ -154,15 +169,15 @@ class TetherConfig:
     """The tether and the sensor weight at its end (paper §IV)."""
 
     # Bounds: 20 m, 20 wraps, mu <= 2, 50 kg weights (docs/assumptions.md, "Upper bounds").
-    length_m: float = _p(1.6, unit="m", le=20.0)  # §IV
-    weight_mass_kg: float = _p(0.15, unit="kg", le=50.0)  # §IV: 100-200 g
-    weight_mass_min_kg: float = _p(0.10, unit="kg", le=50.0)
-    weight_mass_max_kg: float = _p(0.20, unit="kg", le=50.0)
+    length_m: float = _p(1.6, ge=0.05, unit="m", le=20.0)  # §IV
+    weight_mass_kg: float = _p(0.15, ge=0.001, unit="kg", le=50.0)  # §IV: 100-200 g
+    weight_mass_min_kg: float = _p(0.10, ge=0.001, unit="kg", le=50.0)
+    weight_mass_max_kg: float = _p(0.20, ge=0.001, unit="kg", le=50.0)
     wraps: int = _i(3, le=20)  # §V-A: three wraps
     linear_density_kg_m: float = _p(
         0.006, ge=0.0, gt=None, unit="kg/m", le=10.0
     )  # 3 mm braided cord
-    radius_m: float = _p(0.0015, unit="m", le=0.1)
+    radius_m: float = _p(0.0015, ge=0.0001, unit="m", le=0.1)
     # Tether on wood: paracord on pine 0.28-0.31, synthetic ropes 0.2-0.4 (docs/assumptions.md).
     friction_coefficient: float = _p(0.3, ge=0.0, gt=None, le=2.0)
     # Bending EI of the twin's rope: a 3 mm braid is limp (docs/assumptions.md, "Bending").
@@ -170,7 +185,7 @@ class TetherConfig:
     # Bending damping: small, it only takes the chain's kinks out (docs/assumptions.md, "Bending").
     bending_damping_n_m2_s: float = _p(2e-6, ge=0.0, gt=None, unit="N*m^2*s", le=100.0)
     # The twin's sensor weight: a sphere on the rope's end, ~150 g of brass (docs/assumptions.md).
-    weight_radius_m: float = _p(0.02, unit="m", le=1.0)
+    weight_radius_m: float = _p(0.02, ge=0.001, unit="m", le=1.0)
 
     @property
     def mass_kg(self) -> float:
@@ -204,7 +219,7 @@ class FlipConfig:
     """The flip-over MDP (paper §III-B, §V-B); see flip/ and docs/assumptions.md."""
 
     # Bounds: an episode of <= 60 s x 1 kHz x 100 sub-steps (docs/assumptions.md, "Upper bounds").
-    t_max_s: float = _p(10.0, unit="s", le=60.0)  # §III-B: t_max = 10 s
+    t_max_s: float = _p(10.0, ge=0.1, unit="s", le=60.0)  # §III-B: t_max = 10 s
     control_rate_hz: float = _p(
         50.0, gt=None, ge=1.0, le=1_000.0, unit="Hz"
     )  # policy rate (PX4 offboard set-points; docs/flip.md)
@@ -212,25 +227,27 @@ class FlipConfig:
     physics_substeps: int = _i(10, le=100)
     # "Low thrust" (§III-B): 25 % of full thrust = 8 N, 68 % of the weight (docs/assumptions.md).
     thrust_fraction: float = _p(0.25, ge=0.0, gt=None, le=1.0, unit="of max thrust")
-    max_roll_step_rad: float = _p(0.1, unit="rad", le=math.pi)  # action 1.0 = this set-point change
+    max_roll_step_rad: float = _p(
+        0.1, ge=0.001, unit="rad", le=math.pi
+    )  # action 1.0 = this set-point change
     position_noise_std_m: float = _p(
         0.01, ge=0.0, gt=None, unit="m", le=10.0
     )  # §III-B sensor noise
     # Share of L beside the branch at the flip start (§V-B), as the twin leaves it (docs/flip.md).
-    start_distance_fraction: float = _p(0.549, lt=1.0, unit="of tether length")
+    start_distance_fraction: float = _p(0.549, ge=0.01, lt=1.0, unit="of tether length")
     # Start scatter of a Vicon-held hover, position and velocity (docs/flip.md, "MDP").
     start_position_jitter_m: float = _p(0.02, ge=0.0, gt=None, unit="m", le=10.0)
     start_velocity_jitter_mps: float = _p(0.05, ge=0.0, gt=None, unit="m/s", le=10.0)
     # Rope beyond taut at the flip start: the twin's drone holds it sagging 5 mm (docs/flip.md).
     start_slack_m: float = _p(0.005, ge=0.0, gt=None, unit="m", le=10.0)
     # t_I of R1 (§III-B), when the final point should be reached: the baseline disarms at 1.34 s.
-    t_i_s: float = _p(1.5, unit="s", le=60.0)
+    t_i_s: float = _p(1.5, ge=0.01, unit="s", le=60.0)
     # Disarm test: near the hanging rest point, roll near pi, slow (docs/assumptions.md, "Model").
-    success_position_tolerance_m: float = _p(0.15, unit="m", le=10.0)
-    success_roll_tolerance_rad: float = _p(0.35, unit="rad", le=math.pi)  # 20 deg
-    disarm_speed_mps: float = _p(0.5, unit="m/s", le=100.0)
+    success_position_tolerance_m: float = _p(0.15, ge=0.001, unit="m", le=10.0)
+    success_roll_tolerance_rad: float = _p(0.35, ge=0.001, unit="rad", le=math.pi)  # 20 deg
+    disarm_speed_mps: float = _p(0.5, ge=0.001, unit="m/s", le=100.0)
     # Middle of the 2.0-2.3 rad/s band where the baseline succeeds >= 99 % (docs/flip.md).
-    baseline_roll_rate_rad_s: float = _p(2.15, unit="rad/s", le=100.0)
+    baseline_roll_rate_rad_s: float = _p(2.15, ge=0.01, unit="rad/s", le=100.0)
     # Weights of w1 R1 + w2 R2 at reset: R1 alone (Fig. 4); training sets them (docs/learning.md).
     reward_weight_r1: float = _p(1.0, ge=0.0, gt=None, le=1e6)
     reward_weight_r2: float = _p(0.0, ge=0.0, gt=None, le=1e6)
@@ -255,8 +272,8 @@ class LearnConfig:
     thrust_spread: float = _p(0.2, ge=0.0, gt=None, lt=1.0)  # +-20 %: battery state, Fig. 9
     mass_spread: float = _p(0.1, ge=0.0, gt=None, lt=1.0)  # +-10 %: 100-200 g sensors, §IV
     position_noise_max_m: float = _p(0.02, ge=0.0, gt=None, unit="m", le=10.0)  # std, Fig. 8
-    attitude_lag_min_s: float = _p(0.02, unit="s", le=10.0)  # roll loop lag, Fig. 9
-    attitude_lag_max_s: float = _p(0.10, unit="s", le=10.0)
+    attitude_lag_min_s: float = _p(0.02, ge=0.001, unit="s", le=10.0)  # roll loop lag, Fig. 9
+    attitude_lag_max_s: float = _p(0.10, ge=0.001, unit="s", le=10.0)
     dropout_max_fraction: float = _p(0.10, ge=0.0, gt=None, lt=1.0)  # Fig. 8 mocap gaps
     dropout_max_burst_s: float = _p(0.3, ge=0.0, gt=None, unit="s", le=60.0)
     # In a dropout the estimator that gives the velocity carries the position on with it
@@ -266,18 +283,20 @@ class LearnConfig:
     timesteps: int = _i(120_000, le=MAX_STEPS)
     n_envs: int = _i(16, le=256)
     hidden_units: int = _i(64, le=4096)  # two hidden layers, actor and critics
-    learning_rate: float = _p(1e-3, le=1.0)
+    learning_rate: float = _p(1e-3, ge=1e-07, le=1.0)
     # The rate at the run's end, falling from transition_end_fraction (docs/assumptions.md).
-    learning_rate_final: float = _p(1e-3, le=1.0)
+    learning_rate_final: float = _p(1e-3, ge=1e-07, le=1.0)
     batch_size: int = _i(256, le=16_384)
     buffer_size: int = _i(200_000, le=10_000_000)
     learning_starts: int = _i(2_000, ge=0, le=MAX_STEPS)
-    gamma: float = _p(0.98, lt=1.0)
-    tau: float = _p(0.01, le=1.0)
+    gamma: float = _p(0.98, ge=0.01, lt=1.0)
+    tau: float = _p(0.01, ge=1e-05, le=1.0)
     gradient_steps: int = _i(4, le=1_000)  # per vector step of n_envs transitions: 1 per 4
-    reward_scale: float = _p(0.01, le=1e6)  # rewards of ~10-30 a step to ~0.1-0.3 for the critic
+    reward_scale: float = _p(
+        0.01, ge=1e-06, le=1e6
+    )  # rewards of ~10-30 a step to ~0.1-0.3 for the critic
     # SAC's entropy tuning: start, target (docs/assumptions.md, "Reward scale and SAC numbers")
-    ent_coef_init: float = _p(1.0, le=1e6)
+    ent_coef_init: float = _p(1.0, ge=1e-06, le=1e6)
     target_entropy: float = _p(-3.0, gt=None, ge=-100.0, le=100.0)
     # The tail after a disarm folded into the disarm step, at tail_discount (docs/assumptions.md).
     fold_disarmed_tail: bool = _b(True)
@@ -299,8 +318,8 @@ class LearnConfig:
     # from the kept model of a SAC phase that met not all five targets; 0 generations: off.
     polish_generations: int = _i(80, ge=0, le=10_000)  # at most; it stops once all are met
     polish_pairs: int = _i(24, le=128)  # antithetic pairs per generation
-    polish_sigma: float = _p(0.01, le=1.0)  # the perturbation's std, per weight
-    polish_learning_rate: float = _p(0.003, le=1.0)  # Adam's step on the weights
+    polish_sigma: float = _p(0.01, ge=1e-05, le=1.0)  # the perturbation's std, per weight
+    polish_learning_rate: float = _p(0.003, ge=1e-06, le=1.0)  # Adam's step on the weights
     polish_nominal_episodes: int = _i(16, le=256)  # nominal flips per member (the return)
     polish_randomised_episodes: int = _i(64, le=512)  # randomised flips per member
     polish_widen: float = _p(1.25, ge=1.0, gt=None, le=3.0)  # of the randomisation ranges
@@ -312,17 +331,19 @@ class ApproachConfig:
     """The approach and swing that wrap the tether (paper §III-A, §V-C)."""
 
     # Bounds: 100 m, 50 m/s, 10 g, holds <= 60 s: indoors or a garden (docs/assumptions.md).
-    start_distance_m: float = _p(2.5, unit="m", le=100.0)  # §V-C: start 2.5 m from the target
+    start_distance_m: float = _p(
+        2.5, ge=0.1, unit="m", le=100.0
+    )  # §V-C: start 2.5 m from the target
     # Drone's share of the tether at first contact: 0.5 reads Eq. 2 exactly (docs/geometry.md).
-    contact_fraction: float = _p(0.5, lt=1.0)
+    contact_fraction: float = _p(0.5, ge=0.01, lt=1.0)
     # Set-point speed limit: above the design's 4.9 m/s contact speed (docs/control_approach.md).
-    max_speed_mps: float = _p(6.0, unit="m/s", le=50.0)
+    max_speed_mps: float = _p(6.0, ge=0.05, unit="m/s", le=50.0)
     # Total acceleration limit; the 0.6 rad tilt limit binds first (docs/control_approach.md).
-    max_accel_mps2: float = _p(8.0, unit="m/s^2", le=100.0)
+    max_accel_mps2: float = _p(8.0, ge=0.05, unit="m/s^2", le=100.0)
     # Wind-up acceleration: 0.39 rad of tilt leaves the limit room (docs/control_approach.md).
-    swing_accel_mps2: float = _p(4.0, unit="m/s^2", le=100.0)
+    swing_accel_mps2: float = _p(4.0, ge=0.05, unit="m/s^2", le=100.0)
     # Tether point's height in the wind-up, share of L: 0.65 clears the rotors (docs/twin.md).
-    swing_height_fraction: float = _p(0.65, lt=1.0)
+    swing_height_fraction: float = _p(0.65, ge=0.01, lt=1.0)
     # Aimed theta of Eq. 1 at first contact (Fig. 3): pi/2, the twin's best (docs/geometry.md).
     contact_angle_rad: float = _p(0.5 * math.pi, ge=0.0, gt=None, le=0.5 * math.pi, unit="rad")
     # Weight's speed over the least taut-wrap speed: none short in the twin (docs/geometry.md).
@@ -332,15 +353,15 @@ class ApproachConfig:
     # Drone's top speed at contact: it brakes to rest in 0.5 m (docs/control_approach.md).
     swing_max_contact_speed_mps: float = _p(2.0, ge=0.0, gt=None, unit="m/s", le=50.0)
     # Wind-up start within this of start_distance_m, reached slowly (docs/control_approach.md).
-    swing_start_tolerance_m: float = _p(1.5, unit="m", le=100.0)
+    swing_start_tolerance_m: float = _p(1.5, ge=0.001, unit="m", le=100.0)
     # Sideways peak of the §V-E figure-of-eight, against §V-C's self-strike (docs/assumptions.md).
-    figure8_amplitude_m: float = _p(0.1, unit="m", le=10.0)
+    figure8_amplitude_m: float = _p(0.1, ge=0.001, unit="m", le=10.0)
     hold_s: float = _p(
         1.0, ge=0.0, gt=None, unit="s", le=60.0
     )  # hover before and at the flip start
     # Hover while the weight wraps: this x the Fig. 5 wrap time (docs/control_approach.md).
     wrap_wait_factor: float = _p(1.25, ge=1.0, gt=None, le=10.0)
-    to_flip_s: float = _p(2.5, unit="s", le=60.0)  # then round the branch to the flip start
+    to_flip_s: float = _p(2.5, ge=0.1, unit="s", le=60.0)  # then round the branch to the flip start
 
 
 @dataclass(frozen=True)
@@ -348,9 +369,9 @@ class EnergyConfig:
     """The energy budget (paper §III-C, Fig. 10)."""
 
     # Bounds: 10 kW payload, 1 GJ a perch (more than a battery holds; docs/assumptions.md).
-    figure_of_merit: float = _p(0.65, le=1.0)  # small multirotor props: 0.5-0.7
-    motor_esc_efficiency: float = _p(0.75, le=1.0)  # brushless motor x ESC at hover load
-    depth_of_discharge: float = _p(0.8, le=1.0)  # usable share of the LiPo capacity
+    figure_of_merit: float = _p(0.65, ge=0.05, le=1.0)  # small multirotor props: 0.5-0.7
+    motor_esc_efficiency: float = _p(0.75, ge=0.05, le=1.0)  # brushless motor x ESC at hover load
+    depth_of_discharge: float = _p(0.8, ge=0.05, le=1.0)  # usable share of the LiPo capacity
     added_mass_fraction: float = _p(0.08, ge=0.0, gt=None, lt=10.0)  # §III-C: "about 8 %"
     perched_power_w: float = _p(
         2.0, ge=0.0, gt=None, unit="W", le=1e4
@@ -373,14 +394,16 @@ class TwinConfig:
     # Capsules: short on the wound share, segment_taper x longer beyond it (docs/assumptions.md).
     segments: int = _i(72, ge=4, le=400)
     segment_taper: float = _p(3.0, ge=1.0, gt=None, le=100.0)
-    wound_share: float = _p(0.55, lt=None, le=1.0)
+    wound_share: float = _p(0.55, ge=0.01, lt=None, le=1.0)
     # Step of the wrap, the flip and the hang: 2 ms went unstable (docs/twin.md, "Numerics").
     timestep_s: float = _p(0.001, gt=None, ge=1e-5, le=0.01, unit="s")
     # Step of the free swing and of the way round to the flip start (docs/twin.md, "Numerics").
     coarse_timestep_s: float = _p(0.002, gt=None, ge=1e-5, le=0.01, unit="s")
     # Step of the first contact's slap, with speculative contacts (docs/twin.md, "Numerics").
     impact_timestep_s: float = _p(0.0005, gt=None, ge=1e-5, le=0.01, unit="s")
-    approach_reach_m: float = _p(0.1, unit="m", le=10.0)  # the impact step within this of it
+    approach_reach_m: float = _p(
+        0.1, ge=0.001, unit="m", le=10.0
+    )  # the impact step within this of it
     # How long the impact step lasts after the rope's first touch (docs/twin.md).
     impact_s: float = _p(0.3, ge=0.0, gt=None, unit="s", le=60.0)
     solver_iterations: int = _i(50, le=1_000)
@@ -393,25 +416,29 @@ class TwinConfig:
     # Armature of each rope joint: slows the chain's fastest modes (docs/twin.md, "Numerics").
     rope_armature_kg_m2: float = _p(1e-5, ge=0.0, gt=None, unit="kg*m^2", le=1.0)
     # Hard contacts: two steps, the least MuJoCo resolves; follows the step (docs/assumptions.md).
-    contact_timeconst_s: float = _p(0.002, unit="s", le=1.0)
+    contact_timeconst_s: float = _p(0.002, ge=2e-05, unit="s", le=1.0)
     # Contact impedance from 1 mm deep: the rope sinks about 0.5 mm at most (docs/assumptions.md).
-    contact_dmax: float = _p(0.9999, lt=1.0)
-    branch_length_m: float = _p(1.2, unit="m", le=20.0)  # a straight piece of branch along x
+    contact_dmax: float = _p(0.9999, ge=0.01, lt=1.0)
+    branch_length_m: float = _p(
+        1.2, ge=0.05, unit="m", le=20.0
+    )  # a straight piece of branch along x
     # Yaw reaction torque per newton of rotor thrust: 9-10 in props, ~0.016 m (docs/assumptions.md).
-    rotor_torque_coefficient_m: float = _p(0.016, unit="m", le=1.0)
+    rotor_torque_coefficient_m: float = _p(0.016, ge=0.0001, unit="m", le=1.0)
     # Axial EA of the rope, chain model only: 0 keeps it inextensible (docs/twin.md, "Numerics").
     rope_axial_stiffness_n: float = _p(0.0, ge=0.0, gt=None, unit="N", le=1e7)
     # Armature of the axial slide joints: slows the axial mode below the step (docs/twin.md).
     rope_axial_armature_kg: float = _p(5e-4, ge=0.0, gt=None, unit="kg", le=10.0)
     # The hang after the disarm; slip is judged over its second half (docs/assumptions.md, "Slip").
-    hang_s: float = _p(3.0, unit="s", le=60.0)
-    slip_tolerance_m: float = _p(0.03, unit="m", le=10.0)  # the wound rope's slide round the branch
+    hang_s: float = _p(3.0, ge=0.1, unit="s", le=60.0)
+    slip_tolerance_m: float = _p(
+        0.03, ge=0.0001, unit="m", le=10.0
+    )  # the wound rope's slide round the branch
     # A mission's Monte Carlo per run, uniform within these (docs/twin.md, "Perturbations").
     perturb_start_m: float = _p(0.1, ge=0.0, gt=None, unit="m", le=10.0)
     perturb_timing_spread: float = _p(0.03, ge=0.0, gt=None, lt=0.5)
     perturb_speed_spread: float = _p(0.05, ge=0.0, gt=None, lt=0.5)
     perturb_gust_n: float = _p(1.0, ge=0.0, gt=None, unit="N", le=1_000.0)
-    perturb_gust_s: float = _p(0.5, unit="s", le=60.0)
+    perturb_gust_s: float = _p(0.5, ge=0.01, unit="s", le=60.0)
     perturb_position_noise_m: float = _p(0.005, ge=0.0, gt=None, unit="m", le=10.0)
 
 
@@ -427,15 +454,17 @@ class ControlConfig:
     # Bounds: 1000 rad/s loops, damping ratios <= 100, 10 kHz (docs/assumptions.md, "Upper bounds").
 
     # A 1 m step asks 0.57 rad of tilt, just under the 0.6 rad limit (docs/control_approach.md).
-    position_frequency_rad_s: float = _p(2.5, unit="rad/s", le=1_000.0)
-    position_damping_ratio: float = _p(0.9, le=100.0)
+    position_frequency_rad_s: float = _p(2.5, ge=0.01, unit="rad/s", le=1_000.0)
+    position_damping_ratio: float = _p(0.9, ge=0.01, le=100.0)
     # 8x the position loop; 1 / drone.attitude_time_constant_s (docs/control_approach.md).
-    attitude_frequency_rad_s: float = _p(20.0, unit="rad/s", le=1_000.0)
-    attitude_damping_ratio: float = _p(1.0, le=100.0)  # critical: no overshoot past the tilt limit
+    attitude_frequency_rad_s: float = _p(20.0, ge=0.1, unit="rad/s", le=1_000.0)
+    attitude_damping_ratio: float = _p(
+        1.0, ge=0.01, le=100.0
+    )  # critical: no overshoot past the tilt limit
     # Slower: yaw torque is rotor drag only, ~0.13 N m near hover (docs/control_approach.md).
-    yaw_frequency_rad_s: float = _p(6.0, unit="rad/s", le=1_000.0)
+    yaw_frequency_rad_s: float = _p(6.0, ge=0.01, unit="rad/s", le=1_000.0)
     # The twin controller's rate, zero-order hold between updates (docs/control_approach.md).
-    rate_hz: float = _p(500.0, unit="Hz", le=10_000.0)
+    rate_hz: float = _p(500.0, ge=10.0, unit="Hz", le=10_000.0)
 
 
 #: The Scenario's sections by name, in file order (each a frozen dataclass of fields).

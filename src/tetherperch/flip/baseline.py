@@ -59,7 +59,7 @@ class BaselineController:
         dt = 1.0 / sc.flip.control_rate_hz
         if np.max(rate) * dt > sc.flip.max_roll_step_rad:
             raise ConfigError(
-                f"flip.baseline_roll_rate_rad_s = {np.max(rate)!r}: expected <= "
+                f"flip.baseline_roll_rate_rad_s = {float(np.max(rate))!r}: expected <= "
                 f"flip.max_roll_step_rad x flip.control_rate_hz = "
                 f"{sc.flip.max_roll_step_rad / dt:g} rad/s"
             )
