@@ -5,6 +5,7 @@ resumes to what an uncut one keeps."""
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -136,6 +137,13 @@ def test_fitness_is_the_capped_return_less_its_penalties() -> None:
         - es.ENERGY_WEIGHT * (1.0 - es.ENERGY_KNEE)
     )
     np.testing.assert_allclose(fit, [want0, want1], rtol=1e-12)
+
+
+def test_the_armed_limit_is_three_baseline_disarms_of_the_kit_at_most_the_episode(sc) -> None:
+    assert es.armed_limit_s(sc, 1.34) == pytest.approx(4.02)  # the paper's kit
+    slow = replace(sc, flip=replace(sc.flip, t_max_s=6.0))
+    assert es.armed_limit_s(slow, 2.5) == 6.0  # a slower kit: the episode bounds it
+    assert es.armed_limit_s(sc, math.nan) == sc.flip.t_max_s  # a baseline that never disarms
 
 
 def test_widened_ranges_keep_their_bounds(sc) -> None:

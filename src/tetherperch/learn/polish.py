@@ -12,7 +12,7 @@ the flips themselves, flown by the compiled batched env.
 Fitness of a member (docs/assumptions.md, "The polish"): its mean nominal return over the
 baseline's, capped at :data:`RETURN_CAP` (above the target the return buys nothing and
 robustness decides), minus :data:`FAILURE_WEIGHT` times its share of failed flips (nominal,
-and randomised flips that fail or are still armed after :data:`ARMED_LIMIT_S`), minus
+and randomised flips that fail or are still armed after :func:`armed_limit_s`), minus
 :data:`STRIKE_WEIGHT` times its share of propeller strikes, minus :data:`ENERGY_WEIGHT` times
 its nominal energy over the baseline's above :data:`ENERGY_KNEE`. The randomised flips are
 drawn from the training ranges widened by ``learn.polish_widen``: a member robust to the
@@ -43,6 +43,7 @@ __all__ = [
     "Generation",
     "Population",
     "adam_step",
+    "armed_limit_s",
     "es_gradient",
     "fitness",
     "flatten",
@@ -65,7 +66,7 @@ ENERGY_KNEE = TARGETS.energy_ratio - 0.02  # the energy target with the same kin
 FAILURE_WEIGHT = 10.0  # one failed flip in 64 costs 0.16: more than any return step
 STRIKE_WEIGHT = 20.0  # a strike is a crash: on top of its failure
 ENERGY_WEIGHT = 10.0
-ARMED_LIMIT_S = 4.0  # 3x the baseline's nominal disarm (1.34 s): a flip armed longer is failing
+ARMED_LIMIT_FACTOR = 3.0  # of the baseline's nominal disarm: a flip armed longer is failing
 NOMINAL_SEED = 1_000_000  # the polish's flips: apart from training's EVAL/CONFIRM/STRIKE seeds
 RANDOM_SEED = 2_000_000
 PROPELLER = FAILURE_CAUSES.index("propeller_tether")
@@ -160,6 +161,16 @@ class Generation:
     members: int
 
 
+def armed_limit_s(sc: Scenario, baseline_disarm_s: float) -> float:
+    """How long a randomised flip of the polish may stay armed before it counts as failed:
+    :data:`ARMED_LIMIT_FACTOR` times the baseline's nominal disarm on this kit (1.34 s on the
+    paper's: 4.02 s), at most the episode (``flip.t_max_s``, also where the baseline never
+    disarms)."""
+    if not math.isfinite(baseline_disarm_s):
+        return sc.flip.t_max_s
+    return min(ARMED_LIMIT_FACTOR * baseline_disarm_s, sc.flip.t_max_s)
+
+
 def fly_generation(
     sc: Scenario,
     wide: Scenario,
@@ -168,14 +179,16 @@ def fly_generation(
     generation: int,
     nominal: int,
     randomised: int,
+    armed_s: float,
 ) -> Generation:
     """Fly every member (rows of ``members``) on the same ``nominal`` nominal flips (the
     score's scenario ``sc``) and the same ``randomised`` flips of ``wide`` (common random
-    numbers: the members differ by their weights alone); new seeds each generation."""
+    numbers: the members differ by their weights alone), those flown for at most
+    ``armed_s`` while armed (:func:`armed_limit_s`); new seeds each generation."""
     m = len(members)
     nk = NOMINAL_SEED + generation * nominal + np.tile(np.arange(nominal), m)
     rk = RANDOM_SEED + generation * randomised + np.tile(np.arange(randomised), m)
-    limit = round(ARMED_LIMIT_S * sc.flip.control_rate_hz)
+    limit = round(armed_s * sc.flip.control_rate_hz)
     nom = run_episodes(sc, Population(members, shapes, nominal), nk, record=None)
     ran = fly_while_armed(wide, Population(members, shapes, randomised), rk, True, limit)
     return Generation(nominal=nom, randomised=ran, members=m)

@@ -164,6 +164,7 @@ def run_polish(run: TrainingRun, progress: bool) -> PolishOutcome:
     rng = np.random.default_rng([run.seed, ES_STREAM])
     scored, steps = ev.sc, int(run.model.num_timesteps)
     wide = es.widened(scored, lc.polish_widen)
+    armed_s = es.armed_limit_s(scored, ref.time_to_disarm_s)
     logger = _ensure_logger(run)
     bar = _bar(progress, lc.polish_generations)
     g, met, cut = 0, False, False
@@ -173,7 +174,7 @@ def run_polish(run: TrainingRun, progress: bool) -> PolishOutcome:
             members = np.concatenate([theta + lc.polish_sigma * eps, theta - lc.polish_sigma * eps])
             flown = es.fly_generation(
                 scored, wide, members, shapes, g,
-                lc.polish_nominal_episodes, lc.polish_randomised_episodes,
+                lc.polish_nominal_episodes, lc.polish_randomised_episodes, armed_s,
             )  # fmt: skip
             fit = es.fitness(flown, ref.mean_return, ref.energy_j)
             theta, adam = es.adam_step(
