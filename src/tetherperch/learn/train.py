@@ -3,8 +3,8 @@
 ``train(sc, out)`` runs SAC on the batched ``FlipSB3VecEnv`` (randomised per episode unless
 ``learn.randomize = false``) with the curriculum of Fig. 4, evaluates every
 ``learn.eval_interval`` steps (keeping the best model), checkpoints every
-``learn.checkpoint_interval`` steps and on Ctrl-C, and writes TensorBoard logs; when no
-model it kept meets all five targets, it then polishes the kept one on the score itself
+``learn.checkpoint_interval`` steps and on Ctrl-C, and writes TensorBoard logs; when the
+model it kept misses a target, it then polishes that model on the score itself
 (``learn.polish``, ``learn.polish_run``). ``train(sc, out, resume=True)`` continues the run in
 ``out`` where it stopped. Fig. 4 and
 Fig. 6 of a run are the caller's (``report.learn_figures.training_figures``; ``tetherperch
