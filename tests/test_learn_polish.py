@@ -375,6 +375,24 @@ def test_no_polish_when_off_when_sac_met_all_five_or_kept_none(tmp_path, monkeyp
     assert not polish_run.needs_polish(run_with([-1100.0], strikes=2))  # all struck: none kept
 
 
+def test_a_run_that_kept_no_model_is_not_polished(cli, tmp_path) -> None:
+    """The tiny run's models all strike (none kept): with the polish on, nothing is flown
+    after SAC, and the table says why (docs/assumptions.md, "The polish")."""
+    from tetherperch.learn.polish_run import SAC_POLICY
+
+    out = tmp_path / "run"
+    args = [x for kv in _sets() for x in ("--set", kv)]
+    run = cli(
+        "train", "--out", str(out), "--timesteps", "800", "--seed", "3", "--no-progress", *args
+    )
+    assert run.code == 0, run.stderr
+    assert "none: no model kept to polish" in run.stdout
+    info = json.loads((out / "training.json").read_text())
+    assert info["best_path"] is None and info["polish_generations"] == 0
+    assert [h.get("polish_generation", 0) for h in info["history"]] == [0, 0]
+    assert not (out / SAC_POLICY).exists()
+
+
 def test_polish_settings_are_checked(cli, tmp_path) -> None:
     for bad, words in [
         ("learn.polish_pairs=0", "learn.polish_pairs = 0"),

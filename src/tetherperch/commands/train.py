@@ -105,6 +105,8 @@ def _polish_words(res) -> str:
         return f"{res.polish_generations} generations, {res.polish_s:.0f} s"
     if flown:
         return f"{flown} generations (an earlier session)"
+    if res.best_path is None:
+        return "none: no model kept to polish"
     return "not needed (a model meeting all five kept)" if _met(res) else "none"
 
 
