@@ -75,9 +75,11 @@ def _allowed_nulls(command: str) -> set[str]:
 
         return set(UNDEFINED_UNLESS_REACHED)
     if command in ("reproduce", "demo"):  # --missions 0: the twin's rows and figures not run
-        never = _allowed_nulls("design") if command == "demo" else set()  # its design stage
-        # and energy's "never pays" (break-even share infinite: a perch costs more than it saves)
-        return {"success_rate", "mean_wrap_time_s", "file", "break_even_perch_share", *never}
+        # demo's stages answer as their commands do (a baseline that never disarms in the
+        # flip stage: no disarm time); the report's flip rows as flip's
+        stages = ("design", "energy", "flip", "plan") if command == "demo" else ("flip",)
+        never = {n for stage in stages for n in _allowed_nulls(stage)}
+        return {"success_rate", "mean_wrap_time_s", "file", *never}
     return set()
 
 
