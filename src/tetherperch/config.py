@@ -108,40 +108,32 @@ class DroneConfig:
     """The drone of Table I (paper §IV)."""
 
     # Bounds: the largest heavy-lift multirotors and more (docs/assumptions.md, "Upper bounds").
-    mass_kg: float = _p(
-        1.2, ge=0.02, unit="kg", le=100.0
-    )  # Table I total take-off weight, without the kit
+    # Table I total take-off weight, without the kit
+    mass_kg: float = _p(1.2, ge=0.02, unit="kg", le=100.0)
     diagonal_m: float = _p(0.45, ge=0.05, unit="m", le=5.0)  # Table I, motor-to-motor
     rotor_count: int = _i(4, ge=2, le=16)
     propeller_diameter_m: float = _p(0.2388, ge=0.02, unit="m", le=2.0)  # Table I: 9450, 9.4 in
     propeller_pitch_m: float = _p(0.127, ge=0.005, unit="m", le=2.0)  # Table I: 9450, 5.0 in
-    motor_kv_rpm_per_v: float = _p(
-        940.0, ge=10.0, unit="rpm/V", le=50_000.0
-    )  # Table I: DJI 2312E 940 KV
-    max_thrust_per_rotor_n: float = _p(
-        8.0, ge=0.05, unit="N", le=5_000.0
-    )  # 2312E + 9450 on 4S: ~820 gf (DJI E305 data; docs/assumptions.md)
+    # Table I: DJI 2312E 940 KV
+    motor_kv_rpm_per_v: float = _p(940.0, ge=10.0, unit="rpm/V", le=50_000.0)
+    # 2312E + 9450 on 4S: ~820 gf (DJI E305 data; docs/assumptions.md)
+    max_thrust_per_rotor_n: float = _p(8.0, ge=0.05, unit="N", le=5_000.0)
     battery_cells: int = _i(4, le=24)  # Table I: 4S
     battery_capacity_mah: float = _p(1500.0, ge=10.0, unit="mAh", le=1e6)  # Table I: 1500 mAh
     cell_voltage_v: float = _p(3.7, ge=1.0, unit="V", le=5.0)  # LiPo nominal
-    body_radius_m: float = _p(
-        0.06, ge=0.005, unit="m", le=2.0
-    )  # central hub, for branch collisions
-    attach_offset_m: float = _p(
-        0.05, ge=0.0, gt=None, unit="m", le=2.0
-    )  # tether point below the CoM
-    inertia_xx_kg_m2: float = _p(
-        0.011, ge=1e-06, unit="kg*m^2", le=1_000.0
-    )  # roll axis (F450-class frame)
+    # central hub, for branch collisions
+    body_radius_m: float = _p(0.06, ge=0.005, unit="m", le=2.0)
+    # tether point below the CoM
+    attach_offset_m: float = _p(0.05, ge=0.0, gt=None, unit="m", le=2.0)
+    # roll axis (F450-class frame)
+    inertia_xx_kg_m2: float = _p(0.011, ge=1e-06, unit="kg*m^2", le=1_000.0)
     inertia_yy_kg_m2: float = _p(0.011, ge=1e-06, unit="kg*m^2", le=1_000.0)
     inertia_zz_kg_m2: float = _p(0.021, ge=1e-06, unit="kg*m^2", le=1_000.0)
     drag_coefficient_kg_m: float = _p(0.03, ge=0.0, gt=None, unit="kg/m", le=100.0)  # F = -c |v| v
-    attitude_time_constant_s: float = _p(
-        0.05, ge=0.001, unit="s", le=10.0
-    )  # roll loop first-order lag
-    max_roll_rate_rad_s: float = _p(
-        6.0, ge=0.1, unit="rad/s", le=100.0
-    )  # PX4 MC_ROLLRATE_MAX ~ 220 deg/s
+    # roll loop first-order lag
+    attitude_time_constant_s: float = _p(0.05, ge=0.001, unit="s", le=10.0)
+    # PX4 MC_ROLLRATE_MAX ~ 220 deg/s
+    max_roll_rate_rad_s: float = _p(6.0, ge=0.1, unit="rad/s", le=100.0)
     max_tilt_rad: float = _p(0.6, ge=0.05, le=math.pi / 2, unit="rad")  # free-flight tilt limit
     # X frame: arms at 45 deg, rotor centres +-0.159 m in the roll plane (docs/assumptions.md).
     arm_angle_rad: float = _p(math.pi / 4, ge=0.01, le=math.pi / 2, unit="rad")
@@ -174,9 +166,8 @@ class TetherConfig:
     weight_mass_min_kg: float = _p(0.10, ge=0.001, unit="kg", le=50.0)
     weight_mass_max_kg: float = _p(0.20, ge=0.001, unit="kg", le=50.0)
     wraps: int = _i(3, le=20)  # §V-A: three wraps
-    linear_density_kg_m: float = _p(
-        0.006, ge=0.0, gt=None, unit="kg/m", le=10.0
-    )  # 3 mm braided cord
+    # 3 mm braided cord
+    linear_density_kg_m: float = _p(0.006, ge=0.0, gt=None, unit="kg/m", le=10.0)
     radius_m: float = _p(0.0015, ge=0.0001, unit="m", le=0.1)
     # Tether on wood: paracord on pine 0.28-0.31, synthetic ropes 0.2-0.4 (docs/assumptions.md).
     friction_coefficient: float = _p(0.3, ge=0.0, gt=None, le=2.0)
@@ -204,9 +195,8 @@ class BranchConfig:
 
     # Bounds: a branch 2 m thick is a trunk; one under 1 cm is a wire or a twig that does not
     # hold a drone (a 5e-324 m one gave a 1.9e-322 m tether; docs/assumptions.md).
-    radius_m: float = _p(
-        0.036, gt=None, ge=0.005, unit="m", le=1.0
-    )  # §V-A equivalent radius of the rectangular beam
+    # §V-A equivalent radius of the rectangular beam
+    radius_m: float = _p(0.036, gt=None, ge=0.005, unit="m", le=1.0)
 
     @property
     def diameter_m(self) -> float:
@@ -220,19 +210,16 @@ class FlipConfig:
 
     # Bounds: an episode of <= 60 s x 1 kHz x 100 sub-steps (docs/assumptions.md, "Upper bounds").
     t_max_s: float = _p(10.0, ge=0.1, unit="s", le=60.0)  # §III-B: t_max = 10 s
-    control_rate_hz: float = _p(
-        50.0, gt=None, ge=1.0, le=1_000.0, unit="Hz"
-    )  # policy rate (PX4 offboard set-points; docs/flip.md)
+    # policy rate (PX4 offboard set-points; docs/flip.md)
+    control_rate_hz: float = _p(50.0, gt=None, ge=1.0, le=1_000.0, unit="Hz")
     # Sub-steps per control step: 10 (2 ms) keeps a free swing's energy (docs/assumptions.md).
     physics_substeps: int = _i(10, le=100)
     # "Low thrust" (§III-B): 25 % of full thrust = 8 N, 68 % of the weight (docs/assumptions.md).
     thrust_fraction: float = _p(0.25, ge=0.0, gt=None, le=1.0, unit="of max thrust")
-    max_roll_step_rad: float = _p(
-        0.1, ge=0.001, unit="rad", le=math.pi
-    )  # action 1.0 = this set-point change
-    position_noise_std_m: float = _p(
-        0.01, ge=0.0, gt=None, unit="m", le=10.0
-    )  # §III-B sensor noise
+    # action 1.0 = this set-point change
+    max_roll_step_rad: float = _p(0.1, ge=0.001, unit="rad", le=math.pi)
+    # §III-B sensor noise
+    position_noise_std_m: float = _p(0.01, ge=0.0, gt=None, unit="m", le=10.0)
     # Share of L beside the branch at the flip start (§V-B), as the twin leaves it (docs/flip.md).
     start_distance_fraction: float = _p(0.549, ge=0.01, lt=1.0, unit="of tether length")
     # Start scatter of a Vicon-held hover, position and velocity (docs/flip.md, "MDP").
@@ -292,9 +279,8 @@ class LearnConfig:
     gamma: float = _p(0.98, ge=0.01, lt=1.0)
     tau: float = _p(0.01, ge=1e-05, le=1.0)
     gradient_steps: int = _i(4, le=1_000)  # per vector step of n_envs transitions: 1 per 4
-    reward_scale: float = _p(
-        0.01, ge=1e-06, le=1e6
-    )  # rewards of ~10-30 a step to ~0.1-0.3 for the critic
+    # rewards of ~10-30 a step to ~0.1-0.3 for the critic
+    reward_scale: float = _p(0.01, ge=1e-06, le=1e6)
     # SAC's entropy tuning: start, target (docs/assumptions.md, "Reward scale and SAC numbers")
     ent_coef_init: float = _p(1.0, ge=1e-06, le=1e6)
     target_entropy: float = _p(-3.0, gt=None, ge=-100.0, le=100.0)
@@ -331,9 +317,8 @@ class ApproachConfig:
     """The approach and swing that wrap the tether (paper §III-A, §V-C)."""
 
     # Bounds: 100 m, 50 m/s, 10 g, holds <= 60 s: indoors or a garden (docs/assumptions.md).
-    start_distance_m: float = _p(
-        2.5, ge=0.1, unit="m", le=100.0
-    )  # §V-C: start 2.5 m from the target
+    # §V-C: start 2.5 m from the target
+    start_distance_m: float = _p(2.5, ge=0.1, unit="m", le=100.0)
     # Drone's share of the tether at first contact: 0.5 reads Eq. 2 exactly (docs/geometry.md).
     contact_fraction: float = _p(0.5, ge=0.01, lt=1.0)
     # Set-point speed limit: above the design's 4.9 m/s contact speed (docs/control_approach.md).
@@ -356,9 +341,8 @@ class ApproachConfig:
     swing_start_tolerance_m: float = _p(1.5, ge=0.001, unit="m", le=100.0)
     # Sideways peak of the §V-E figure-of-eight, against §V-C's self-strike (docs/assumptions.md).
     figure8_amplitude_m: float = _p(0.1, ge=0.001, unit="m", le=10.0)
-    hold_s: float = _p(
-        1.0, ge=0.0, gt=None, unit="s", le=60.0
-    )  # hover before and at the flip start
+    # hover before and at the flip start
+    hold_s: float = _p(1.0, ge=0.0, gt=None, unit="s", le=60.0)
     # Hover while the weight wraps: this x the Fig. 5 wrap time (docs/control_approach.md).
     wrap_wait_factor: float = _p(1.25, ge=1.0, gt=None, le=10.0)
     to_flip_s: float = _p(2.5, ge=0.1, unit="s", le=60.0)  # then round the branch to the flip start
@@ -373,12 +357,10 @@ class EnergyConfig:
     motor_esc_efficiency: float = _p(0.75, ge=0.05, le=1.0)  # brushless motor x ESC at hover load
     depth_of_discharge: float = _p(0.8, ge=0.05, le=1.0)  # usable share of the LiPo capacity
     added_mass_fraction: float = _p(0.08, ge=0.0, gt=None, lt=10.0)  # §III-C: "about 8 %"
-    perched_power_w: float = _p(
-        2.0, ge=0.0, gt=None, unit="W", le=1e4
-    )  # companion + sensor, disarmed
-    perch_manoeuvre_energy_j: float = _p(
-        500.0, ge=0.0, gt=None, unit="J", le=1e9
-    )  # extra per perch
+    # companion + sensor, disarmed
+    perched_power_w: float = _p(2.0, ge=0.0, gt=None, unit="W", le=1e4)
+    # extra per perch
+    perch_manoeuvre_energy_j: float = _p(500.0, ge=0.0, gt=None, unit="J", le=1e9)
     avionics_power_w: float = _p(0.0, ge=0.0, gt=None, unit="W", le=1e4)  # added to hover power
 
 
@@ -401,9 +383,8 @@ class TwinConfig:
     coarse_timestep_s: float = _p(0.002, gt=None, ge=1e-5, le=0.01, unit="s")
     # Step of the first contact's slap, with speculative contacts (docs/twin.md, "Numerics").
     impact_timestep_s: float = _p(0.0005, gt=None, ge=1e-5, le=0.01, unit="s")
-    approach_reach_m: float = _p(
-        0.1, ge=0.001, unit="m", le=10.0
-    )  # the impact step within this of it
+    # the impact step within this of it
+    approach_reach_m: float = _p(0.1, ge=0.001, unit="m", le=10.0)
     # How long the impact step lasts after the rope's first touch (docs/twin.md).
     impact_s: float = _p(0.3, ge=0.0, gt=None, unit="s", le=60.0)
     solver_iterations: int = _i(50, le=1_000)
@@ -419,9 +400,8 @@ class TwinConfig:
     contact_timeconst_s: float = _p(0.002, ge=2e-05, unit="s", le=1.0)
     # Contact impedance from 1 mm deep: the rope sinks about 0.5 mm at most (docs/assumptions.md).
     contact_dmax: float = _p(0.9999, ge=0.01, lt=1.0)
-    branch_length_m: float = _p(
-        1.2, ge=0.05, unit="m", le=20.0
-    )  # a straight piece of branch along x
+    # a straight piece of branch along x
+    branch_length_m: float = _p(1.2, ge=0.05, unit="m", le=20.0)
     # Yaw reaction torque per newton of rotor thrust: 9-10 in props, ~0.016 m (docs/assumptions.md).
     rotor_torque_coefficient_m: float = _p(0.016, ge=0.0001, unit="m", le=1.0)
     # Axial EA of the rope, chain model only: 0 keeps it inextensible (docs/twin.md, "Numerics").
@@ -430,9 +410,8 @@ class TwinConfig:
     rope_axial_armature_kg: float = _p(5e-4, ge=0.0, gt=None, unit="kg", le=10.0)
     # The hang after the disarm; slip is judged over its second half (docs/assumptions.md, "Slip").
     hang_s: float = _p(3.0, ge=0.1, unit="s", le=60.0)
-    slip_tolerance_m: float = _p(
-        0.03, ge=0.0001, unit="m", le=10.0
-    )  # the wound rope's slide round the branch
+    # the wound rope's slide round the branch
+    slip_tolerance_m: float = _p(0.03, ge=0.0001, unit="m", le=10.0)
     # A mission's Monte Carlo per run, uniform within these (docs/twin.md, "Perturbations").
     perturb_start_m: float = _p(0.1, ge=0.0, gt=None, unit="m", le=10.0)
     perturb_timing_spread: float = _p(0.03, ge=0.0, gt=None, lt=0.5)
@@ -458,9 +437,8 @@ class ControlConfig:
     position_damping_ratio: float = _p(0.9, ge=0.01, le=100.0)
     # 8x the position loop; 1 / drone.attitude_time_constant_s (docs/control_approach.md).
     attitude_frequency_rad_s: float = _p(20.0, ge=0.1, unit="rad/s", le=1_000.0)
-    attitude_damping_ratio: float = _p(
-        1.0, ge=0.01, le=100.0
-    )  # critical: no overshoot past the tilt limit
+    # critical: no overshoot past the tilt limit
+    attitude_damping_ratio: float = _p(1.0, ge=0.01, le=100.0)
     # Slower: yaw torque is rotor drag only, ~0.13 N m near hover (docs/control_approach.md).
     yaw_frequency_rad_s: float = _p(6.0, ge=0.01, unit="rad/s", le=1_000.0)
     # The twin controller's rate, zero-order hold between updates (docs/control_approach.md).

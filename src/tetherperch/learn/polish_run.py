@@ -5,8 +5,8 @@ the strike check, the score).
 It runs after SAC's steps when SAC kept a model and that model misses a target, from that
 kept model (a finishing step: where every model struck there is none, and the ES from an
 untrained actor is slower than SAC, ``benchmarks/es_probe.py``), for at most
-``learn.polish_generations``, and
-stops at the first evaluation that keeps a model meeting all five. Its evaluations are in
+``learn.polish_generations``, and stops at the first evaluation that keeps a model meeting
+all five. Its evaluations are in
 the history with ``polish_generation`` >= 1. The start is written as
 ``sac_policy.safetensors``: a polish cut short (Ctrl-C, SIGTERM) leaves its records out of
 the checkpoint, and ``--resume`` flies it again from the same start (it is deterministic, so

@@ -219,7 +219,7 @@ def _train(sc: Scenario, trial: Trial, got: dict[str, Any]) -> dict[str, Any]:
     return {
         "train_wall_s": res.wall_s,
         "train_timesteps": res.timesteps,
-        "train_polish_generations": res.polish_generations,  # 0: SAC met all five (or off)
+        "train_polish_generations": res.polish_generations,  # 0: SAC met all five, kept none, off
         "train_kept_policy": res.best_path is not None,
         "train_best_return_ratio": best["mean_return"] / ref if best else math.nan,
         "train_best_success_rate": best["success_rate"] if best else math.nan,
