@@ -210,3 +210,49 @@ def test_train_quiets_openmp_workers_before_torch_loads(tmp_path, given, want) -
     seen = json.loads(proc.stdout.strip().splitlines()[-1])
     assert seen == {"torch_loaded": False, "policy": want}
     assert not (tmp_path / "run").exists()  # stopped before the run began
+
+
+def test_a_run_cut_before_its_strike_screens_flew_resumes_to_the_uncut_runs_kept_model(
+    tiny: Scenario, tmp_path, monkeypatch
+) -> None:
+    """The screens of would-be bests that miss a target wait for the SAC phase's end
+    (learn.callbacks.Pending); a checkpoint holds them, and a resumed run flies them as the
+    uncut run does: the same records and the same kept bytes."""
+    from tetherperch.flip import strikes as flip_strikes
+    from tetherperch.learn.checkpoint import PENDING
+    from tetherperch.learn.policy import BEST_POLICY
+    from tetherperch.learn.train import read_state, train
+
+    _strike_free(monkeypatch)
+    flights = []
+
+    def count(sc, controller, n, seed, randomize=False):  # the tiny model never strikes here
+        flights.append(n)
+        return flip_strikes.StrikeCount(episodes=n, strikes=0, control_steps=1)
+
+    monkeypatch.setattr(flip_strikes, "count_propeller_strikes", count)
+    screen = min(tiny.learn.strike_screen_episodes, tiny.learn.strike_check_episodes)
+    uncut = train(tiny, tmp_path / "uncut", timesteps=800, seed=3, progress=False)
+    assert flights == [screen]  # one screen, at the end: the first clean one is kept
+    assert not any("screen_pending" in h for h in uncut.history)
+
+    def cut_at_800(rec) -> None:
+        if rec.timesteps == 800:
+            raise KeyboardInterrupt
+
+    out = tmp_path / "cut"
+    flights.clear()
+    res = train(tiny, out, timesteps=800, seed=3, progress=False, on_eval=cut_at_800)
+    assert res.interrupted and flights == [] and res.best_path is None
+    state = read_state(out)
+    waiting = [i for i, h in enumerate(state["history"]) if h.get("screen_pending")]
+    assert waiting and [e["index"] for e in state["pending"]] == waiting
+    assert (out / "checkpoint" / PENDING).is_file()
+    done = train(tiny, out, resume=True, progress=False)
+    assert flights == [screen]
+
+    def records(history) -> str:  # as training.json holds them (NaN where none disarmed)
+        return json.dumps([{**h, "wall_s": 0} for h in history])
+
+    assert records(done.history) == records(uncut.history)
+    assert (out / BEST_POLICY).read_bytes() == (tmp_path / "uncut" / BEST_POLICY).read_bytes()

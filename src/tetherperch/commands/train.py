@@ -93,6 +93,9 @@ def _kept_words(res) -> str:
     """The table's "best policy" cell: the kept file, or why there is none."""
     if res.best_path is not None:
         return str(res.best_path)
+    waiting = sum(bool(h.get("screen_pending")) for h in res.history)
+    if waiting:  # cut before the deferred strike screens flew (learn.callbacks)
+        return f"none yet: {waiting} strike screens wait (--resume flies them)"
     if res.history:  # evaluated, and every model struck: a strike is a crash (issue 19)
         return "none kept: every model evaluated struck a propeller"
     return "none yet"

@@ -3,7 +3,9 @@
 - :class:`CurriculumCallback` sets the schedule's weights (Fig. 4) on the env and the buffer.
 - :class:`EvalCallback` evaluates the deterministic policy on fixed seeds, nominal and
   randomised, with the final weights; keeps the best model (SAC's evaluations swing), after a
-  larger confirming evaluation when it meets all five targets; records the history of Fig. 6.
+  larger confirming evaluation when it meets all five targets, and after a strike check;
+  defers the strike screens of would-be bests that miss a target (:class:`Pending`,
+  ``EvalCallback.fly_pending_screens``); records the history of Fig. 6.
 - :class:`CheckpointCallback` saves a checkpoint (``learn.checkpoint``) at a fixed interval.
 - :class:`UpdateTimer` times SAC's updates (between a rollout's end and the next's start).
 - :class:`Evaluation` (a controller's nominal and randomised batches) and :class:`EvalRecord`
@@ -26,12 +28,15 @@ from tetherperch.learn.schedule import RewardSchedule
 from tetherperch.learn.targets import TARGETS
 
 __all__ = [
+    "Candidate",
     "CheckpointCallback",
     "CurriculumCallback",
     "EvalCallback",
     "EvalRecord",
     "Evaluation",
+    "Pending",
     "UpdateTimer",
+    "best_kept_score",
     "evaluate_pair",
     "kept_record",
     "meets_all",
@@ -195,6 +200,9 @@ class EvalRecord:
     # 0: an evaluation of SAC's actor; g >= 1: of the polish's centre after generation g
     # (learn.polish), at the SAC phase's last step; stored only when not 0
     polish_generation: int = 0
+    # a would-be best whose strike screen waits (EvalCallback.fly_pending_screens): never
+    # kept until it has flown; stored only when true (an interrupted run's records)
+    screen_pending: bool = False
 
     @classmethod
     def of(
@@ -205,6 +213,7 @@ class EvalRecord:
         score: float,
         episodes: int,
         polish_generation: int = 0,
+        screen_pending: bool = False,
     ) -> EvalRecord:
         """The record of evaluation ``ev`` (its numbers, as :func:`score` saw them): every
         field the two share, by name, and the record's own."""
@@ -214,9 +223,14 @@ class EvalRecord:
             "score": score,
             "episodes": episodes,
             "polish_generation": polish_generation,
+            "screen_pending": screen_pending,
         }
         shared = {f.name: getattr(ev, f.name) for f in fields(cls) if f.name not in own}
         return cls(**own, **shared)
+
+    def evaluation(self) -> Evaluation:
+        """The Evaluation behind this record (every field the two share)."""
+        return Evaluation(**{f.name: getattr(self, f.name) for f in fields(Evaluation)})
 
     @property
     def strikes(self) -> int:
@@ -225,10 +239,13 @@ class EvalRecord:
 
     def to_dict(self) -> dict[str, Any]:
         """The stored form (``training.json``'s "history"): the field names, in order; the
-        polish generation only where it is not 0 (SAC's records read as before)."""
+        polish generation only where it is not 0 and the pending screen only where it is
+        (a finished run's records read as before)."""
         d = asdict(self)
         if not self.polish_generation:
             del d["polish_generation"]
+        if not self.screen_pending:
+            del d["screen_pending"]
         return d
 
     @classmethod
@@ -237,11 +254,22 @@ class EvalRecord:
         return cls(**d)
 
 
+def _kept_so_far(r: EvalRecord) -> bool:
+    """Whether a record's model could be the kept one: no strike seen, no screen pending."""
+    return r.strikes == 0 and not r.screen_pending
+
+
+def best_kept_score(history: Sequence[EvalRecord]) -> float:
+    """The score of the model the history keeps (-inf: none yet)."""
+    return max((r.score for r in history if _kept_so_far(r)), default=-np.inf)
+
+
 def kept_record(history: Sequence[Mapping[str, Any]]) -> Mapping[str, Any] | None:
     """The stored record (``training.json``'s "history") of the model a run kept as its best:
-    the first of the highest score among those that saw no propeller strike; None when every
-    evaluated model struck (a strike is a crash: such a model is never kept, issue 19)."""
-    clean = [r for r in history if EvalRecord.from_dict(r).strikes == 0]
+    the first of the highest score among those that saw no propeller strike and whose strike
+    screen is not pending; None when every evaluated model struck (a strike is a crash: such
+    a model is never kept, issue 19)."""
+    clean = [r for r in history if _kept_so_far(EvalRecord.from_dict(r))]
     return max(clean, key=lambda r: r["score"]) if clean else None
 
 
@@ -321,6 +349,25 @@ def evaluate_pair(sc: Scenario, controller, episodes: int, seed: int = EVAL_SEED
     return summarise(evn, evr)
 
 
+@dataclass(frozen=True, eq=False)  # eq=False: the same one by identity, not by its tensors
+class Candidate:
+    """A model's actor, frozen: its weights, the controller that flies them, and what keeping
+    it writes (``learn.train``: the kept policy file)."""
+
+    tensors: Mapping[str, Any]  # torch tensors by name (learn.weights.actor_tensors)
+    controller: Callable[[np.ndarray], np.ndarray]
+    save: Callable[[], None]
+
+
+@dataclass(frozen=True, eq=False)
+class Pending:
+    """A would-be best that misses a target, its strike screen not flown yet."""
+
+    index: int  # its record in the history
+    candidate: Candidate
+    confirmed: bool  # scored against the baseline on the confirming seeds
+
+
 class EvalCallback(BaseCallback):
     """Evaluate every ``interval`` steps; save the best model that struck no propeller.
 
@@ -328,12 +375,19 @@ class EvalCallback(BaseCallback):
     recorded but never saved, however high its score: a strike is a crash (issue 19). A run
     in which every evaluated model struck keeps none (:func:`kept_record` is then None).
 
+    A would-be best that misses a target is kept only if no better model comes, so its
+    strike screen waits (``freeze`` given): it is :class:`Pending` until
+    :meth:`fly_pending_screens` flies the screens, best score first, and keeps the first
+    clean one. That keeps the
+    model a screen flown at once for every would-be best keeps (the highest score of those
+    that pass it), and a run that keeps a model meeting all five never flies them.
+
     Args:
         sc: Scenario with the final weights set (``flip.reward_weight_r1/r2``).
         reference: :func:`evaluate_pair` of the baseline on the same seeds.
         interval: timesteps between evaluations.
         episodes: episodes per batch.
-        save_best: writes the model as the best so far (``learn.train``: a policy file).
+        save_best: writes the live model as the best so far (``learn.train``: a policy file).
         history: earlier records (resume).
         on_eval: called with each record (progress messages).
         confirm_episodes: a model that would be the new best and meets all five targets is
@@ -349,6 +403,8 @@ class EvalCallback(BaseCallback):
         strike_screen_episodes: a would-be best that misses another target flies the first
             this many of those episodes (at most ``strike_check_episodes``): it is kept only
             until a better one comes, and never as one meeting every target.
+        freeze: a :class:`Candidate` of the given actor tensors, or of the live actor's
+            now (None); None: screens fly at once, in :meth:`evaluate`.
     """
 
     def __init__(
@@ -363,6 +419,7 @@ class EvalCallback(BaseCallback):
         confirm_episodes: int = 0,
         strike_check_episodes: int = 0,
         strike_screen_episodes: int | None = None,
+        freeze: Callable[[Mapping[str, Any] | None], Candidate] | None = None,
     ) -> None:
         super().__init__()
         self.sc, self.ref, self.interval, self.episodes = sc, reference, interval, episodes
@@ -373,10 +430,11 @@ class EvalCallback(BaseCallback):
         )
         self.strike_screen_episodes = min(int(screen), self.strike_check_episodes)
         self._confirm_ref: Evaluation | None = None  # the baseline on CONFIRM_SEED
-        self.save_best, self.on_eval = save_best, on_eval
+        self.save_best, self.on_eval, self.freeze = save_best, on_eval, freeze
         self.history: list[EvalRecord] = list(history or [])
+        self.pending: list[Pending] = []
         # the best strike-free score so far: a model that struck is never kept (issue 19)
-        self.best = max((r.score for r in self.history if r.strikes == 0), default=-np.inf)
+        self.best = best_kept_score(self.history)
         self._next = (self.history[-1].timesteps if self.history else 0) + interval
         self._t0 = time.perf_counter()
         self.wall_offset_s = self.history[-1].wall_s if self.history else 0.0
@@ -390,33 +448,41 @@ class EvalCallback(BaseCallback):
 
     def evaluate(
         self,
-        controller: Callable[[np.ndarray], np.ndarray] | None = None,
-        save: Callable[[], None] | None = None,
+        candidate: Candidate | None = None,
         timesteps: int | None = None,
         polish_generation: int = 0,
     ) -> EvalRecord:
-        """Evaluate now, record, keep the model if it is the best so far.
+        """Evaluate now, record, keep the model if it is the best so far (or defer its
+        strike screen: :meth:`fly_pending_screens`).
 
         Args:
-            controller: what to evaluate; None: SAC's live actor (``PolicyController``).
-            save: what keeping it writes; None: ``save_best`` (the live actor).
+            candidate: what to evaluate; None: SAC's live actor (``PolicyController``),
+                kept with ``save_best``.
             timesteps: the record's step count; None: the model's.
             polish_generation: the polish's generation (``learn.polish``), 0 for SAC.
         """
         from tetherperch.learn.policy import PolicyController
 
         t = time.perf_counter()
-        if controller is None:
-            controller = PolicyController.from_model(self.model)
+        controller: Callable[[np.ndarray], np.ndarray]
+        if candidate is None:
+            controller, save = PolicyController.from_model(self.model), self.save_best
+        else:
+            controller, save = candidate.controller, candidate.save
         s = evaluate_pair(self.sc, controller, self.episodes)
         ref, episodes = self.ref, self.episodes
         if self.confirm_episodes and self._would_keep(s, ref) and meets_all(s, ref):
             s, episodes = self._confirm(controller), self.confirm_episodes
             ref = self._confirm_ref if self._confirm_ref is not None else ref
+        defer = False
         if self.confirm_episodes and self.strike_check_episodes and self._would_keep(s, ref):
             # every model kept has flown the check; one meeting all five, the whole of it
-            n = self.strike_check_episodes if meets_all(s, ref) else self.strike_screen_episodes
-            s = self._strike_check(controller, s, n)
+            if meets_all(s, ref):
+                s = self._strike_check(controller, s, self.strike_check_episodes)
+            elif self.freeze is None:
+                s = self._strike_check(controller, s, self.strike_screen_episodes)
+            else:
+                defer = self.strike_screen_episodes >= 1
         self.eval_s += time.perf_counter() - t
         rec = EvalRecord.of(
             int(self.num_timesteps if timesteps is None else timesteps),
@@ -425,15 +491,18 @@ class EvalCallback(BaseCallback):
             score(s, ref),
             episodes,
             polish_generation,
+            defer,
         )
         self.history.append(rec)
         for k, v in rec.to_dict().items():
-            if k != "timesteps":
+            if k not in ("timesteps", "screen_pending"):
                 self.logger.record(f"eval/{k}", v)
         self.logger.record("eval/return_ratio", s.return_ratio(ref))
-        if rec.score > self.best and rec.strikes == 0:
-            self.best = rec.score
-            (save or self.save_best)()
+        if defer:
+            frozen = candidate or self.freeze(None)  # type: ignore[misc]
+            self.pending.append(Pending(len(self.history) - 1, frozen, ref is not self.ref))
+        elif _kept_so_far(rec) and rec.score > self.best:
+            self._keep(rec.score, save)
         if self.on_eval is not None:
             self.on_eval(rec)
         return rec
@@ -442,13 +511,86 @@ class EvalCallback(BaseCallback):
         """Whether ``ev`` would be the new best: a higher score and no strike seen."""
         return score(ev, ref) > self.best and ev.strikes == 0
 
-    def _confirm(self, controller) -> Evaluation:
-        """``controller`` and (once) the baseline on ``confirm_episodes`` fresh episodes."""
+    def _keep(self, best: float, save: Callable[[], None]) -> None:
+        """Keep a model of score ``best``; the pending ones it beats can no longer be kept."""
+        self.best = best
+        save()
+        beaten = [p for p in self.pending if self.history[p.index].score <= best]
+        for p in beaten:
+            self.history[p.index] = replace(self.history[p.index], screen_pending=False)
+        self.pending = [p for p in self.pending if p not in beaten]
+
+    def fly_pending_screens(self) -> None:
+        """Fly the pending strike screens, highest score first (the first of equal ones),
+        until one is clean, and keep that model; the rest can no longer be kept. Each
+        screen's record gets its strikes and score as :meth:`evaluate` would have given."""
+        t = time.perf_counter()
+        try:
+            for p in sorted(self.pending, key=lambda p: (-self.history[p.index].score, p.index)):
+                rec = self.history[p.index]
+                ref = self._confirm_reference() if p.confirmed else self.ref
+                s = self._strike_check(
+                    p.candidate.controller, rec.evaluation(), self.strike_screen_episodes
+                )
+                rec = replace(
+                    rec,
+                    score=score(s, ref),
+                    strike_check_episodes=s.strike_check_episodes,
+                    strike_check_strikes=s.strike_check_strikes,
+                    screen_pending=False,
+                )
+                self.history[p.index] = rec
+                self.pending.remove(p)
+                if rec.strikes == 0:
+                    self._keep(rec.score, p.candidate.save)
+                    break
+        finally:
+            self.eval_s += time.perf_counter() - t
+        for p in self.pending:  # below the one kept: never the best
+            self.history[p.index] = replace(self.history[p.index], screen_pending=False)
+        self.pending = []
+
+    def pending_state(self, records: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+        """What a checkpoint of the first ``records`` records holds of the pending screens:
+        ``[{"index", "confirmed"}]`` and their weights by ``"{index}/{name}"``."""
+        kept = [p for p in self.pending if p.index < records]
+        entries = [{"index": p.index, "confirmed": p.confirmed} for p in kept]
+        tensors = {f"{p.index}/{k}": v for p in kept for k, v in p.candidate.tensors.items()}
+        return entries, tensors
+
+    def restore_pending(self, entries: Sequence[Mapping[str, Any]], tensors: Mapping[str, Any]):
+        """The pending screens of a checkpoint (:meth:`pending_state`), on its history.
+
+        Raises:
+            ValueError: an entry names no pending record, or its weights are not there.
+        """
+        if self.freeze is None:
+            raise ValueError("pending strike screens need a freeze to fly them")
+        pending = []
+        for e in entries:
+            i = int(e["index"])
+            if not (0 <= i < len(self.history) and self.history[i].screen_pending):
+                raise ValueError(f"pending screen {i} names no pending record")
+            own = {k.split("/", 1)[1]: v for k, v in tensors.items() if k.split("/")[0] == str(i)}
+            pending.append(Pending(i, self.freeze(own), bool(e["confirmed"])))
+        if {p.index for p in pending} != {
+            i for i, r in enumerate(self.history) if r.screen_pending
+        }:
+            raise ValueError("the pending records and the pending screens differ")
+        self.pending = pending
+
+    def _confirm_reference(self) -> Evaluation:
+        """The baseline on ``confirm_episodes`` episodes of the confirming seeds (once)."""
         if self._confirm_ref is None:
             from tetherperch.flip.baseline import BaselineController
 
             base = BaselineController.from_scenario(self.sc)
             self._confirm_ref = evaluate_pair(self.sc, base, self.confirm_episodes, CONFIRM_SEED)
+        return self._confirm_ref
+
+    def _confirm(self, controller) -> Evaluation:
+        """``controller`` and (once) the baseline on ``confirm_episodes`` fresh episodes."""
+        self._confirm_reference()
         return evaluate_pair(self.sc, controller, self.confirm_episodes, CONFIRM_SEED)
 
     def _strike_check(self, controller, ev: Evaluation, n: int) -> Evaluation:

@@ -5,6 +5,8 @@ A checkpoint is a folder ``OUT/checkpoint/``:
     policy.safetensors      SB3's SAC policy: actor, critics and target critics
     optimizers.safetensors  the Adam moments (actor, critic, entropy) and log_ent_coef
     replay_buffer.npz       the replay buffer's arrays, read with allow_pickle=False
+    pending.safetensors     the actors whose strike screens wait (``learn.callbacks.Pending``),
+                            only when there are some
     state.json              run state: steps, seed, the Scenario, history, the optimizers'
                             hyper-parameters, and the size of each file above
 
@@ -36,6 +38,7 @@ __all__ = [
     "MAX_STATE_BYTES",
     "find_checkpoint",
     "load_checkpoint",
+    "load_pending",
     "save_checkpoint",
     "scenario_diff",
     "scenario_from_state",
@@ -46,6 +49,7 @@ FORMAT = "tetherperch-checkpoint/1"
 CHECKPOINT = "checkpoint"
 STATE = "state.json"
 FILES = ("policy.safetensors", "optimizers.safetensors", "replay_buffer.npz")
+PENDING = "pending.safetensors"  # listed in the state's files only when written
 MAX_STATE_BYTES = 64 * 2**20  # the history of a long run is < 1 MB
 _NEW, _OLD = ".new", ".old"
 
@@ -60,7 +64,8 @@ def _complete_state(folder: Path) -> dict[str, Any] | None:
         if not isinstance(state, dict) or state.get("format") != FORMAT:
             return None
         sizes = state["files"]
-        if any((folder / n).stat().st_size != int(sizes[n]) for n in FILES):
+        names = set(FILES) | ({PENDING} & set(sizes))
+        if any((folder / n).stat().st_size != int(sizes[n]) for n in names):
             return None
         return state
     except (OSError, ValueError, KeyError, TypeError, RecursionError, UnicodeDecodeError):
@@ -129,9 +134,12 @@ def _restore_optimizer(opt, name: str, tensors: dict[str, Any], meta: dict[str, 
     opt.load_state_dict({"state": state, "param_groups": meta["param_groups"]})
 
 
-def save_checkpoint(out: str | Path, model, run_state: dict[str, Any]) -> Path:
-    """Write the model, its optimizers, its replay buffer and ``run_state`` as a new
-    checkpoint of ``out``; the previous one stays until this one is complete."""
+def save_checkpoint(
+    out: str | Path, model, run_state: dict[str, Any], pending: dict[str, Any] | None = None
+) -> Path:
+    """Write the model, its optimizers, its replay buffer, the pending screens' actors
+    (``pending``, tensors by name) and ``run_state`` as a new checkpoint of ``out``; the
+    previous one stays until this one is complete."""
     from safetensors.torch import save_file
 
     out = Path(out)
@@ -147,7 +155,10 @@ def save_checkpoint(out: str | Path, model, run_state: dict[str, Any]) -> Path:
     if getattr(model, "log_ent_coef", None) is not None:
         opt_tensors["log_ent_coef"] = model.log_ent_coef.detach().cpu().contiguous()
     policy = {k: v.detach().cpu().contiguous() for k, v in model.policy.state_dict().items()}
-    for name, tensors in (("policy.safetensors", policy), ("optimizers.safetensors", opt_tensors)):
+    parts = [("policy.safetensors", policy), ("optimizers.safetensors", opt_tensors)]
+    if pending:
+        parts.append((PENDING, {k: v.detach().cpu().contiguous() for k, v in pending.items()}))
+    for name, tensors in parts:
         with atomic_path(new / name) as tmp:
             save_file(tensors, str(tmp))
     with atomic_path(new / "replay_buffer.npz") as tmp, open(tmp, "wb") as fh:
@@ -159,7 +170,7 @@ def save_checkpoint(out: str | Path, model, run_state: dict[str, Any]) -> Path:
         "n_updates": int(model._n_updates),
         "episode_num": int(model._episode_num),
         "optimizers": opt_meta,
-        "files": {n: (new / n).stat().st_size for n in FILES},
+        "files": {n: (new / n).stat().st_size for n in (*FILES, PENDING) if (new / n).exists()},
     }
     write_text_atomic(new / STATE, json.dumps(state, indent=1, allow_nan=True))
     fsync_dir(new)
@@ -195,6 +206,13 @@ def load_checkpoint(folder: Path, state: dict[str, Any], model) -> None:
     model.num_timesteps = int(state["num_timesteps"])
     model._n_updates = int(state["n_updates"])
     model._episode_num = int(state["episode_num"])
+
+
+def load_pending(folder: Path, state: dict[str, Any]) -> dict[str, Any]:
+    """The pending screens' actors a checkpoint folder holds, by name ({} when none)."""
+    from safetensors.torch import load_file
+
+    return load_file(str(folder / PENDING)) if PENDING in state["files"] else {}
 
 
 def scenario_from_state(state: dict[str, Any], option: str = "--resume") -> Scenario:

@@ -64,7 +64,8 @@ def resolve_policy_path(path: str | Path | None, option: str) -> Path:
         if not found and (p / FINAL_POLICY).is_file():
             raise UserError(
                 f"{option} {str(p)!r}: the run there kept no model (every model it evaluated "
-                f"struck a propeller, or none was evaluated); expected a folder with "
+                f"struck a propeller, none was evaluated, or it was cut before the strike "
+                f"screens of its would-be bests flew: --resume flies them); expected a folder with "
                 f"{BEST_POLICY}, or name its {FINAL_POLICY} to fly the last actor anyway"
             )
         if not found:

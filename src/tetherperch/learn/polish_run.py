@@ -18,7 +18,7 @@ is not flown again; more SAC steps (``--resume --timesteps`` beyond the run's) m
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -83,9 +83,12 @@ def needs_polish(run: TrainingRun) -> bool:
 def forget_polish(run: TrainingRun) -> None:
     """Before more SAC steps: the polish's records leave the history, the kept file is SAC's
     kept model again, and the polish's start is void."""
+    from tetherperch.learn.callbacks import best_kept_score
+
     ev = run.evaluator
     ev.history[:] = sac_records(ev.history)
-    ev.best = max((r.score for r in ev.history if r.strikes == 0), default=-np.inf)
+    ev.pending = [p for p in ev.pending if p.index < len(ev.history)]
+    ev.best = best_kept_score(ev.history)
     restore_sac_kept(run.out, ev.history)
     (run.out / SAC_POLICY).unlink(missing_ok=True)
 
@@ -134,26 +137,9 @@ def _ensure_logger(run: TrainingRun) -> Any:
     return model.logger
 
 
-def _saver(tensors: dict[str, np.ndarray], run: TrainingRun) -> Callable[[], None]:
-    def save() -> None:
-        import torch
-
-        from tetherperch.learn.policy import BEST_POLICY
-        from tetherperch.learn.weights import save_policy
-
-        save_policy(
-            {k: torch.from_numpy(v) for k, v in tensors.items()}, run.meta, run.out / BEST_POLICY
-        )
-
-    return save
-
-
 def run_polish(run: TrainingRun, progress: bool) -> PolishOutcome:
     """Polish ``run``'s kept model (module docstring); Ctrl-C ends it (``interrupted``)."""
     import torch
-
-    from tetherperch.learn.policy import PolicyController
-    from tetherperch.learn.weights import SafeActor
 
     t0 = time.perf_counter()
     lc, ev, ref = run.sc.learn, run.evaluator, run.reference
@@ -188,12 +174,13 @@ def run_polish(run: TrainingRun, progress: bool) -> PolishOutcome:
                 logger.dump(steps + g)
                 continue
             tensors = es.unflatten(theta, shapes)
-            actor = SafeActor({k: torch.from_numpy(v) for k, v in tensors.items()}, run.meta)
-            rec = ev.evaluate(PolicyController(actor), _saver(tensors, run), steps, g)
+            centre = ev.freeze({k: torch.from_numpy(v) for k, v in tensors.items()})
+            rec = ev.evaluate(centre, steps, g)
             logger.dump(steps + g)
             if rec.score >= 0 and rec.strikes == 0:  # all five met, kept: done
                 met = True
                 break
+        ev.fly_pending_screens()  # none met all five: the best centre that passes its screen
     except KeyboardInterrupt:
         cut = True
     finally:

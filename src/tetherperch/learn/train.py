@@ -12,8 +12,9 @@ train`` draws them).
 
 Output folder::
 
-    best_policy.safetensors   the best evaluation so far that struck no propeller (what
-                        ``tetherperch flip`` uses); absent when every model struck
+    best_policy.safetensors   the best evaluation so far that struck no propeller in every
+                        check it flew (what ``tetherperch flip`` uses); absent when every
+                        model struck
     final_policy.safetensors  SAC's actor at the end of the run
     sac_policy.safetensors    where the polish started (SAC's kept model), when it ran
     checkpoint/         what --resume reads: weights, optimizers, replay buffer, state
@@ -109,6 +110,9 @@ def _check_state(state: dict[str, Any]) -> None:
     Evaluation.from_dict(state["reference"])
     if not isinstance(state["wall_s"], int | float):
         raise ValueError("wall_s is not a number")
+    for e in state.get("pending", []):  # learn.callbacks.EvalCallback.pending_state
+        if type(e["index"]) is not int or type(e["confirmed"]) is not bool:
+            raise ValueError(f"pending entry {e!r}, expected an index and a confirmed flag")
 
 
 def read_state(folder: str | Path, option: str = "--resume") -> dict[str, Any]:
@@ -270,6 +274,25 @@ def _save_actor(model, meta, path: Path) -> None:
     save_policy(actor_tensors(model.policy.actor), meta, path)
 
 
+def _freezer(model, meta, out: Path):
+    """``EvalCallback``'s ``freeze``: a Candidate of given actor tensors, or of the live
+    actor's now (a copy: SAC's updates go on), kept as ``best_policy.safetensors``."""
+    from tetherperch.learn.callbacks import Candidate
+    from tetherperch.learn.policy import BEST_POLICY, PolicyController
+    from tetherperch.learn.weights import SafeActor, actor_tensors, save_policy
+
+    def freeze(tensors=None) -> Candidate:
+        own = actor_tensors(model.policy.actor) if tensors is None else dict(tensors)
+        actor = SafeActor(dict(own), meta)  # the live actor's arithmetic, bit for bit
+
+        def save() -> None:
+            save_policy(own, meta, out / BEST_POLICY)
+
+        return Candidate(own, PolicyController(actor), save)
+
+    return freeze
+
+
 def _resumed_scenario(sc: Scenario, state: dict[str, Any], out: Path) -> Scenario:
     """The run's own Scenario; ``sc`` must be it (a resumed run keeps its Scenario).
 
@@ -290,13 +313,15 @@ def _resumed_scenario(sc: Scenario, state: dict[str, Any], out: Path) -> Scenari
     return stored
 
 
-def _resume_into(model, out: Path, state: dict[str, Any]) -> None:
-    """Load the run's checkpoint into a fresh ``model`` (finishing a swap a kill cut)."""
-    from tetherperch.learn.checkpoint import load_checkpoint, settle
+def _resume_into(model, out: Path, state: dict[str, Any], evaluator) -> None:
+    """Load the run's checkpoint into a fresh ``model`` and its pending strike screens into
+    ``evaluator`` (finishing a swap a kill cut)."""
+    from tetherperch.learn.checkpoint import load_checkpoint, load_pending, settle
 
     settle(out)
     try:
         load_checkpoint(out / CHECKPOINT, state, model)
+        evaluator.restore_pending(state.get("pending", []), load_pending(out / CHECKPOINT, state))
     except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
         raise UserError(
             f"--resume {str(out)!r}: cannot load the checkpoint ({exc.__class__.__name__}); "
@@ -383,7 +408,6 @@ def open_run(
         seed, reference = int(state["seed"]), Evaluation.from_dict(state["reference"])
         env = make_env(sc, seed + int(state["num_timesteps"]))
         model = new_model(sc, env, seed, tb)
-        _resume_into(model, out, state)
         history = [EvalRecord.from_dict(r) for r in state["history"]]
         weights_log = [tuple(w) for w in state["weights_log"]]
     meta = policy_meta(sc, (lc.hidden_units, lc.hidden_units), source=_source(seed))
@@ -400,7 +424,10 @@ def open_run(
         confirm_episodes=lc.confirm_episodes,
         strike_check_episodes=lc.strike_check_episodes,
         strike_screen_episodes=lc.strike_screen_episodes,
+        freeze=_freezer(model, meta, out),
     )
+    if state is not None:
+        _resume_into(model, out, state, evaluator)
     return TrainingRun(
         out, sc, seed, total, reference, env, model, meta, evaluator, curriculum, UpdateTimer()
     )
@@ -413,6 +440,9 @@ def _save(run: TrainingRun, polish_cut: bool = False) -> None:
     from tetherperch.learn.checkpoint import save_checkpoint, scenario_state
     from tetherperch.learn.polish_run import sac_records
 
+    ev = run.evaluator
+    history = sac_records(ev.history) if polish_cut else ev.history
+    pending, tensors = ev.pending_state(len(history))
     save_checkpoint(
         run.out,
         run.model,
@@ -420,16 +450,13 @@ def _save(run: TrainingRun, polish_cut: bool = False) -> None:
             "seed": run.seed,
             "total_timesteps": run.total,
             "wall_s": run.wall_s(),
-            "history": [
-                r.to_dict()
-                for r in (
-                    sac_records(run.evaluator.history) if polish_cut else run.evaluator.history
-                )
-            ],
+            "history": [r.to_dict() for r in history],
             "weights_log": run.curriculum.log,
             "reference": run.reference.to_dict(),
             "scenario": scenario_state(run.sc),
+            "pending": pending,
         },
+        tensors,
     )
 
 
@@ -458,6 +485,7 @@ def fit(run: TrainingRun, progress: bool) -> bool:
             )
         if not evaluator.history or evaluator.history[-1].timesteps != model.num_timesteps:
             evaluator.evaluate()
+        evaluator.fly_pending_screens()  # the SAC phase's kept model: where the polish starts
     except KeyboardInterrupt:
         return True
     return False
