@@ -306,6 +306,10 @@ def test_a_replay_buffer_with_object_arrays_is_refused(cli, run_folder, tmp_path
         {"reference": {}},
         {"scenario": {"name": "x", "drone": {"mass_kg": -1.0}}},
         {"scenario": "not a table"},
+        {"pending": [{"index": 0, "confirmed": False}]},  # record 0's screen is not pending
+        {"pending": [{"index": "0", "confirmed": False}]},
+        {"pending": [{"index": 0}]},
+        {"pending": "not a list"},
     ],
 )
 def test_a_hand_edited_state_is_refused_in_one_line(cli, run_folder, tmp_path, changes) -> None:
@@ -318,6 +322,41 @@ def test_a_hand_edited_state_is_refused_in_one_line(cli, run_folder, tmp_path, c
     before = files()
     _one_line(cli("train", "--resume", str(run), "--no-progress"), "--resume")
     assert files() == before  # nothing written
+
+
+@pytest.mark.parametrize("weights", ["the actor's", "another shape", "none", "one too many"])
+def test_pending_screens_whose_weights_do_not_fit_are_refused(
+    cli, run_folder, tmp_path, weights
+) -> None:
+    """A checkpoint's waiting strike screens (learn.callbacks.Pending) must be the run's
+    actor, one set of weights for each record that waits, nothing else."""
+    from safetensors.torch import load_file, save_file
+
+    from tetherperch.learn.checkpoint import PENDING
+
+    run = _copy(run_folder, tmp_path)
+    state = json.loads((run / "checkpoint" / "state.json").read_text())
+    policy = load_file(str(run / "checkpoint" / "policy.safetensors"))  # SAC's: actor.*
+    actor = {k[6:]: v for k, v in policy.items() if k.startswith(("actor.latent_pi", "actor.mu."))}
+    tensors = {f"0/{k}": v for k, v in actor.items()}
+    if weights == "another shape":
+        tensors["0/mu.weight"] = torch.zeros(2, 3)
+    elif weights == "none":
+        tensors = {}
+    elif weights == "one too many":
+        tensors |= {f"7/{k}": v.clone() for k, v in actor.items()}
+    save_file(tensors, str(run / "checkpoint" / PENDING))
+    state["history"][0]["screen_pending"] = True
+    files = state["files"] | {PENDING: (run / "checkpoint" / PENDING).stat().st_size}
+    _edit_state(run, history=state["history"], pending=[{"index": 0, "confirmed": False}],
+                files=files)  # fmt: skip
+    r = cli("train", "--resume", str(run), "--no-progress", "--json")
+    if weights == "the actor's":  # the control: the screen flies, nothing waits any more
+        assert r.code == 0, r.stderr
+        record = json.loads((run / "training.json").read_text())["history"][0]
+        assert "screen_pending" not in record and record["strike_check_episodes"] > 0
+    else:
+        _one_line(r, "cannot load the checkpoint")
 
 
 def test_resume_keeps_the_runs_scenario_and_refuses_another(cli, run_folder, tmp_path) -> None:

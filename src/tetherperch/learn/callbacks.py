@@ -577,6 +577,8 @@ class EvalCallback(BaseCallback):
             i for i, r in enumerate(self.history) if r.screen_pending
         }:
             raise ValueError("the pending records and the pending screens differ")
+        if {k.split("/")[0] for k in tensors} - {str(p.index) for p in pending}:
+            raise ValueError("weights of no pending screen")
         self.pending = pending
 
     def _confirm_reference(self) -> Evaluation:

@@ -157,7 +157,8 @@ def save_checkpoint(
     policy = {k: v.detach().cpu().contiguous() for k, v in model.policy.state_dict().items()}
     parts = [("policy.safetensors", policy), ("optimizers.safetensors", opt_tensors)]
     if pending:
-        parts.append((PENDING, {k: v.detach().cpu().contiguous() for k, v in pending.items()}))
+        # a copy each: safetensors refuses tensors that share memory (views of one array)
+        parts.append((PENDING, {k: v.detach().cpu().clone() for k, v in pending.items()}))
     for name, tensors in parts:
         with atomic_path(new / name) as tmp:
             save_file(tensors, str(tmp))
