@@ -121,6 +121,21 @@ def test_a_drone_that_cannot_hover_is_refused(paper: Scenario) -> None:
     assert energy_budget(marginal, 0.0).flight_time_loss == pytest.approx(0.0)
 
 
+def test_an_added_mass_the_thrust_cannot_lift_is_refused_naming_it(paper: Scenario, cli) -> None:
+    """Hover needs T > m (1 + f) g: the paper's drone (4 x 8 N, 1.2 kg) lifts at most
+    32 / 11.77 - 1 = 1.72 of its mass more; the override is named as the user gave it."""
+    weight_n = paper.drone.mass_kg * paper.world.gravity_mps2
+    f_max = paper.drone.rotor_count * paper.drone.max_thrust_per_rotor_n / weight_n - 1.0
+    assert f_max == pytest.approx(1.718, abs=1e-3)
+    assert energy_budget(paper, f_max * (1 - 1e-9)).hover_power_kit_w > 0  # just lifts
+    for f in (f_max, 6.0):
+        with pytest.raises(UserError, match=r"^energy\.added_mass_fraction = .*less than 1\.72"):
+            energy_budget(paper, f)
+    run = cli("energy", "--added-mass-fraction", "6", "--json")
+    assert run.code == 2 and run.stdout == ""
+    assert run.stderr.count("\n") == 1 and "--added-mass-fraction = 6:" in run.stderr
+
+
 def test_a_perch_that_never_pays_says_never(cli) -> None:
     """Perched power above the hover power (200 W of sensors on a drone that hovers on
     125 W): no share pays the kit back; the table says never, the JSON gives null."""

@@ -251,6 +251,20 @@ def test_demo_writes_nothing_when_a_later_stage_refuses(cli, tmp_path) -> None:
     assert not out.exists()
 
 
+@pytest.mark.parametrize("command", ["demo", "reproduce"])
+def test_the_reports_paper_mass_is_checked_before_anything_is_written(
+    cli, tmp_path, command
+) -> None:
+    """The report's §III-C claims fly the paper's added mass (energy.added_mass_fraction),
+    not the kit's: a share the thrust cannot lift was refused by the report stage, after
+    design, energy, flip and plan had written theirs (found by make test-long)."""
+    out = tmp_path / command
+    run = cli(command, *("--episodes", "2", "--missions", "0", "--out", str(out)),
+              *("--set", "energy.added_mass_fraction=6"))  # fmt: skip
+    refused(run, "energy.added_mass_fraction = 6")
+    assert not out.exists()
+
+
 def test_reproduce_into_an_existing_folder_adds_nothing_on_error(cli, tmp_path) -> None:
     out = tmp_path / "kept"
     out.mkdir()

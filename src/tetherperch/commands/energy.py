@@ -40,7 +40,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
     if f is not None and not (math.isfinite(f) and 0.0 <= f < 10.0):
         raise UserError(f"--added-mass-fraction = {f!r}: expected a finite number in [0, 10)")
     out = out_dir(args.out)
-    b = energy_results(sc, out, f, args.format)
+    b = energy_results(sc, out, f, args.format, "--added-mass-fraction")
     if args.json:
         print_json(b.to_dict())
         return 0

@@ -20,16 +20,18 @@ def energy_results(
     out: Path | None = None,
     added_mass_fraction: float | None = None,
     fmt: str = "png",
+    name: str = "energy.added_mass_fraction",
 ) -> EnergyBudget:
-    """The budget (§III-C; ``added_mass_fraction`` None: the Scenario's kit), and its figure
-    (Fig. 10, ``fmt``: png, pdf or svg) in ``out`` when given.
+    """The budget (§III-C; ``added_mass_fraction`` None: the Scenario's kit, else the override
+    the user gave as ``name``), and its figure (Fig. 10, ``fmt``: png, pdf or svg) in ``out``
+    when given.
 
     Raises:
         UserError: a non-finite number other than the break-even share (a degenerate
             Scenario).
     """
     with numerics_checked_after("energy", sc):
-        b = energy_budget(sc, added_mass_fraction)
+        b = energy_budget(sc, added_mass_fraction, name)
     require_finite(b, "energy", sc, allow_inf=("break_even_perch_share",))
     if out is not None:
         from tetherperch.report.energy_figures import plot_operating_time

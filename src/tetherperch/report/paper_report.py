@@ -89,6 +89,9 @@ def check_report_inputs(sc: Scenario, episodes: int, seed: int, missions: int) -
     """Raise UserError/ConfigError before anything is written; return why the twin is skipped
     ("" when it runs)."""
     check_flip_args("both", episodes, seed, sc)
+    from tetherperch.report.energy_outputs import energy_results
+
+    energy_results(sc, None, sc.energy.added_mass_fraction)  # the §III-C claims' mass hovers
     import importlib.util
 
     if importlib.util.find_spec("stable_baselines3") is None:
