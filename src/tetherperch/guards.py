@@ -42,18 +42,34 @@ def carried_mass_kg(sc: Scenario) -> float:
     return sc.drone.mass_kg + sc.tether.kit_mass_kg
 
 
-def require_hover(sc: Scenario, mass_kg: float | None = None) -> None:
+def require_hover(
+    sc: Scenario, mass_kg: float | None = None, added: tuple[str, float] | None = None
+) -> None:
     """Refuse a drone whose full thrust cannot hold ``mass_kg`` (default: drone plus kit).
 
     Hover needs T = m g (§III-C); a drone with rotor_count x max_thrust_per_rotor_n at or
     below m g never leaves the ground, so no flight time, plan or flip of it exists.
 
+    Args:
+        added: (name, f) where ``mass_kg`` is the drone's mass times 1 + f and f is what the
+            user set as ``name`` (``--added-mass-fraction``): the refusal names it, and the
+            largest f the thrust lifts, T / (m g) - 1.
+
     Raises:
-        UserError: naming drone.max_thrust_per_rotor_n, the full thrust and the weight.
+        UserError: naming drone.max_thrust_per_rotor_n (or ``added``'s name), the full
+            thrust and the weight.
     """
     m = carried_mass_kg(sc) if mass_kg is None else float(mass_kg)
     weight = m * sc.world.gravity_mps2
     thrust = sc.drone.max_thrust_n
+    if not (math.isfinite(weight) and thrust > weight) and added is not None:
+        own_n = sc.drone.mass_kg * sc.world.gravity_mps2
+        f_max = thrust / own_n - 1.0
+        raise UserError(
+            f"{added[0]} = {added[1]:g}: the drone's full thrust {thrust:.3g} N lifts its own "
+            f"weight {own_n:.3g} N and at most {f_max:.3g} of its mass more; expected less "
+            f"than {f_max:.3g} (or more drone.max_thrust_per_rotor_n)"
+        )
     if not (math.isfinite(weight) and thrust > weight):
         raise UserError(
             f"drone.max_thrust_per_rotor_n = {sc.drone.max_thrust_per_rotor_n:g}: full thrust "

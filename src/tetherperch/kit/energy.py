@@ -15,7 +15,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from tetherperch.config import Scenario
-from tetherperch.errors import UserError
 from tetherperch.guards import require_hover
 from tetherperch.physics import energy
 
@@ -144,18 +143,6 @@ class EnergyBudget:
         return asdict(self)
 
 
-def _require_liftable(sc: Scenario, f: float, name: str) -> None:
-    """Refuse an added-mass share the drone's full thrust cannot hover with: T > m (1 + f) g."""
-    weight_n = sc.drone.mass_kg * sc.world.gravity_mps2
-    f_max = sc.drone.max_thrust_n / weight_n - 1.0
-    if not f < f_max:
-        raise UserError(
-            f"{name} = {f:g}: the drone's full thrust {sc.drone.max_thrust_n:.3g} N lifts its "
-            f"own weight {weight_n:.3g} N and at most {f_max:.3g} of its mass more; expected "
-            f"less than {f_max:.3g} (or more drone.max_thrust_per_rotor_n)"
-        )
-
-
 def kit_mass_fraction(sc: Scenario) -> float:
     """The mass the perching kit adds, over the drone's (§III-C): (sensor weight + rope of
     ``tether.length_m`` at ``tether.linear_density_kg_m``) / ``drone.mass_kg``. The paper
@@ -178,9 +165,9 @@ def energy_budget(
             an override past what the thrust lifts is named).
     """
     f = kit_mass_fraction(sc) if added_mass_fraction is None else added_mass_fraction
-    if added_mass_fraction is not None:
-        _require_liftable(sc, f, name)
-    require_hover(sc, sc.drone.mass_kg * (1.0 + f))
+    require_hover(
+        sc, sc.drone.mass_kg * (1.0 + f), None if added_mass_fraction is None else (name, f)
+    )
     t_free = float(flight_time_s(sc))
     t_kit = float(flight_time_s(sc, sc.drone.mass_kg * (1.0 + f)))
     return EnergyBudget(
