@@ -193,3 +193,21 @@ def test_a_checkpoint_whose_pending_screens_disagree_with_its_history_is_refused
     cb.history[0] = cleared
     with pytest.raises(ValueError, match="names no pending record"):
         cb.restore_pending([{"index": 0, "confirmed": False}], {})
+
+
+def test_the_screens_show_a_bar_of_those_flown(fakes, capsys) -> None:
+    from tetherperch.learn.progress import fly_screens
+
+    cb = _callback(fakes, deferred=True)
+    models = [_miss(1.05), _miss(1.15, strikes=2), _miss(1.10)]
+    for i, m in enumerate(models):
+        cb.evaluate(_candidate(m, fakes), 5000 * (i + 1))
+    fly_screens(cb, progress=True)
+    assert fakes == [models[2]] and "strike screens" in capsys.readouterr().err
+    calls = []
+    cb.evaluate(_candidate(_miss(1.2), fakes), 20_000)
+    cb.evaluate(_candidate(_miss(1.3, strikes=1), fakes), 25_000)
+    cb.fly_pending_screens(lambda: calls.append(1))  # 1.3 strikes, 1.2 is kept
+    assert calls == [1, 1] and fakes[-1].small.mean_return == 1.2 * REF.mean_return
+    fly_screens(cb, progress=True)  # nothing waits: no bar
+    assert capsys.readouterr().err == ""

@@ -520,10 +520,11 @@ class EvalCallback(BaseCallback):
             self.history[p.index] = replace(self.history[p.index], screen_pending=False)
         self.pending = [p for p in self.pending if p not in beaten]
 
-    def fly_pending_screens(self) -> None:
+    def fly_pending_screens(self, flown: Callable[[], None] | None = None) -> None:
         """Fly the pending strike screens, highest score first (the first of equal ones),
         until one is clean, and keep that model; the rest can no longer be kept. Each
-        screen's record gets its strikes and score as :meth:`evaluate` would have given."""
+        screen's record gets its strikes and score as :meth:`evaluate` would have given;
+        ``flown`` is called after each (progress)."""
         t = time.perf_counter()
         try:
             for p in sorted(self.pending, key=lambda p: (-self.history[p.index].score, p.index)):
@@ -541,6 +542,8 @@ class EvalCallback(BaseCallback):
                 )
                 self.history[p.index] = rec
                 self.pending.remove(p)
+                if flown is not None:
+                    flown()
                 if rec.strikes == 0:
                     self._keep(rec.score, p.candidate.save)
                     break

@@ -27,6 +27,7 @@ import numpy as np
 
 from tetherperch.io import write_bytes_atomic
 from tetherperch.learn import polish as es
+from tetherperch.learn.progress import Bar, fly_screens
 
 if TYPE_CHECKING:
     from tetherperch.learn.callbacks import EvalRecord
@@ -152,7 +153,7 @@ def run_polish(run: TrainingRun, progress: bool) -> PolishOutcome:
     wide = es.widened(scored, lc.polish_widen)
     armed_s = es.armed_limit_s(scored, ref.time_to_disarm_s)
     logger = _ensure_logger(run)
-    bar = _bar(progress, lc.polish_generations)
+    bar = Bar("polish", lc.polish_generations) if progress else None
     g, met, cut = 0, False, False
     try:
         for g in range(1, lc.polish_generations + 1):
@@ -180,35 +181,10 @@ def run_polish(run: TrainingRun, progress: bool) -> PolishOutcome:
             if rec.score >= 0 and rec.strikes == 0:  # all five met, kept: done
                 met = True
                 break
-        ev.fly_pending_screens()  # none met all five: the best centre that passes its screen
+        fly_screens(ev, progress)  # none met all five: the best centre that passes its screen
     except KeyboardInterrupt:
         cut = True
     finally:
         if bar is not None:
             bar.close()
     return PolishOutcome(g, time.perf_counter() - t0 - (ev.eval_s - eval_before), met, cut)
-
-
-class _Bar:
-    """A rich progress bar of the polish's generations (on stderr, as SB3's own bar)."""
-
-    def __init__(self, total: int) -> None:
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-        self.progress = Progress(
-            "polish", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-            console=Console(stderr=True),
-        )  # fmt: skip
-        self.task = self.progress.add_task("polish", total=total)
-        self.progress.start()
-
-    def update(self, n: int) -> None:
-        self.progress.advance(self.task, n)
-
-    def close(self) -> None:
-        self.progress.stop()
-
-
-def _bar(progress: bool, total: int) -> _Bar | None:
-    return _Bar(total) if progress else None

@@ -466,6 +466,7 @@ def fit(run: TrainingRun, progress: bool) -> bool:
     from stable_baselines3.common.callbacks import CallbackList
 
     from tetherperch.learn.callbacks import CheckpointCallback
+    from tetherperch.learn.progress import fly_screens
 
     checkpoints = CheckpointCallback(run.sc.learn.checkpoint_interval, lambda: _save(run))
     callbacks = CallbackList([run.curriculum, run.evaluator, checkpoints, run.timer])
@@ -485,7 +486,7 @@ def fit(run: TrainingRun, progress: bool) -> bool:
             )
         if not evaluator.history or evaluator.history[-1].timesteps != model.num_timesteps:
             evaluator.evaluate()
-        evaluator.fly_pending_screens()  # the SAC phase's kept model: where the polish starts
+        fly_screens(evaluator, progress)  # the SAC phase's kept model: the polish's start
     except KeyboardInterrupt:
         return True
     return False
