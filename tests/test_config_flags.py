@@ -140,6 +140,15 @@ def test_a_checkpoint_from_before_dropout_position_resumes_as_it_was_trained(pap
     assert scenario_from_state({"scenario": scenario_state(paper)}) == paper
 
 
+def test_a_checkpoint_from_before_the_polish_resumes_without_it(paper) -> None:
+    """A stored Scenario without learn.polish_generations was trained before the polish
+    existed: its resumed run is not polished; a stored value is kept."""
+    state = json.loads(json.dumps({"scenario": scenario_state(paper)}))
+    assert state["scenario"]["learn"].pop("polish_generations") == 80
+    assert scenario_from_state(state).learn.polish_generations == 0
+    assert scenario_from_state({"scenario": scenario_state(paper)}).learn.polish_generations == 80
+
+
 def test_a_checkpoint_with_a_bad_flag_is_one_user_error(paper: Scenario) -> None:
     state = {"scenario": scenario_state(paper)}
     state["scenario"]["learn"] = {**state["scenario"]["learn"], "randomize": 2}

@@ -46,6 +46,8 @@ __all__ = [
 ]
 
 FORMAT = "tetherperch-checkpoint/1"
+#: [learn] values of a run stored before the key existed: what that run did
+_BEFORE_THE_KEY = {"dropout_position": "held", "polish_generations": 0}
 CHECKPOINT = "checkpoint"
 STATE = "state.json"
 FILES = ("policy.safetensors", "optimizers.safetensors", "replay_buffer.npz")
@@ -225,9 +227,10 @@ def scenario_from_state(state: dict[str, Any], option: str = "--resume") -> Scen
     try:
         d = dict(state["scenario"])
         name = str(d.pop("name"))
-        if isinstance(d.get("learn"), dict) and "dropout_position" not in d["learn"]:
-            # stored before the key existed: those runs held a dropped frame's position
-            d["learn"] = {**d["learn"], "dropout_position": "held"}
+        learn = d.get("learn")
+        if isinstance(learn, dict):
+            # keys stored before they existed: what those runs did (no polish; frames held)
+            d["learn"] = {**_BEFORE_THE_KEY, **learn}
         return Scenario(name=name).with_values(**d)
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(
