@@ -189,6 +189,10 @@ def test_a_checkpoint_whose_pending_screens_disagree_with_its_history_is_refused
         cb.restore_pending([{"index": 1, "confirmed": False}], {})
     with pytest.raises(ValueError, match="differ"):
         cb.restore_pending([], {})  # record 0 is pending, yet no screen of it
+    with pytest.raises(ValueError, match="differ"):
+        cb.restore_pending([{"index": 0, "confirmed": False}] * 2, {})  # one record, twice
+    with pytest.raises(ValueError, match="weights of no pending screen"):
+        cb.restore_pending([{"index": 0, "confirmed": False}], {"1/mu.weight": 0})
     cleared = replace(cb.history[0], screen_pending=False)
     cb.history[0] = cleared
     with pytest.raises(ValueError, match="names no pending record"):

@@ -378,9 +378,9 @@ class EvalCallback(BaseCallback):
     A would-be best that misses a target is kept only if no better model comes, so its
     strike screen waits (``freeze`` given): it is :class:`Pending` until
     :meth:`fly_pending_screens` flies the screens, best score first, and keeps the first
-    clean one. That keeps the
-    model a screen flown at once for every would-be best keeps (the highest score of those
-    that pass it), and a run that keeps a model meeting all five never flies them.
+    clean one. That is the model a screen flown at once for every would-be best keeps (the
+    highest score of those that pass it), and a run that keeps a model meeting all five
+    never flies them.
 
     Args:
         sc: Scenario with the final weights set (``flip.reward_weight_r1/r2``).
@@ -576,9 +576,9 @@ class EvalCallback(BaseCallback):
                 raise ValueError(f"pending screen {i} names no pending record")
             own = {k.split("/", 1)[1]: v for k, v in tensors.items() if k.split("/")[0] == str(i)}
             pending.append(Pending(i, self.freeze(own), bool(e["confirmed"])))
-        if {p.index for p in pending} != {
-            i for i, r in enumerate(self.history) if r.screen_pending
-        }:
+        indices = [p.index for p in pending]
+        waiting = [i for i, r in enumerate(self.history) if r.screen_pending]
+        if sorted(indices) != waiting:
             raise ValueError("the pending records and the pending screens differ")
         if {k.split("/")[0] for k in tensors} - {str(p.index) for p in pending}:
             raise ValueError("weights of no pending screen")
