@@ -215,3 +215,14 @@ def test_the_screens_show_a_bar_of_those_flown(fakes, capsys) -> None:
     assert calls == [1, 1] and fakes[-1].small.mean_return == 1.2 * REF.mean_return
     fly_screens(cb, progress=True)  # nothing waits: no bar
     assert capsys.readouterr().err == ""
+
+
+def test_the_train_table_says_when_screens_wait() -> None:
+    from types import SimpleNamespace
+
+    from tetherperch.commands.train import _kept_words
+
+    waiting = SimpleNamespace(best_path=None, history=[{"screen_pending": True}, {}])
+    assert _kept_words(waiting) == "none yet: 1 strike screens wait (--resume flies them)"
+    struck = SimpleNamespace(best_path=None, history=[{}])
+    assert _kept_words(struck).startswith("none kept: every model evaluated struck")
