@@ -62,7 +62,9 @@ def require_hover(
     m = carried_mass_kg(sc) if mass_kg is None else float(mass_kg)
     weight = m * sc.world.gravity_mps2
     thrust = sc.drone.max_thrust_n
-    if not (math.isfinite(weight) and thrust > weight) and added is not None:
+    if math.isfinite(weight) and thrust > weight:
+        return
+    if added is not None:
         own_n = sc.drone.mass_kg * sc.world.gravity_mps2
         f_max = thrust / own_n - 1.0
         raise UserError(
@@ -70,12 +72,11 @@ def require_hover(
             f"weight {own_n:.3g} N and at most {f_max:.3g} of its mass more; expected less "
             f"than {f_max:.3g} (or more drone.max_thrust_per_rotor_n)"
         )
-    if not (math.isfinite(weight) and thrust > weight):
-        raise UserError(
-            f"drone.max_thrust_per_rotor_n = {sc.drone.max_thrust_per_rotor_n:g}: full thrust "
-            f"{thrust:.3g} N cannot lift the weight {weight:.3g} N ({m:.3g} kg flown); "
-            f"expected more than {weight / sc.drone.rotor_count:.3g} N per rotor"
-        )
+    raise UserError(
+        f"drone.max_thrust_per_rotor_n = {sc.drone.max_thrust_per_rotor_n:g}: full thrust "
+        f"{thrust:.3g} N cannot lift the weight {weight:.3g} N ({m:.3g} kg flown); "
+        f"expected more than {weight / sc.drone.rotor_count:.3g} N per rotor"
+    )
 
 
 @contextmanager
