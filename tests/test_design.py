@@ -127,6 +127,23 @@ def test_figures_write_pngs(tmp_path):
         plot_wrap_time(d, n, t.T, tmp_path / "bad.png")
 
 
+@pytest.mark.parametrize("fmt", ["svg", "pdf"])
+def test_the_reachable_regions_cells_are_one_image_in_a_vector_figure(tmp_path, fmt):
+    """A 40 x 40 grid of cells per panel drawn as paths made a 7 MB SVG that took seconds
+    to write; the mesh is rasterized, the axes, contours and text stay vector."""
+    d, n = np.linspace(0.02, 0.12, 40), np.array([1, 2])
+    region = reachable_region(d, np.linspace(0.8, 2.4, 40), n, 1.2, 0.15, 0.3, speed_factor=1.3)
+    path = plot_reachable_region(region, tmp_path / f"region.{fmt}")
+    data = path.read_bytes()
+    assert len(data) < 400_000
+    if fmt == "svg":
+        text = data.decode()
+        assert text.count("<image") >= 2  # one per panel
+        assert text.count("<text") + text.count("<use") > 20  # labels are still glyphs
+    else:
+        assert data.count(b"/Subtype /Image") == 3  # one per panel and the colour bar
+
+
 @pytest.mark.parametrize("mu", [0.0, 1e-300, 1e-7])
 def test_no_number_of_wraps_holds_is_an_error_not_a_number(paper, mu):
     # mu = 0 reported -1 and mu = 1e-300 int64's minimum (issue 18): no integer is the answer.

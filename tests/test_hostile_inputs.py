@@ -365,7 +365,7 @@ def _assignments(draw) -> list[str]:
 @settings(max_examples=150, **SETTINGS)
 @given(_assignments())
 def test_design_on_hostile_scenarios(sets) -> None:
-    # design's figures take ~8 s: --out only where the run is refused (nothing written)
+    # design's figures take ~3 s: --out only where the run is refused (nothing written)
     if check_run(["design"], sets, with_out=False) == 2:
         assert check_run(["design"], sets) == 2
 

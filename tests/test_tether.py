@@ -103,6 +103,22 @@ def test_contact_geometry_matches_the_wrap_model():
     assert tr.weight_z_m[0] == pytest.approx(float(geo.weight_z_m))
 
 
+def test_l2_solves_its_no_slip_equation_from_far_out_to_the_ropes_end():
+    """L2 + r atan(r/L2) = L1 - r (pi/2 + theta), solved per element: long tethers, and
+    weight sides just past r (pi + theta), where g(x) = x + r atan(r/x) is flat (g' -> 0)."""
+    rng = np.random.default_rng(3)
+    r, theta = 0.05, rng.uniform(0.0, 0.5 * np.pi, 400)
+    spare = np.concatenate([10.0 ** rng.uniform(-7, -2, 200), rng.uniform(0.01, 40.0, 200)])
+    l1 = r * (np.pi + theta) + spare * r
+    geo = contact_geometry(theta, 2.0 * l1, 2.0 * r, 0.5)
+    l2 = np.asarray(geo.l2_m)
+    assert np.all(l2 > 0.0)
+    residual = l2 + r * np.arctan(r / l2) - (l1 - r * (0.5 * np.pi + theta))
+    assert np.max(np.abs(residual)) < 1e-12 * r
+    one = contact_geometry(theta[7], 2.0 * l1[7], 2.0 * r, 0.5)  # alone as in the batch
+    assert float(one.l2_m) == l2[7]
+
+
 def test_l2_is_nan_when_the_weight_side_cannot_reach_over_the_top():
     geo = contact_geometry(0.0, 0.2, 0.072, contact_fraction=0.5)  # L1 = 0.1 < r pi
     assert np.isnan(geo.l2_m)

@@ -144,8 +144,18 @@ def _l2_over_top(l1, r, theta):
     ok = c > 0.5 * np.pi * r
     c = np.where(ok, c, np.pi * r)
     x = 0.5 * (c + np.sqrt(np.maximum(c**2 - 4.0 * r**2, 0.0))) + 1e-3 * r  # x + r^2/x = c
+    x, r, c = (a.copy() for a in np.broadcast_arrays(x, r, c))
+    live = np.flatnonzero(np.ones(x.shape, bool))
+    xf, rf, cf = x.reshape(-1), r.reshape(-1), c.reshape(-1)
     for _ in range(30):  # Newton: g(x) = x + r atan(r/x) is increasing and convex
-        x = np.maximum(x - (x + r * np.arctan(r / x) - c) / (x**2 / (x**2 + r**2)), 1e-12 * r)
+        xi, ri, ci = xf[live], rf[live], cf[live]
+        step = np.maximum(xi - (xi + ri * np.arctan(ri / xi) - ci) / (xi**2 / (xi**2 + ri**2)),
+                          1e-12 * ri)  # fmt: skip
+        xf[live] = step
+        # an element at its fixed point stays there: only the others step again (same bits)
+        live = live[step != xi]
+        if not live.size:
+            break
     return np.where(ok, x, np.nan)
 
 
@@ -216,7 +226,11 @@ class ContactOptimum:
 
 
 def _eq1_speed(theta, length, d, frac, g):
-    geo = contact_geometry(theta, length, d, frac)
+    return _geometry_speed(contact_geometry(theta, length, d, frac), d, theta, g)
+
+
+def _geometry_speed(geo, d, theta, g):
+    """The Eq. 1 speed of a computed :class:`ContactGeometry`; nan where L2 is."""
     return np.sqrt(
         2.0 * g * contact_height(geo.l1_m, np.nan_to_num(geo.l2_m), d, theta)
     ) + np.where(np.isnan(geo.l2_m), np.nan, 0.0)
@@ -228,7 +242,7 @@ def contact_energy_j_kg(theta, length, d, frac, g, speed_mps=None) -> np.ndarray
     Eq. 1 speed it equals g sqrt(L2^2 + (d/2)^2), the height over the top (Eq. 1 is this
     energy balance, docs/geometry.md)."""
     geo = contact_geometry(theta, length, d, frac)
-    v = _eq1_speed(theta, length, d, frac, g) if speed_mps is None else np.asarray(speed_mps)
+    v = _geometry_speed(geo, d, theta, g) if speed_mps is None else np.asarray(speed_mps)
     return 0.5 * v**2 + g * geo.weight_z_m
 
 

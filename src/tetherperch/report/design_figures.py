@@ -149,9 +149,11 @@ def plot_reachable_region(region: ReachableRegion, path: str | Path, max_panels:
         speed = np.where(
             ok[sl] & np.isfinite(region.taut_speed_mps[sl]), region.taut_speed_mps[sl], np.nan
         )
+        # rasterized: one image in a PDF or SVG, not a path per cell
         mesh = ax.pcolormesh(
-            d_mm, L, speed.T, shading="nearest", vmin=vmin, vmax=vmax, cmap="viridis"
-        )
+            d_mm, L, speed.T, shading="nearest", vmin=vmin, vmax=vmax, cmap="viridis",
+            rasterized=True,
+        )  # fmt: skip
         eq1 = region.contact_speed_mps[sl]
         if np.isfinite(eq1).sum() > 3:
             cs = ax.contour(d_mm, L, eq1.T, colors="w", linestyles="--", linewidths=0.8)
