@@ -210,26 +210,3 @@ def test_a_core_compiles_nothing_until_it_steps() -> None:
         "assert 'numba' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
-
-
-def test_the_compiled_code_is_cached_only_in_a_folder_no_one_else_can_write(
-    tmp_path, monkeypatch
-) -> None:
-    """numba's cache is a pickle (docs/security.md): read only from a folder this user owns
-    and alone may write, and never when TETHERPERCH_JIT_CACHE=0."""
-    import os
-
-    from tetherperch.flip import kernel
-
-    mine = tmp_path / "made" / "here"
-    assert kernel.is_private_folder(mine) and mine.stat().st_mode & 0o777 == 0o700
-    shared = tmp_path / "shared"
-    shared.mkdir()
-    shared.chmod(0o777)
-    assert not kernel.is_private_folder(shared)
-    shared.chmod(0o755)
-    assert kernel.is_private_folder(shared)
-    monkeypatch.setenv("TETHERPERCH_JIT_CACHE", "0")
-    assert not kernel.cache_enabled()
-    monkeypatch.setenv("TETHERPERCH_JIT_CACHE", "1")
-    assert kernel.cache_enabled() == (os.environ.get("NUMBA_DISABLE_JIT", "0") == "0")

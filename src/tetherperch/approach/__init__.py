@@ -1,7 +1,7 @@
 """The approach and swing that wrap the tether: time-stamped set-points (paper §III-A, §V-C).
 
-Pure numpy; see :func:`tetherperch.approach.trajectory.plan_approach` and
-docs/control_approach.md.
+numpy, and the wind-up search's swings compiled by numba (``windup_swing``); see
+:func:`tetherperch.approach.trajectory.plan_approach` and docs/control_approach.md.
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ when the wrapped tether takes its pull (the yank of a fast fly-over made the twi
 chain unstable, docs/twin.md).
 
 T1 and T2 are chosen by a grid search on the swing's compound pendulum (the same model as
-:mod:`tetherperch.approach.swing`, integrated for the whole grid at once), each plan placed
+:mod:`tetherperch.approach.swing`, each plan integrated by RK4), each plan placed
 so that it meets the branch at the aimed point: the most turns the weight's side can make,
 then the least margin (weight speed over the least speed that keeps the tether taut over
 them, Eq. 1 made sufficient, docs/geometry.md) at or above ``approach.wrap_margin``, such
@@ -34,7 +34,8 @@ that
 - the tether touches the branch nowhere before the aimed contact, and the drone brakes to
   rest with its rotors clear of the branch.
 
-Pure numpy; no MuJoCo.
+numpy, with each plan's swing compiled by numba (:mod:`tetherperch.approach.windup_swing`);
+no MuJoCo.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tetherperch.approach.swing import pendulum_frequency_rad_s
+from tetherperch.approach.windup_swing import P_SIZE, line_at, swing_plans
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.physics.wrapping import taut_wrap_speed
 
@@ -119,20 +121,6 @@ def windup_line(plan: WindupPlan, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return y, v, acc
 
 
-def _line(t: float, t1: np.ndarray, t2: np.ndarray, accel: float):
-    """Position and velocity along the swing line at ``t`` of plans (T1, T2) from y = 0 at
-    rest: back (-A for T1), forward (+A for T2), brake (-A for T2 - T1), then at rest."""
-    t3 = t2 - t1
-    y, v = np.zeros_like(t1), np.zeros_like(t1)
-    t0 = np.zeros_like(t1)
-    for dur, a in ((t1, -accel), (t2, accel), (t3, -accel)):
-        tau = np.clip(t - t0, 0.0, dur)
-        y = y + v * tau + 0.5 * a * tau**2
-        v = v + a * tau
-        t0 = t0 + dur
-    return y, v
-
-
 def _search(
     sc: Scenario, t1: np.ndarray, t2: np.ndarray, accel: float, aim: tuple[float, float]
 ) -> dict[str, np.ndarray]:
@@ -152,84 +140,23 @@ def _search(
     aim_y, height = aim
     side = sc.approach.swing_height_fraction * length
     phi_aim = 0.5 * math.pi - sc.approach.contact_angle_rad
-    t3 = t2 - t1
-    e0, e1, e2 = t1, t1 + t2, t1 + t2 + t3
+    params = np.zeros(P_SIZE)
+    params[:] = (accel, g, w2g, phi_aim, length, height, rc, _DT_S)
+    first, tmin, _ = swing_plans(params, t1, t2)
     n = t1.size
-    out = {k: np.full(n, np.nan) for k in ("t", "vw", "taut", "theta", "l1", "vd", "turns")}
-    tmin = np.full(n, np.inf)
-
-    def acc(t: float, ends: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-        late = np.where(t < ends[2], -accel, 0.0)
-        return np.where(t < ends[0], -accel, np.where(t < ends[1], accel, late))
-
-    def f(p: np.ndarray, w: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return w, -w2g * (g * np.sin(p) + a * np.cos(p))
-
-    def swing(offset: np.ndarray | None):
-        """Swing every plan from y = ``offset`` (0 when None) until its tether reaches the
-        aimed inclination, or one second after its end. With offsets, also look for a touch
-        of the branch before that moment (the rope line through the drone, any angle).
-
-        The plans are swung as arrays over the working set ``idx``, which drops the plans
-        that are done once a quarter of it is: each plan's numbers are its own (elementwise
-        operations), so the set changes none of them."""
-        early = np.zeros(n, dtype=bool)
-        y_at = np.full(n, np.nan)
-        idx = np.flatnonzero(np.ones(n, dtype=bool) if offset is None else np.isfinite(offset))
-        live = np.ones(idx.size, dtype=bool)  # within the working set
-        phi, om = np.zeros(idx.size), np.zeros(idx.size)
-        t, h, size = 0.0, _DT_S, -1
-        while live.any():
-            if live.sum() < 0.75 * live.size:  # drop the plans that are done
-                idx, phi, om = idx[live], phi[live], om[live]
-                live = live[live]
-            if idx.size != size:  # the working set's own numbers
-                p1, p2, ends = t1[idx], t2[idx], (e0[idx], e1[idx], e2[idx])
-                shift = 0.0 if offset is None else offset[idx]
-                size = idx.size
-            a0, ah, a1 = acc(t, ends), acc(t + 0.5 * h, ends), acc(t + h, ends)
-            k1 = f(phi, om, a0)
-            k2 = f(phi + 0.5 * h * k1[0], om + 0.5 * h * k1[1], ah)
-            k3 = f(phi + 0.5 * h * k2[0], om + 0.5 * h * k2[1], ah)
-            k4 = f(phi + h * k3[0], om + h * k3[1], a1)
-            phi_new = phi + h / 6.0 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-            om = om + h / 6.0 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-            t += h
-            y, v = _line(t, p1, p2, accel)
-            if offset is not None:
-                y = y + shift
-            # the forward swing after the back-up (the weight lags ahead while the drone backs)
-            cross = live & (phi < phi_aim) & (phi_new >= phi_aim) & (om > 0.0) & (t > ends[0])
-            phi = phi_new
-            if offset is None:
-                # tension over m (point-mass reading): g cos phi - a_y sin phi + l phi'^2
-                tens = g * np.cos(phi) - a1 * np.sin(phi) + om**2 / w2g
-                tmin[idx] = np.where(live, np.minimum(tmin[idx], tens), tmin[idx])
-                if cross.any():
-                    at = idx[cross]
-                    out["t"][at] = t
-                    out["vw"][at] = v[cross] * np.cos(phi[cross]) + length * om[cross]
-                    out["vd"][at] = np.abs(v[cross])
-                    out["theta"][at] = np.clip(0.5 * math.pi - phi[cross], 0.0, 0.5 * math.pi)
-                    y_at[at] = y[cross]
-            else:
-                ux, uz = np.sin(phi), -np.cos(phi)
-                foot = -(y * ux + height * uz)  # foot of the branch axis along the tether
-                touch = (np.abs(y * uz - height * ux) <= rc) & (foot > 0.0) & (foot < length)
-                early[idx] |= live & ~cross & touch
-            live &= ~cross & (t < ends[2] + 1.0)
-        return y_at, early
-
-    y_at, _ = swing(None)
+    out = {k: np.full(n, np.nan) for k in ("taut", "l1", "turns")}
+    out.update(t=first[0], vw=first[1], vd=first[2], theta=first[3])
+    y_at = first[4]
     crossed = np.isfinite(y_at)
     # place each plan: the drone at the aimed point when its tether reaches the angle
     offset = np.where(crossed, aim_y - y_at, np.nan)
-    _, early = swing(offset)
+    _, _, early = swing_plans(params, t1, t2, offset)
     found = crossed & ~early
     # the drone is at the aimed point: its side is straight from the contact point (Fig. 3)
     out["l1"] = np.where(crossed, length - side, np.nan)
     start = offset
-    end_y = offset + _line(e2, t1, t2, accel)[0]  # at rest there
+    t3 = t2 - t1
+    end_y = offset + line_at(t1 + t2 + t3, t1, t2, accel)[0]  # at rest there
     _taut_speeds(sc, out, found, tmin, start)
     out["start"] = start
     out["end"] = end_y
@@ -257,11 +184,14 @@ def _taut_speeds(
         & (out["vd"] <= 1.25 * ap.swing_max_contact_speed_mps)
         & (np.abs(start + ap.start_distance_m) <= ap.swing_start_tolerance_m + 0.25)
     )
-    for i in np.flatnonzero(near):
-        turns = min(teth.wraps, math.floor(out["l1"][i] / (2.0 * math.pi * rc)))
-        out["turns"][i] = turns
-        if turns >= 1:
-            out["taut"][i] = float(taut_wrap_speed(rc, out["l1"][i], turns, out["theta"][i], g))
+    idx = np.flatnonzero(near)
+    turns = np.minimum(teth.wraps, np.floor(out["l1"][idx] / (2.0 * math.pi * rc)))
+    out["turns"][idx] = turns
+    some = idx[turns >= 1]
+    if some.size:  # one batch: each contact's bound is its own (elementwise)
+        out["taut"][some] = taut_wrap_speed(
+            rc, out["l1"][some], out["turns"][some], out["theta"][some], g
+        )
 
 
 def _feasible(sc: Scenario, r: dict[str, np.ndarray]) -> np.ndarray:

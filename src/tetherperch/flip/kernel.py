@@ -19,7 +19,7 @@ float64 vector ``P`` (:func:`core_params`).
 Bits: no fast-math, numpy's error model, the same IEEE operations in the same order as the
 numpy code it replaced (``tests/test_flip_kernel.py`` replays that code's trajectories
 bit for bit). Compiled on the first call (:func:`compiled`), never at import, and kept in
-numba's on-disk cache (``CACHE_COMPILED``, :func:`cache_dir`: a pickle; about 7 s of
+numba's on-disk cache (:mod:`tetherperch.jit`, :func:`cache_dir`: a pickle; about 7 s of
 compile per process without it, 1 s to load with it); ``NUMBA_DISABLE_JIT=1`` runs the same
 code as Python (slowly). Batches of at least ``PARALLEL_MIN_ENVS`` envs are spread over
 numba's threads (``numba.set_num_threads`` or ``NUMBA_NUM_THREADS``); envs are independent,
@@ -29,18 +29,15 @@ so the bits do not depend on the thread count.
 from __future__ import annotations
 
 import functools
-import hashlib
 import math
-import os
 import sys
-import tempfile
 import types
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from tetherperch import jit
 from tetherperch.flip import kernel_shared, rewards, rules
 from tetherperch.flip.checks import failure_of, outline, rope_at_body
 from tetherperch.flip.dynamics import (
@@ -66,14 +63,11 @@ from tetherperch.flip.rng import (
 )
 
 __all__ = [
-    "CACHE_COMPILED",
     "NX",
     "PARALLEL_MIN_ENVS",
     "cache_dir",
-    "cache_enabled",
     "compiled",
     "core_params",
-    "is_private_folder",
     "step_states",
 ]
 
@@ -436,91 +430,39 @@ def _advance_envs(P, X, disarmed, roll_step_rad):
         advance(P, X, i, disarmed[i], roll_step_rad[i], False)
 
 
-# numba's on-disk cache of the compiled entries: a first-call compile costs about 6 s of CPU
-# per process (reset and step), a cached load a fraction of that. The cache is pickled
-# (numba's format); it lives in a directory named by a digest of every source compiled in,
-# so that an edit of any of them (not only of this file, numba's own check) starts afresh.
-CACHE_COMPILED = True
+def _sources() -> set[str]:
+    """The files compiled in: this one, ``kernel_shared`` and each module with a shared
+    function."""
+    fns = kernel_shared.compiled_functions()
+    return {sys.modules[fn.__module__].__file__ or "" for fn in fns} | {
+        __file__,
+        kernel_shared.__file__,
+    }
 
 
 def cache_dir() -> Path:
-    """Where the compiled entries are cached: ``$NUMBA_CACHE_DIR/tetherperch-<digest>`` if
-    set, else ``$XDG_CACHE_HOME`` (default ``~/.cache``) ``/tetherperch/numba-<digest>``; the
-    digest covers the source of each module with compiled functions and the numba and numpy
-    versions."""
-    import numba
-
-    files = sorted(
-        {sys.modules[fn.__module__].__file__ or "" for fn in kernel_shared.compiled_functions()}
-        | {__file__, kernel_shared.__file__}
-    )
-    h = hashlib.sha256(f"{numba.__version__} {np.__version__}".encode())
-    for f in files:
-        h.update(Path(f).read_bytes())
-    digest = h.hexdigest()[:16]
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return Path(os.environ["NUMBA_CACHE_DIR"]) / f"tetherperch-{digest}"
-    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return root / "tetherperch" / f"numba-{digest}"
-
-
-def is_private_folder(path: Path) -> bool:
-    """Whether ``path`` is a folder this user made, owns and alone may write (made 0700 if
-    missing): numba's cache is a pickle, read only from where no one else could have put it
-    (docs/security.md)."""
-    try:
-        path.mkdir(mode=0o700, parents=True, exist_ok=True)
-        st = path.stat()
-        tempfile.TemporaryFile(dir=path).close()
-    except OSError:
-        return False
-    mine = not hasattr(os, "getuid") or st.st_uid == os.getuid()
-    return mine and not st.st_mode & 0o022
-
-
-def cache_enabled() -> bool:
-    """Whether compiled code is cached on disk: ``CACHE_COMPILED``, unless numba runs as
-    Python (``NUMBA_DISABLE_JIT``) or ``TETHERPERCH_JIT_CACHE=0`` turns it off (each process
-    then compiles for about 7 s)."""
-    import numba
-
-    config: Any = numba.config  # its settings are set at run time (mypy cannot see them)
-    off = os.environ.get("TETHERPERCH_JIT_CACHE", "1") == "0"
-    return CACHE_COMPILED and not config.DISABLE_JIT and not off
+    """Where the compiled entries are cached (:func:`tetherperch.jit.cache_dir` of the files
+    compiled in)."""
+    return jit.cache_dir(_sources())
 
 
 @functools.lru_cache(maxsize=1)
 def compiled() -> types.SimpleNamespace:
     """The compiled entries (imports numba; each compiles on its first call, or loads from
-    :func:`cache_dir`): ``step`` (serial), ``step_parallel`` (prange over envs),
-    ``episodes``, ``advance`` and ``advance_parallel``."""
-    import numba
-
+    :func:`cache_dir`, about 7 s of CPU a process without it): ``step`` (serial),
+    ``step_parallel`` (prange over envs), ``episodes``, ``advance`` and
+    ``advance_parallel``."""
     kernel_shared.register()
-    options: dict[str, Any] = {"fastmath": False, "error_model": "numpy", "nogil": True}
-    config: Any = numba.config  # its settings are set at run time (mypy cannot see them)
-    where = cache_dir() if cache_enabled() else None
-    # never numba's fallback (__pycache__, keyed by this file alone): only a private folder
-    cache = where is not None and is_private_folder(where)
-
-    def build(fn, parallel: bool = False):
-        glb = dict(fn.__globals__, prange=numba.prange if parallel else range)
-        clone = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
-        clone.__qualname__ = fn.__qualname__ + ("_parallel" if parallel else "")  # cache name
-        return numba.njit(parallel=parallel, cache=cache, **options)(clone)
-
-    saved = config.CACHE_DIR
-    config.CACHE_DIR = str(where) if cache else saved  # read when njit sets up its cache
-    try:
-        return types.SimpleNamespace(
-            step=build(_step_envs),
-            step_parallel=build(_step_envs, parallel=True),
-            episodes=build(_episodes),
-            advance=build(_advance_envs),
-            advance_parallel=build(_advance_envs, parallel=True),
-        )
-    finally:
-        config.CACHE_DIR = saved
+    return jit.njit_entries(
+        _sources(),
+        {
+            "step": (_step_envs, False),
+            "step_parallel": (_step_envs, True),
+            "episodes": (_episodes, False),
+            "advance": (_advance_envs, False),
+            "advance_parallel": (_advance_envs, True),
+        },
+    )
 
 
 def step_states(params: FlipParams, state: FlipState, roll_step_rad) -> FlipState:

@@ -1,0 +1,105 @@
+"""numba-compiled kernels and their on-disk cache: the flip's env step (``flip.kernel``) and
+the wind-up search's swings (``approach.windup_swing``).
+
+Every kernel is compiled with no fast-math and numpy's error model, so its IEEE operations
+are the ones its Python source names, in that order. numba's on-disk cache of compiled code
+is a pickle (docs/security.md): it is kept only in a folder this user made, owns and alone
+may write, named by a digest of the kernel's sources and the numba and numpy versions.
+Importing this module does not import numba.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import types
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["CACHE_COMPILED", "cache_dir", "cache_enabled", "is_private_folder", "njit_entries"]
+
+# a first-call compile costs seconds of CPU per process, a cached load a fraction of that
+CACHE_COMPILED = True
+
+#: numba's options for every kernel: the source's IEEE operations, x / 0 as numpy gives it
+OPTIONS: dict[str, Any] = {"fastmath": False, "error_model": "numpy", "nogil": True}
+
+
+def cache_dir(sources: Iterable[str]) -> Path:
+    """Where a kernel compiled from ``sources`` (file paths) is cached:
+    ``$NUMBA_CACHE_DIR/tetherperch-<digest>`` if set, else ``$XDG_CACHE_HOME`` (default
+    ``~/.cache``) ``/tetherperch/numba-<digest>``; the digest covers the sources and the
+    numba and numpy versions, so an edit of any source (not only of the file numba checks)
+    starts afresh."""
+    import numba
+
+    h = hashlib.sha256(f"{numba.__version__} {np.__version__}".encode())
+    for f in sorted(set(sources)):
+        h.update(Path(f).read_bytes())
+    digest = h.hexdigest()[:16]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"]) / f"tetherperch-{digest}"
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return root / "tetherperch" / f"numba-{digest}"
+
+
+def is_private_folder(path: Path) -> bool:
+    """Whether ``path`` is a folder this user made, owns and alone may write (made 0700 if
+    missing): numba's cache is a pickle, read only from where no one else could have put it
+    (docs/security.md)."""
+    try:
+        path.mkdir(mode=0o700, parents=True, exist_ok=True)
+        st = path.stat()
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return False
+    mine = not hasattr(os, "getuid") or st.st_uid == os.getuid()
+    return mine and not st.st_mode & 0o022
+
+
+def cache_enabled() -> bool:
+    """Whether compiled code is cached on disk: ``CACHE_COMPILED``, unless numba runs as
+    Python (``NUMBA_DISABLE_JIT``) or ``TETHERPERCH_JIT_CACHE=0`` turns it off (each process
+    then compiles afresh)."""
+    import numba
+
+    config: Any = numba.config  # its settings are set at run time (mypy cannot see them)
+    off = os.environ.get("TETHERPERCH_JIT_CACHE", "1") == "0"
+    return CACHE_COMPILED and not config.DISABLE_JIT and not off
+
+
+def njit_entries(
+    sources: Iterable[str], entries: dict[str, tuple[Callable[..., Any], bool]]
+) -> types.SimpleNamespace:
+    """``entries`` (name -> (function, parallel)) compiled by numba with :data:`OPTIONS`,
+    cached in :func:`cache_dir` of ``sources`` when :func:`cache_enabled` and that folder
+    is private (never numba's fallback, ``__pycache__`` keyed by one file alone). Each
+    compiles on its first call, or loads from the cache.
+
+    A function is compiled as a clone whose global ``prange`` is ``numba.prange`` for a
+    parallel entry and ``range`` otherwise, so one source gives both builds."""
+    import numba
+
+    config: Any = numba.config  # its settings are set at run time (mypy cannot see them)
+    sources = list(sources)
+    where = cache_dir(sources) if cache_enabled() else None
+    cache = where is not None and is_private_folder(where)
+
+    def build(fn: Callable[..., Any], parallel: bool) -> Callable[..., Any]:
+        glb = dict(fn.__globals__, prange=numba.prange if parallel else range)
+        clone = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
+        clone.__qualname__ = fn.__qualname__ + ("_parallel" if parallel else "")  # cache name
+        return numba.njit(parallel=parallel, cache=cache, **OPTIONS)(clone)
+
+    saved = config.CACHE_DIR
+    config.CACHE_DIR = str(where) if cache else saved  # read when njit sets up its cache
+    try:
+        return types.SimpleNamespace(
+            **{name: build(fn, parallel) for name, (fn, parallel) in entries.items()}
+        )
+    finally:
+        config.CACHE_DIR = saved
