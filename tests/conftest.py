@@ -43,6 +43,7 @@ UNIT_MODULES = frozenset(
         "test_flip_env",
         "test_flip_kernel",
         "test_windup_swing",
+        "test_progress",
         "test_flip_rewards",
         "test_frames",
         "test_learn_buffer",

@@ -15,6 +15,7 @@ from tetherperch.io import MAX_SEED as MAX_SEED
 from tetherperch.io import check_seed as check_seed
 from tetherperch.io import figure_file as figure_file
 from tetherperch.io import json_safe, make_folder
+from tetherperch.progress import rich_bar
 
 
 def print_json(obj: dict[str, Any]) -> None:
@@ -66,19 +67,7 @@ def vanish_on_error(progress: Any) -> Iterator[None]:
 def stage_progress() -> Iterator[Any]:
     """A rich progress bar on stderr for a command of stages (demo, reproduce): label, bar,
     done/total, elapsed; it leaves nothing if the body fails (:func:`vanish_on_error`)."""
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    with (
-        Progress(
-            TextColumn("{task.description}"),
-            BarColumn(),
-            TextColumn("{task.completed}/{task.total}"),
-            TimeElapsedColumn(),
-            console=Console(stderr=True),
-        ) as progress,
-        vanish_on_error(progress),
-    ):
+    with rich_bar() as progress, vanish_on_error(progress):
         yield progress
 
 

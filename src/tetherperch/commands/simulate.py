@@ -30,6 +30,7 @@ from tetherperch.config import ConfigError, Scenario
 from tetherperch.errors import UserError
 from tetherperch.guards import require_finite, require_hover
 from tetherperch.io import atomic_path
+from tetherperch.progress import rich_bar
 
 if TYPE_CHECKING:  # the twin is imported in run(), when a command flies
     from tetherperch.twin.mission import MissionRun
@@ -149,17 +150,7 @@ class _Bar:
     check of the runs that fails after them (``require_stable``) is the only line left."""
 
     def __init__(self, total: int, label: str) -> None:
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-        self.bar = Progress(
-            "[progress.description]{task.description}",
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            console=Console(file=sys.stderr),
-            transient=True,
-        )
+        self.bar = rich_bar(transient=True)
         self.task = self.bar.add_task(label, total=total)
 
     def __enter__(self) -> _Bar:

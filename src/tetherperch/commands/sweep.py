@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 from tetherperch.commands._output import print_json, print_table
 from tetherperch.config import Scenario
 from tetherperch.errors import UserError
+from tetherperch.progress import rich_bar
 from tetherperch.sweep.spec import MAX_TRIALS
 
 if TYPE_CHECKING:
@@ -70,17 +71,8 @@ class _Bar:
     """A rich progress bar over trials, on stderr."""
 
     def __init__(self, name: str) -> None:
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
         self.name, self.failed = name, 0
-        self.bar = Progress(
-            "[progress.description]{task.description}",
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            console=Console(stderr=True),
-        )
+        self.bar = rich_bar()
         self.task: TaskID | None = None
 
     def start(self, total: int, skipped: int) -> None:

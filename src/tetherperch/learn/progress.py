@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from tetherperch.progress import rich_bar
+
 __all__ = ["Bar", "fly_screens"]
 
 
@@ -12,13 +14,7 @@ class Bar:
     """A started rich progress bar: ``label``, done of ``total``, elapsed time."""
 
     def __init__(self, label: str, total: int) -> None:
-        from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-        self.progress = Progress(
-            label, BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-            console=Console(stderr=True),
-        )  # fmt: skip
+        self.progress = rich_bar()
         self.task = self.progress.add_task(label, total=total)
         self.progress.start()
 
