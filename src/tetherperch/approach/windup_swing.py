@@ -15,7 +15,9 @@ point, flags a tether that touches the branch before it (any angle).
 Bits: no fast-math and numpy's error model (:mod:`tetherperch.jit`); the same IEEE
 operations in the same order as the numpy arrays this replaced (``benchmarks/
 windup_search.py --compare``), and each plan's numbers are its own, so neither the batch
-nor the thread count changes any of them.
+nor the thread count changes any of them. Compiled on the first search of a process, never
+at import; ``NUMBA_DISABLE_JIT=1`` runs the same code as Python, for a debugger: about 140 s
+a search instead of 0.7 s.
 """
 
 from __future__ import annotations
