@@ -18,11 +18,13 @@ def search():
     sc = load_scenario("paper")
     g = sc.world.gravity_mps2
     aim_y, height = windup.contact_aim(sc)
-    params = np.array([
-        sc.approach.swing_accel_mps2, g, pendulum_frequency_rad_s(sc) ** 2 / g,
-        0.5 * math.pi - sc.approach.contact_angle_rad, sc.tether.length_m, height,
-        sc.branch.radius_m + sc.tether.radius_m, 4e-3,
-    ])  # fmt: skip
+    params = windup_swing.swing_params(
+        accel_mps2=sc.approach.swing_accel_mps2, gravity_mps2=g,
+        w2g=pendulum_frequency_rad_s(sc) ** 2 / g,
+        phi_aim_rad=0.5 * math.pi - sc.approach.contact_angle_rad,
+        length_m=sc.tether.length_m, height_m=height,
+        contact_radius_m=sc.branch.radius_m + sc.tether.radius_m, dt_s=4e-3,
+    )  # fmt: skip
     rng = np.random.default_rng(5)
     t1 = rng.uniform(0.1, 1.6, 24)
     t2 = t1 + rng.uniform(0.1, 1.5, 24)
@@ -68,10 +70,10 @@ def test_a_crossing_is_where_the_tether_reaches_the_aimed_inclination(search) ->
     params, t1, t2, _ = search
     out, _, _ = windup_swing.swing_plans(params, t1, t2)
     ok = np.isfinite(out[0])
-    theta_aim = 0.5 * math.pi - params[3]
+    theta_aim = 0.5 * math.pi - params[windup_swing._PHI_AIM]
     assert np.all(np.abs(out[3][ok] - theta_aim) < 0.05)
     assert np.all(out[0][ok] > t1[ok])
-    y, v = windup_swing.line_at(out[0][ok], t1[ok], t2[ok], params[0])
+    y, v = windup_swing.line_at(out[0][ok], t1[ok], t2[ok], params[windup_swing._ACCEL])
     assert np.array_equal(y, out[4][ok]) and np.array_equal(np.abs(v), out[2][ok])
 
 

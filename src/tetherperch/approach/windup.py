@@ -47,7 +47,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tetherperch.approach.swing import pendulum_frequency_rad_s
-from tetherperch.approach.windup_swing import P_SIZE, line_at, swing_plans
+from tetherperch.approach.windup_swing import line_at, swing_params, swing_plans
 from tetherperch.config import ConfigError, Scenario
 from tetherperch.physics.wrapping import taut_wrap_speed
 
@@ -140,8 +140,10 @@ def _search(
     aim_y, height = aim
     side = sc.approach.swing_height_fraction * length
     phi_aim = 0.5 * math.pi - sc.approach.contact_angle_rad
-    params = np.zeros(P_SIZE)
-    params[:] = (accel, g, w2g, phi_aim, length, height, rc, _DT_S)
+    params = swing_params(
+        accel_mps2=accel, gravity_mps2=g, w2g=w2g, phi_aim_rad=phi_aim, length_m=length,
+        height_m=height, contact_radius_m=rc, dt_s=_DT_S,
+    )  # fmt: skip
     first, tmin, _ = swing_plans(params, t1, t2)
     n = t1.size
     out = {k: np.full(n, np.nan) for k in ("taut", "l1", "turns")}
