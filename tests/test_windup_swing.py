@@ -23,7 +23,7 @@ def search():
         w2g=pendulum_frequency_rad_s(sc) ** 2 / g,
         phi_aim_rad=0.5 * math.pi - sc.approach.contact_angle_rad,
         length_m=sc.tether.length_m, height_m=height,
-        contact_radius_m=sc.branch.radius_m + sc.tether.radius_m, dt_s=4e-3,
+        contact_radius_m=sc.branch.radius_m + sc.tether.radius_m, dt_s=windup._DT_S,
     )  # fmt: skip
     rng = np.random.default_rng(5)
     t1 = rng.uniform(0.1, 1.6, 24)
