@@ -50,6 +50,17 @@ def test_later_overrides_win(tmp_path) -> None:
     assert sc.drone.mass_kg == 1.2  # from the preset
 
 
+def test_a_config_saved_with_a_byte_order_mark_reads_as_without(tmp_path) -> None:
+    """Some Windows editors start a UTF-8 file with a BOM; TOML's parser would stop at it
+    ("line 1, column 1") though the line looks right."""
+    text = "[tether]\nlength_m = 2.0\n"
+    plain, marked = tmp_path / "plain.toml", tmp_path / "marked.toml"
+    plain.write_text(text)
+    marked.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert load_scenario("paper", marked) == load_scenario("paper", plain)
+    assert load_scenario("paper", marked).tether.length_m == 2.0
+
+
 def test_set_accepts_integer_for_float_and_integral_float_for_int() -> None:
     sc = load_scenario(sets=["drone.mass_kg=2", "tether.wraps=2.0"])
     assert sc.drone.mass_kg == 2.0 and isinstance(sc.drone.mass_kg, float)

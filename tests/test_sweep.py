@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -62,6 +63,13 @@ def spec_of(tmp_path: Path, text: str = SMALL):
 
 
 # ---------------------------------------------------------------------------- the file
+
+
+def test_a_sweep_file_saved_with_a_byte_order_mark_reads_as_without(tmp_path) -> None:
+    marked = tmp_path / "marked.toml"
+    marked.write_bytes(b"\xef\xbb\xbf" + SMALL.encode())
+    plain = spec_of(tmp_path)
+    assert dataclasses.replace(load_spec(marked), path=plain.path) == plain
 
 
 def test_example_is_the_papers_question() -> None:

@@ -136,7 +136,8 @@ def not_a_file_reason(path: Path | str) -> str:
 def read_small_text(
     path: Path | str, option: str, max_bytes: int, expected: str, error: type = ValueError
 ) -> str:
-    """The UTF-8 text of a regular file of at most ``max_bytes``, or ``error`` in one line.
+    """The UTF-8 text of a regular file of at most ``max_bytes``, or ``error`` in one line;
+    a leading byte-order mark (what some Windows editors write) is not part of the text.
 
     Every small file a user hands in (a TOML, a plan, a state) goes through here: a device,
     a FIFO or a folder is refused before it is opened (reading one could block or never
@@ -157,7 +158,7 @@ def read_small_text(
     if len(data) > max_bytes:
         raise error(f"{shown}: cannot read (larger than {max_bytes} bytes); expected {expected}")
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise error(f"{shown}: cannot read (not UTF-8 text); expected {expected}") from None
 
