@@ -61,6 +61,13 @@ def test_a_config_saved_with_a_byte_order_mark_reads_as_without(tmp_path) -> Non
     assert load_scenario("paper", marked).tether.length_m == 2.0
 
 
+def test_a_utf16_config_is_named_as_such(tmp_path) -> None:
+    f = tmp_path / "c.toml"
+    f.write_bytes("[tether]\nlength_m = 2.0\n".encode("utf-16"))  # with its BOM
+    with pytest.raises(ConfigError, match=r"cannot read \(UTF-16 text: save it as UTF-8\)"):
+        load_scenario("paper", f)
+
+
 def test_set_accepts_integer_for_float_and_integral_float_for_int() -> None:
     sc = load_scenario(sets=["drone.mass_kg=2", "tether.wraps=2.0"])
     assert sc.drone.mass_kg == 2.0 and isinstance(sc.drone.mass_kg, float)

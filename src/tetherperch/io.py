@@ -160,7 +160,10 @@ def read_small_text(
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError:
-        raise error(f"{shown}: cannot read (not UTF-8 text); expected {expected}") from None
+        # Windows PowerShell's `>` writes UTF-16 with its byte-order mark
+        utf16 = data.startswith((b"\xff\xfe", b"\xfe\xff"))
+        what = "UTF-16 text: save it as UTF-8" if utf16 else "not UTF-8 text"
+        raise error(f"{shown}: cannot read ({what}); expected {expected}") from None
 
 
 def write_bytes_atomic(path: Path | str, data: bytes) -> None:
