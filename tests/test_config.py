@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 from hypothesis import given
@@ -66,6 +67,24 @@ def test_a_utf16_config_is_named_as_such(tmp_path) -> None:
     f.write_bytes("[tether]\nlength_m = 2.0\n".encode("utf-16"))  # with its BOM
     with pytest.raises(ConfigError, match=r"cannot read \(UTF-16 text: save it as UTF-8\)"):
         load_scenario("paper", f)
+
+
+@pytest.mark.parametrize(
+    ("item", "hint"),
+    [
+        ("approach.start_distance_m=\u22122.5", "the minus sign U+2212 is not '-'"),
+        ("tether.wraps=\u20132", "the en dash U+2013 is not '-'"),
+        ("tether.length_m=1,6", "write the decimal point as '.'"),
+    ],
+)
+def test_a_number_copied_with_a_look_alike_says_which(item, hint) -> None:
+    """A value copied from a PDF or these docs (which write the minus sign) is refused
+    naming the character; a plain typo is not given a hint."""
+    with pytest.raises(ConfigError, match=re.escape("expected a") + ".*" + re.escape(hint)):
+        load_scenario("paper", sets=[item])
+    with pytest.raises(ConfigError) as plain:
+        load_scenario("paper", sets=["tether.length_m=abc"])
+    assert str(plain.value).endswith("expected a number")
 
 
 def test_set_accepts_integer_for_float_and_integral_float_for_int() -> None:

@@ -518,6 +518,19 @@ def _read_config(path: Path) -> str:
     )
 
 
+def _number_hint(value: Any) -> str:
+    """What makes a typed number text, where a look-alike is why (a value copied from a PDF
+    or a web page: a Unicode minus or dash, a decimal comma); else ""."""
+    if not isinstance(value, str):
+        return ""
+    for ch, name in (("\u2212", "the minus sign U+2212"), ("\u2013", "the en dash U+2013")):
+        if ch in value:
+            return f" ({name} is not '-')"
+    if re.fullmatch(r"[+-]?\d+,\d+", value.strip()):
+        return " (write the decimal point as '.')"
+    return ""
+
+
 def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any:
     """Convert a TOML or --set value to the field's type, or raise ConfigError."""
     name = f"{section}.{key}"
@@ -535,7 +548,9 @@ def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         if not isinstance(value, int):
-            raise ConfigError(f"{name} = {_show(value)} ({source}): expected an integer")
+            raise ConfigError(
+                f"{name} = {_show(value)} ({source}): expected an integer{_number_hint(value)}"
+            )
         return value
     if isinstance(value, int | float):
         try:
@@ -545,7 +560,7 @@ def _coerce(section: str, key: str, value: Any, target: Any, source: str) -> Any
                 f"{name} = {_show(value)} ({source}): too large for a float; expected a "
                 "finite number"
             ) from None
-    raise ConfigError(f"{name} = {_show(value)} ({source}): expected a number")
+    raise ConfigError(f"{name} = {_show(value)} ({source}): expected a number{_number_hint(value)}")
 
 
 #: What a flag reads from a --set text that TOML left a string (``learn.randomize=True``).
