@@ -87,6 +87,27 @@ def test_a_number_copied_with_a_look_alike_says_which(item, hint) -> None:
     assert str(plain.value).endswith("expected a number")
 
 
+@pytest.mark.parametrize(
+    ("item", "message"),
+    [
+        ("tether.length=1.6", "tether.length: unknown key (did you mean length_m?) (--set)"),
+        ("tethr.length_m=1.6", "tethr: unknown section (did you mean tether?) (--set)"),
+        ("tether.lenght_m=1.6", "unknown key (did you mean length_m?)"),
+        ("drone.mass=2", "unknown key (did you mean mass_kg?)"),
+    ],
+)
+def test_a_misspelt_field_names_the_closest_one(item, message) -> None:
+    with pytest.raises(ConfigError) as err:
+        load_scenario("paper", sets=[item])
+    assert message in str(err.value) and "expected one of" in str(err.value)
+
+
+def test_a_field_like_no_other_gets_no_guess() -> None:
+    with pytest.raises(ConfigError) as err:
+        load_scenario("paper", sets=["tether.zzz=1"])
+    assert "did you mean" not in str(err.value)
+
+
 def test_set_accepts_integer_for_float_and_integral_float_for_int() -> None:
     sc = load_scenario(sets=["drone.mass_kg=2", "tether.wraps=2.0"])
     assert sc.drone.mass_kg == 2.0 and isinstance(sc.drone.mass_kg, float)

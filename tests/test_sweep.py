@@ -72,6 +72,19 @@ def test_a_sweep_file_saved_with_a_byte_order_mark_reads_as_without(tmp_path) ->
     assert dataclasses.replace(load_spec(marked), path=plain.path) == plain
 
 
+def test_a_misspelt_sweep_key_names_the_closest_one(tmp_path) -> None:
+    bad = write(
+        tmp_path, "[sweep]\nseeds = [0]\n[grid]\ntether.lenght_m = [1.4]\n[stages.desing]\n"
+    )
+    with pytest.raises(
+        UserError, match=r"grid\.tether\.lenght_m: unknown key \(did you mean length_m\?\)"
+    ):
+        load_spec(bad)
+    bad.write_text("[sweep]\nseeds = [0]\n[stages.desing]\n")
+    with pytest.raises(UserError, match=r"stages\.desing: unknown key \(did you mean design\?\)"):
+        load_spec(bad)
+
+
 def test_example_is_the_papers_question() -> None:
     spec = load_spec(EXAMPLE)
     assert spec.keys == ("branch.diameter_m", "tether.length_m", "tether.weight_mass_kg")

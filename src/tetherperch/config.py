@@ -12,10 +12,11 @@ the error messages read the same source. Errors a user can cause raise
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
@@ -40,6 +41,7 @@ __all__ = [
     "TwinConfig",
     "WorldConfig",
     "available_presets",
+    "did_you_mean",
     "load_scenario",
     "parse_set",
 ]
@@ -609,6 +611,16 @@ def _from_alias(section: str, key: str, value: Any, current: Any, source: str) -
     return name, given * factor
 
 
+def did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """`` (did you mean X?)`` for the choice closest to a misspelt ``word``, else "": the
+    one that is ``word`` and a unit (``mass`` -> ``mass_kg``), or one a few letters off."""
+    choices = sorted(choices)
+    with_unit = [c for c in choices if c.startswith(f"{word}_")]
+    close = with_unit[:1] if len(with_unit) == 1 else []
+    close = close or difflib.get_close_matches(word, choices, n=1, cutoff=0.75)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
 def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
     """Overlay a TOML-shaped dict on a Scenario (unknown sections/keys are errors).
 
@@ -625,7 +637,8 @@ def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
             continue
         if section not in SECTIONS:
             raise ConfigError(
-                f"{section}: unknown section ({source}); expected one of {', '.join(SECTIONS)}"
+                f"{section}: unknown section{did_you_mean(section, SECTIONS)} ({source}); "
+                f"expected one of {', '.join(SECTIONS)}"
             )
         if not isinstance(values, dict):
             raise ConfigError(f"{section} = {values!r} ({source}): expected a [{section}] table")
@@ -645,7 +658,8 @@ def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
                 continue
             if key not in known:
                 raise ConfigError(
-                    f"{section}.{key}: unknown key ({source}); expected one of "
+                    f"{section}.{key}: unknown key{did_you_mean(key, known | aliases)} "
+                    f"({source}); expected one of "
                     f"{', '.join(sorted(known | aliases))}"
                 )
             updates[key] = _coerce(section, key, value, getattr(current, key), source)

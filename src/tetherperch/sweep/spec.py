@@ -26,7 +26,14 @@ from typing import Any
 import numpy as np
 
 from tetherperch.approach.trajectory import SWINGS
-from tetherperch.config import ALIASES, MAX_CONFIG_BYTES, ConfigError, Scenario, load_scenario
+from tetherperch.config import (
+    ALIASES,
+    MAX_CONFIG_BYTES,
+    ConfigError,
+    Scenario,
+    did_you_mean,
+    load_scenario,
+)
 from tetherperch.errors import UserError
 from tetherperch.flip.controllers import controller_names
 from tetherperch.io import read_small_text
@@ -167,7 +174,10 @@ class _Reader:
         return UserError(f"{self.path}: {name} = {shown}: expected {expected}")
 
     def unknown(self, name: str, allowed: tuple[str, ...] | list[str]) -> UserError:
-        return UserError(f"{self.path}: {name}: unknown key; expected one of {', '.join(allowed)}")
+        hint = did_you_mean(name.rsplit(".", 1)[-1], allowed)
+        return UserError(
+            f"{self.path}: {name}: unknown key{hint}; expected one of {', '.join(allowed)}"
+        )
 
     def table(
         self, data: dict[str, Any], name: str, allowed: tuple[str, ...] | None = None
