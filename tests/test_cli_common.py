@@ -122,3 +122,25 @@ def test_energy_table_for_people(cli) -> None:
     run = cli("energy")
     assert run.code == 0
     assert "break-even" in run.stdout and "min" in run.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["flip", "--controler", "baseline"], "--controler baseline (did you mean --controller?)"),
+        (["flip", "--episods=3"], "(did you mean --episodes?)"),
+        (["flp"], "invalid choice: 'flp'"),
+        (["simulate", "--runz", "2"], "(did you mean --runs?)"),
+    ],
+)
+def test_a_misspelt_command_or_option_names_the_nearest(cli, args, needle) -> None:
+    run = cli(*args)
+    _assert_one_line_error(run, needle)
+    if args == ["flp"]:
+        assert run.stderr.rstrip().endswith("(did you mean flip?)")
+
+
+def test_an_option_like_none_is_refused_without_a_guess(cli) -> None:
+    run = cli("flip", "--zzz")
+    _assert_one_line_error(run, "unrecognized arguments: --zzz")
+    assert "did you mean" not in run.stderr

@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import signal
 import sys
 import threading
 from collections.abc import Sequence
 
-from tetherperch.config import ConfigError, load_scenario
+from tetherperch.config import ConfigError, did_you_mean, load_scenario
 from tetherperch.errors import UserError
 
 # name -> one-line help; the module tetherperch.commands.<name> ('-' read as '_') implements it.
@@ -53,8 +54,26 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports a usage error in one line with exit code 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.stderr.write(f"{self.prog}: error: {message}{_choice_hint(message)}\n")
         raise SystemExit(2)
+
+
+def _choice_hint(message: str) -> str:
+    """For argparse's "invalid choice: 'X' (choose from 'A', 'B')": the choice nearest X."""
+    found = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)$", message)
+    if found is None:
+        return ""
+    return did_you_mean(found.group(1), re.findall(r"'([^']*)'", found.group(2)))
+
+
+def _option_hint(parser: argparse.ArgumentParser, command: str, extra: list[str]) -> str:
+    """The ``command``'s option nearest the first unrecognized ``--option`` in ``extra``."""
+    words = [w.split("=", 1)[0] for w in extra if w.startswith("--")]
+    sub = next(
+        a.choices[command] for a in parser._actions if isinstance(a, argparse._SubParsersAction)
+    )
+    options = [s for a in sub._actions for s in a.option_strings if s.startswith("--")]
+    return did_you_mean(words[0], options) if words else ""
 
 
 def _scenario_options(p: argparse.ArgumentParser) -> None:
@@ -170,7 +189,12 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tetherperch`` console script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # parse_args' own error, with the command's nearest option
+        parser.error(
+            f"unrecognized arguments: {' '.join(extra)}{_option_hint(parser, args.command, extra)}"
+        )
     main_thread = threading.current_thread() is threading.main_thread()
     before = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
     try:
