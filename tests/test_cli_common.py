@@ -15,6 +15,8 @@ BAD_SCENARIO = [
     (["--set", "tether.length_m=0.5"], "Eq. 2"),
     (["--set", "drone.colour=1"], "drone.colour: unknown key"),
     (["--set", "nodot=1"], "section.key=value"),
+    (["--set", ".=1"], "--set '.=1': expected section.key=value"),
+    (["--set", "tether. =1"], "--set 'tether. =1': expected section.key=value"),
 ]
 
 

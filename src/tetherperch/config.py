@@ -669,10 +669,10 @@ def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
 
 def parse_set(item: str) -> dict[str, Any]:
     """``section.key=value`` -> ``{section: {key: value}}`` with a TOML-parsed value."""
-    if "=" not in item or "." not in item.split("=", 1)[0]:
+    lhs, eq, rhs = item.partition("=")
+    section, dot, key = (s.strip() for s in lhs.partition("."))
+    if not (eq and dot and section and key):
         raise ConfigError(f"--set {item!r}: expected section.key=value, e.g. tether.wraps=2")
-    lhs, rhs = item.split("=", 1)
-    section, key = (s.strip() for s in lhs.split(".", 1))
     try:
         value = tomllib.loads(f"v = {rhs.strip()}")["v"]
     except ValueError:  # TOMLDecodeError, or an integer beyond Python's 4300 digits
