@@ -69,6 +69,7 @@ def _choice_hint(message: str) -> str:
 def _option_hint(parser: argparse.ArgumentParser, command: str, extra: list[str]) -> str:
     """The ``command``'s option nearest the first unrecognized ``--option`` in ``extra``."""
     words = [w.split("=", 1)[0] for w in extra if w.startswith("--")]
+    # argparse shows a sub-parser's options only through its private _actions
     sub = next(
         a.choices[command] for a in parser._actions if isinstance(a, argparse._SubParsersAction)
     )

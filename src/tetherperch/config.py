@@ -645,6 +645,7 @@ def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
         current = changes.get(section, getattr(sc, section))
         known = {f.name for f in fields(current)}
         aliases = {a.split(".", 1)[1] for a in ALIASES if a.startswith(f"{section}.")}
+        names = known | aliases
         updates = {}
         for key, value in values.items():
             if key in aliases:
@@ -658,9 +659,8 @@ def _apply(sc: Scenario, data: dict[str, Any], source: str) -> Scenario:
                 continue
             if key not in known:
                 raise ConfigError(
-                    f"{section}.{key}: unknown key{did_you_mean(key, known | aliases)} "
-                    f"({source}); expected one of "
-                    f"{', '.join(sorted(known | aliases))}"
+                    f"{section}.{key}: unknown key{did_you_mean(key, names)} ({source}); "
+                    f"expected one of {', '.join(sorted(names))}"
                 )
             updates[key] = _coerce(section, key, value, getattr(current, key), source)
         changes[section] = replace(current, **updates)

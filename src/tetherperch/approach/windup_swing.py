@@ -28,11 +28,11 @@ import types
 
 import numpy as np
 
-__all__ = ["P_SIZE", "compiled", "line_at", "swing_params", "swing_plans"]
+__all__ = ["compiled", "line_at", "swing_params", "swing_plans"]
 
 # the scalars of a search, packed in one float64 vector P
 _ACCEL, _G, _W2G, _PHI_AIM, _LENGTH, _HEIGHT, _RC, _H = range(8)
-P_SIZE = 8
+_P_SIZE = _H + 1
 
 prange = range  # numba.prange in a parallel build (tetherperch.jit.njit_entries)
 
@@ -48,11 +48,11 @@ def swing_params(
     contact_radius_m: float,
     dt_s: float,
 ) -> np.ndarray:
-    """The search's scalars as the kernel reads them (P_SIZE,): the swing's acceleration A,
-    g, the pendulum's w^2 / g (phi'' = -w2g (g sin phi + a_y cos phi)), the aimed
-    inclination from the vertical, the tether length L, the tether point's height above the
-    branch axis, the branch's radius plus the tether's, and the RK4 step."""
-    p = np.zeros(P_SIZE)
+    """The search's scalars as the kernel reads them, one float64 vector: the swing's
+    acceleration A, g, the pendulum's w^2 / g (phi'' = -w2g (g sin phi + a_y cos phi)), the
+    aimed inclination from the vertical, the tether length L, the tether point's height above
+    the branch axis, the branch's radius plus the tether's, and the RK4 step."""
+    p = np.zeros(_P_SIZE)
     p[_ACCEL], p[_G], p[_W2G], p[_PHI_AIM] = accel_mps2, gravity_mps2, w2g, phi_aim_rad
     p[_LENGTH], p[_HEIGHT], p[_RC], p[_H] = length_m, height_m, contact_radius_m, dt_s
     return p

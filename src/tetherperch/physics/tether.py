@@ -145,7 +145,7 @@ def _l2_over_top(l1, r, theta):
     c = np.where(ok, c, np.pi * r)
     x = 0.5 * (c + np.sqrt(np.maximum(c**2 - 4.0 * r**2, 0.0))) + 1e-3 * r  # x + r^2/x = c
     x, r, c = (a.copy() for a in np.broadcast_arrays(x, r, c))
-    live = np.flatnonzero(np.ones(x.shape, bool))
+    live = np.arange(x.size)
     xf, rf, cf = x.reshape(-1), r.reshape(-1), c.reshape(-1)
     for _ in range(30):  # Newton: g(x) = x + r atan(r/x) is increasing and convex
         xi, ri, ci = xf[live], rf[live], cf[live]
