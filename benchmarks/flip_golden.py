@@ -2,14 +2,16 @@
 
 Run: ``.venv/bin/python benchmarks/flip_golden.py`` (``--out PATH`` to write elsewhere).
 
-The file was made with the numpy implementation of the flip's step (``flip.dynamics.step``'s
-in-place sub-step loop, ``checks``, ``rewards``, ``rng`` on arrays), before the step was
-compiled with numba (issue 19). ``tests/test_flip_kernel.py`` replays it and asks for the
-same bits (``np.array_equal``): the shipped policy's card is re-evaluated in the tests and
-training must re-create it weight for weight, so a 1-ulp change anywhere is a failure.
-Once the numpy copy of the physics is gone this script no longer re-creates the file from an
-independent implementation: it then only records what the current code gives, so rerun it
-only to add cases, never to "fix" a failing replay.
+The first recording was made with the numpy implementation of the flip's step, before the
+step was compiled with numba (issue 19); the one in the repository is the compiled kernel's
+with the rope's tangent angle taken in one atan2 (``flip.dynamics.rope``), which moved the
+trajectories by at most 7e-15 (relative) from the first recording (BENCHMARKS.md, "The
+rope in one atan2"). ``tests/test_flip_kernel.py`` replays it and asks for the same bits
+(``np.array_equal``): the shipped policy's card is re-evaluated in the tests and training
+must re-create it weight for weight, so a 1-ulp change anywhere is a failure. This script
+only records what the current code gives: rerun it to add cases, or after a change of the
+physics' operations that is measured against the previous file and re-ships the policy,
+never to "fix" a failing replay.
 
 What it records (seeds and actions fixed; actions stored in the file, float32):
 
@@ -47,6 +49,7 @@ from tetherperch.flip.dynamics import FlipParams, make_state, step
 from tetherperch.flip.env import FlipCore, FlipVectorEnv
 
 OUT = Path(__file__).resolve().parents[1] / "tests" / "data" / "flip_golden.npz"
+HELD = "learn.dropout_position=held"  # tests/test_flip_kernel.py's
 
 STATE_FIELDS = (
     "pos_m",
@@ -56,7 +59,7 @@ STATE_FIELDS = (
     "roll_setpoint_rad",
     "thrust_n",
     "rope_budget_m",
-    "attach_angle_rad",
+    "tangent_angle_rad",
     "free_length_m",
     "tension_n",
     "time_s",
@@ -168,11 +171,11 @@ def record_core(sc, data: dict) -> None:
         data[f"{key}/digests"] = dig
 
 
-def record_env(data: dict) -> None:
+def record_env(sc, data: dict) -> None:
     rng = np.random.default_rng(7)
     for rand in (False, True):
         key = f"env/{'rand' if rand else 'nominal'}"
-        env = gym.make(ENV_ID, randomize=rand)
+        env = gym.make(ENV_ID, scenario=sc, randomize=rand)
         steps = 600
         acts = actions_for(rng, steps, 1)
         obs0, _ = env.reset(seed=42)
@@ -254,7 +257,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args()
     register_envs()
-    sc = load_scenario("paper")
+    # dropped frames held, as the file was first recorded (before learn.dropout_position)
+    sc = load_scenario("paper", sets=[HELD])
     data: dict[str, np.ndarray] = {
         "core_names": np.array(CORE_NAMES),
         "state_fields": np.array(STATE_FIELDS),
@@ -262,7 +266,7 @@ def main() -> None:
         "env_info": np.array(ENV_INFO),
     }
     record_core(sc, data)
-    record_env(data)
+    record_env(sc, data)
     record_vec(sc, data)
     record_dynamics(sc, data)
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -150,9 +150,10 @@ def test_rope_leaves_the_branch_clockwise_with_a_unit_gradient() -> None:
     ang = rng.uniform(-math.pi, math.pi, 500)
     ay, az = d * np.cos(ang), d * np.sin(ang)
     hint = np.mod(ang, 2 * math.pi)
-    g, psi, line, gy, gz, theta = rope(ay, az, hint, r)
+    g, psi, line, gy, gz = rope(ay, az, hint, r)
     assert line == pytest.approx(np.sqrt(d * d - r * r), rel=1e-12)
-    assert psi == pytest.approx(theta + np.arccos(r / d), abs=1e-12)
+    # psi = theta_A + acos(r / |A|) (module docstring), taken in one atan2: to a few ulp
+    assert psi == pytest.approx(hint + np.arccos(r / d), abs=1e-14)
     assert g == pytest.approx(line - r * psi, abs=1e-12)
     e_cw = np.stack([np.sin(psi), -np.cos(psi)])
     rebuilt = r * np.stack([np.cos(psi), np.sin(psi)]) + line * e_cw
@@ -170,7 +171,23 @@ def test_rope_leaves_the_branch_clockwise_with_a_unit_gradient() -> None:
     one = numba.njit(lambda y, z, h: rope(y, z, h, r))
     for j in range(0, ay.size, 25):
         got = one(ay[j], az[j], hint[j])
-        assert got == tuple(float(v[j]) for v in (g, psi, line, gy, gz, theta))
+        assert got == tuple(float(v[j]) for v in (g, psi, line, gy, gz))
+
+
+def test_the_ropes_hint_unwraps_its_tangent_angle_from_within_pi() -> None:
+    # The hint is the previous psi or the polar angle of A (psi - theta_A is in [0, pi / 2]):
+    # any hint nearer psi than its neighbours psi +- 2 pi gives the same unwrapped psi.
+    r = 0.036
+    rng = np.random.default_rng(4)
+    d = rng.uniform(1.0001 * r, 1.5, 400)
+    theta = rng.uniform(0.0, 2.0 * math.pi, 400)
+    ay, az = d * np.cos(theta), d * np.sin(theta)
+    psi = rope(ay, az, theta, r)[1]
+    assert np.all((psi >= theta - 1e-12) & (psi <= theta + 0.5 * math.pi + 1e-12))
+    for turns in (-3, 0, 2):
+        for off in (-0.99 * math.pi, -0.5, 0.0, 0.5, 0.99 * math.pi):
+            again = rope(ay, az, psi + off + 2.0 * math.pi * turns, r)[1]
+            assert again == pytest.approx(psi + 2.0 * math.pi * turns, abs=1e-12)
 
 
 def test_start_is_level_with_the_branch_bottom(paper: Scenario) -> None:
@@ -183,7 +200,7 @@ def test_start_is_level_with_the_branch_bottom(paper: Scenario) -> None:
     s = initial_state(p, np.zeros((2, 4)))
     assert s.pos_m == pytest.approx(np.array([[-L, -r + off]] * 2), abs=1e-15)
     assert np.all(s.vel_mps == 0.0) and np.all(s.roll_rad == 0.0)
-    _, psi, line, grad, _ = rope_geometry(np.array([[-L, -r]]), np.array([math.pi + 0.05]), r)
+    _, psi, line, grad = rope_geometry(np.array([[-L, -r]]), np.array([math.pi + 0.05]), r)
     assert psi[0] == pytest.approx(1.5 * math.pi, abs=1e-9)
     assert line[0] == pytest.approx(L, abs=1e-12)
     assert grad[0] == pytest.approx([-1.0, 0.0], abs=1e-12)  # level, away from the branch
@@ -242,7 +259,7 @@ def test_rest_position_agrees_with_the_rope_geometry(paper: Scenario) -> None:
     assert s.rope_budget_m == pytest.approx(s0.rope_budget_m, abs=1e-12)
     assert s.free_length_m == pytest.approx([free], abs=1e-12)
     attach = rest + off * np.array([[0.0, 1.0]])  # body z points down: A above the CoM
-    _, psi, _, grad, _ = rope_geometry(attach, s.attach_angle_rad, r)
+    _, psi, _, grad = rope_geometry(attach, s.tangent_angle_rad, r)
     assert psi[0] == pytest.approx(2 * math.pi, abs=1e-12)
     assert grad[0] == pytest.approx([0.0, -1.0], abs=1e-12)
     end = _run(p, s, 50)[-1]
@@ -286,7 +303,7 @@ def test_tension_never_negative_and_rope_never_longer(
         # the inextensible rope: the straight part never outgrows the free length
         c, sn = math.cos(s.roll_rad[0]), math.sin(s.roll_rad[0])
         attach = s.pos_m - p.attach_offset_m * np.array([[-sn, c]])
-        g, _, line, _, _ = rope_geometry(attach, s.attach_angle_rad, p.branch_radius_m)
+        g, _, line, _ = rope_geometry(attach, s.tangent_angle_rad, p.branch_radius_m)
         assert g[0] <= s.rope_budget_m[0] + 1e-6  # a micron: the projection residual
         assert line[0] <= s.free_length_m[0] + 1e-6
         assert np.all(np.isfinite(s.pos_m))
@@ -327,7 +344,7 @@ def test_tether_geometry_by_hand(paper: Scenario) -> None:
     # to the branch's bottom, so a roll of -beta (the CoM placed off along body z from the
     # tether point) puts it at beta above body y.
     attach = np.array([[-p.start_distance_m, -p.branch_radius_m]])
-    _, _, _, grad, _ = rope_geometry(attach, np.array([math.pi]), p.branch_radius_m)
+    _, _, _, grad = rope_geometry(attach, np.array([math.pi]), p.branch_radius_m)
     assert grad[0] == pytest.approx([-1.0, 0.0], abs=1e-12)
     for beta, expected in (
         (beta_outer - 0.01, ""),

@@ -204,7 +204,7 @@ def test_episode_runs_to_t_max_and_disarms(paper: Scenario) -> None:
             attach = s.pos_m - p.attach_offset_m * np.array(
                 [[-math.sin(s.roll_rad[0]), math.cos(s.roll_rad[0])]]
             )
-            _, _, _, n, _ = rope_geometry(attach, s.attach_angle_rad, p.branch_radius_m)
+            _, _, _, n = rope_geometry(attach, s.tangent_angle_rad, p.branch_radius_m)
             tail.append(
                 (s.pos_m[0, 0], s.pos_m[0, 1], s.roll_rad[0], math.atan2(n[0, 0], -n[0, 1]))
             )

@@ -210,3 +210,48 @@ def test_a_core_compiles_nothing_until_it_steps() -> None:
         "assert 'numba' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _run_rows(sc: Scenario, seeds: np.ndarray, acts: np.ndarray) -> list[np.ndarray]:
+    """Every step's observations, rewards, flags and state of a core of ``seeds`` (one env
+    each) under ``acts`` (T, N), with same-step autoresets."""
+    core = FlipCore(sc, seeds.size, True)
+    rows = [core.reset(seeds=[int(s) for s in seeds])]
+    for a in acts:
+        obs, reward, term, trunc, info = core.step(a)
+        s = core.state
+        rows += [obs, reward, term, trunc, info["tension_n"], s.pos_m, s.vel_mps, s.roll_rad]
+        rows += [s.tangent_angle_rad, s.free_length_m, core.critic_state()]
+        done = term | trunc
+        again = np.full((seeds.size, 5), np.nan, dtype=np.float32)  # the reset envs' obs
+        if done.any():
+            again[done] = core.reset(done)
+        rows.append(again)
+    return [np.array(r, copy=True) for r in rows]
+
+
+def test_an_envs_bits_do_not_depend_on_its_batch_block_or_thread_count(paper: Scenario) -> None:
+    """The sub-steps run a block of envs in turn (flip.kernel.BLOCK) and big batches over
+    numba's threads: an env's numbers must be its own, wherever it sits."""
+    import numba
+
+    from tetherperch.flip import kernel
+
+    n = kernel.PARALLEL_MIN_ENVS + kernel.BLOCK + 3  # parallel, with a partial block
+    seeds = np.arange(n) + 900
+    acts = np.random.default_rng(11).uniform(-1.0, 1.0, (60, n)).astype(np.float32)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one_thread = _run_rows(paper, seeds, acts)
+    finally:
+        numba.set_num_threads(before)
+    many = _run_rows(paper, seeds, acts)
+    assert all(same_bits(a, b) for a, b in zip(one_thread, many, strict=True))
+    # rows across a block's edge, as a batch of their own and one env at a time
+    pick = np.arange(kernel.BLOCK - 3, kernel.BLOCK + 4)
+    alone = [_run_rows(paper, seeds[[j]], acts[:, [j]]) for j in pick]
+    small = _run_rows(paper, seeds[pick], acts[:, pick])
+    for k, j in enumerate(pick):
+        for a, b, c in zip(small, many, alone[k], strict=True):
+            assert same_bits(a[k], b[j]) and same_bits(a[k], c[0])

@@ -71,12 +71,13 @@ def _crossing(rise, by, bz):
 
 
 @shared
-def rope_at_body(py, pz, roll, theta, off, r):
-    """(cos roll, sin roll, straight length l, unit gradient (gy, gz), polar angle theta) of
-    the rope from the tether point of CoMs at (py, pz) with ``roll`` (``theta`` the hint)."""
+def rope_at_body(py, pz, roll, hint, off, r):
+    """(cos roll, sin roll, straight length l, unit gradient (gy, gz), tangent angle psi) of
+    the rope from the tether point of CoMs at (py, pz) with ``roll`` (``hint``: within pi / 2
+    of psi, :func:`flip.dynamics.rope_geometry`)."""
     c, s = body_axes(roll)
-    _, _, line, gy, gz, theta = rope(py + off * s, pz - off * c, theta, r)
-    return c, s, line, gy, gz, theta
+    _, psi, line, gy, gz = rope(py + off * s, pz - off * c, hint, r)
+    return c, s, line, gy, gz, psi
 
 
 @shared
@@ -108,12 +109,12 @@ def failure_of(
 
 @shared
 def failure_code(
-    py, pz, roll, theta, tension, off, r, hub2, rb2, arm, lo, hi, rotor_h, rotor_r, capstan
+    py, pz, roll, hint, tension, off, r, hub2, rb2, arm, lo, hi, rotor_h, rotor_r, capstan
 ):
     """Failure code (an index into FAILURE_CAUSES, 0 = none) of CoMs at (py, pz) with
-    ``roll``, the tether point's polar angle ``theta`` and the step's mean ``tension``;
+    ``roll``, the tangent angle's ``hint`` (:func:`rope_at_body`) and the step's mean ``tension``;
     the other arguments are :func:`outline`'s. Arrays or one env's scalars; int64."""
-    c, s, line, gy, gz, _ = rope_at_body(py, pz, roll, theta, off, r)
+    c, s, line, gy, gz, _ = rope_at_body(py, pz, roll, hint, off, r)
     return failure_of(
         py, pz, c, s, line, gy, gz, tension, off, hub2, rb2, arm, lo, hi, rotor_h, rotor_r,
         capstan,
@@ -132,7 +133,7 @@ def check_failures(params: FlipParams, state: FlipState) -> np.ndarray:
             pos[:, 0],
             pos[:, 1],
             state.roll_rad,
-            state.attach_angle_rad,
+            state.tangent_angle_rad,
             state.tension_n,
             *outline(params),
         )

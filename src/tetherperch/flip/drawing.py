@@ -110,7 +110,7 @@ def tether_segments(params: FlipParams, state: FlipState) -> np.ndarray:
     c, s = body_axes(state.roll_rad)
     off = params.attach_offset_m
     ay, az = state.pos_m[:, 0] + off * s, state.pos_m[:, 1] - off * c
-    _, _, line, gy, gz, _ = rope(ay, az, state.attach_angle_rad, params.branch_radius_m)
+    _, _, line, gy, gz = rope(ay, az, state.tangent_angle_rad, params.branch_radius_m)
     attach = np.column_stack([ay, az])
     tangent = attach - line[:, None] * np.column_stack([gy, gz])
     return np.stack([tangent, attach], axis=1)

@@ -185,7 +185,7 @@ class FlipState:
     roll_setpoint_rad: np.ndarray  # (N,) the attitude loop's input (its lag state is roll)
     thrust_n: np.ndarray  # (N,) collective thrust, per episode; 0 once disarmed
     rope_budget_m: np.ndarray  # (N,) free length - r psi, fixed while the rope holds
-    attach_angle_rad: np.ndarray  # (N,) polar angle of the attachment point, unwrapped
+    tangent_angle_rad: np.ndarray  # (N,) psi, unwrapped: the hint of the next step's rope
     free_length_m: np.ndarray  # (N,) rope beyond the tangent point: budget + r psi
     tension_n: np.ndarray  # (N,) mean tension over the last control step
     time_s: np.ndarray  # (N,)
@@ -200,13 +200,13 @@ class FlipState:
 @shared
 def rope(ay, az, hint, r: float):
     """rope_geometry on separate coordinates (arrays (N,) or one env's scalars), unstacked:
-    (g, psi, line, grad_y, grad_z, theta)."""
+    (g, psi, line, grad_y, grad_z)."""
     d2 = np.maximum(ay * ay + az * az, r * r * (1.0 + 1e-12))
     line = np.sqrt(d2 - r * r)
-    raw = np.arctan2(az, ay)
-    theta = raw + (2.0 * math.pi) * np.rint((hint - raw) * (0.5 / math.pi))
-    psi = theta + np.arctan2(line, r)  # acos(r / |A|)
-    return line - r * psi, psi, line, (line * ay + r * az) / d2, (line * az - r * ay) / d2, theta
+    # e_r(psi) = (r A + l A_perp) / |A|^2: psi = theta_A + acos(r / |A|) in one atan2
+    raw = np.arctan2(r * az + line * ay, r * ay - line * az)
+    psi = raw + (2.0 * math.pi) * np.rint((hint - raw) * (0.5 / math.pi))
+    return line - r * psi, psi, line, (line * ay + r * az) / d2, (line * az - r * ay) / d2
 
 
 def rope_geometry(attach_m: np.ndarray, angle_hint_rad: np.ndarray, r: float):
@@ -214,18 +214,19 @@ def rope_geometry(attach_m: np.ndarray, angle_hint_rad: np.ndarray, r: float):
 
     Args:
         attach_m: attachment points (N, 2).
-        angle_hint_rad: a previous polar angle of each point (N,), to unwrap the new one.
+        angle_hint_rad: an angle within pi / 2 of each point's tangent angle (N,), to unwrap
+            it: the previous psi, or the polar angle of A (psi - theta_A is in [0, pi / 2]).
         r: branch radius [m].
 
     The rope leaves the branch clockwise (module docstring): A = r e_r(psi) + l e_cw(psi).
 
     Returns:
-        (g, psi, line, grad, theta): g = l - r psi (N,), tangent angle psi (N,), straight
-        length l (N,), unit gradient of g = direction tangent point -> A, e_cw(psi) (N, 2),
-        and the unwrapped polar angle theta of A (N,).
+        (g, psi, line, grad): g = l - r psi (N,), the unwrapped tangent angle psi (N,),
+        straight length l (N,), unit gradient of g = direction tangent point -> A,
+        e_cw(psi) (N, 2).
     """
-    g, psi, line, gy, gz, theta = rope(attach_m[:, 0], attach_m[:, 1], angle_hint_rad, r)
-    return g, psi, line, np.stack([gy, gz], axis=1), theta
+    g, psi, line, gy, gz = rope(attach_m[:, 0], attach_m[:, 1], angle_hint_rad, r)
+    return g, psi, line, np.stack([gy, gz], axis=1)
 
 
 @shared
@@ -236,15 +237,16 @@ def body_axes(roll):
 
 @shared
 def start_rope(py, pz, roll, slack, off: float, r: float):
-    """(rope budget, polar angle theta, free length) of a CoM at (py, pz) with ``roll``, the
-    rope ``slack`` longer than taut; theta is taken in [0, 2 pi) (see :func:`make_state`)."""
+    """(rope budget, tangent angle psi, free length) of a CoM at (py, pz) with ``roll``, the
+    rope ``slack`` longer than taut; the attachment's polar angle is taken in [0, 2 pi) (see
+    :func:`make_state`)."""
     c, s = body_axes(roll)
     ay = py - off * -s  # the attachment point, off below the CoM along body z = (-s, c)
     az = pz - off * c
     hint = np.mod(np.arctan2(az, ay), 2.0 * math.pi)
-    g, psi, _, _, _, theta = rope(ay, az, hint, r)
+    g, psi, _, _, _ = rope(ay, az, hint, r)
     budget = g + slack
-    return budget, theta, budget + r * psi
+    return budget, psi, budget + r * psi
 
 
 def make_state(
@@ -281,7 +283,7 @@ def make_state(
         else np.broadcast_to(np.asarray(roll_rad, dtype=float), (n,)).copy()
     )
     slack = np.broadcast_to(np.asarray(slack_m, dtype=float), (n,))
-    budget, theta, free = start_rope(
+    budget, psi, free = start_rope(
         pos[:, 0], pos[:, 1], roll, slack, params.attach_offset_m, params.branch_radius_m
     )
     thrust = (
@@ -302,7 +304,7 @@ def make_state(
         roll_setpoint_rad=sp,
         thrust_n=thrust,
         rope_budget_m=budget,
-        attach_angle_rad=theta,
+        tangent_angle_rad=psi,
         free_length_m=free,
         tension_n=np.zeros(n),
         time_s=np.zeros(n),

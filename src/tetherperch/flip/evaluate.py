@@ -6,7 +6,7 @@ optional ``reset(n_envs)`` called once before the batch starts (the baseline use
 policy wraps ``model.predict``). All episodes start together, run without autoreset and
 end at a failure or at t_max. Once every episode of the batch has disarmed or ended, the
 controller is called no more: the rest is the hang to t_max, motors off, and a disarmed
-drone's action is ignored (``flip.kernel.advance``), so the results are the same bits.
+drone's action is ignored (``flip.kernel.begin``), so the results are the same bits.
 """
 
 from __future__ import annotations

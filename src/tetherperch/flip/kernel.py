@@ -16,14 +16,15 @@ int64 (steps, dropout counters, failure code), ``U`` uint64 (seed key, episode n
 episode hash), ``W`` float64 (N, 2) (reward weights); the Scenario's numbers are one
 float64 vector ``P`` (:func:`core_params`).
 
-Bits: no fast-math, numpy's error model, the same IEEE operations in the same order as the
-numpy code it replaced (``tests/test_flip_kernel.py`` replays that code's trajectories
-bit for bit). Compiled on the first call (:func:`compiled`), never at import, and kept in
-numba's on-disk cache (:mod:`tetherperch.jit`, :func:`cache_dir`: a pickle; about 7 s of
-compile per process without it, 1 s to load with it); ``NUMBA_DISABLE_JIT=1`` runs the same
-code as Python (slowly). Batches of at least ``PARALLEL_MIN_ENVS`` envs are spread over
-numba's threads (``numba.set_num_threads`` or ``NUMBA_NUM_THREADS``); envs are independent,
-so the bits do not depend on the thread count.
+Bits: no fast-math, numpy's error model; each env's operations run in one order whatever
+the batch, its block of :data:`BLOCK` envs or the thread count, so
+``tests/test_flip_kernel.py`` replays recorded trajectories bit for bit
+(``benchmarks/flip_golden.py``). Compiled on the first call (:func:`compiled`), never at
+import, and kept in numba's on-disk cache (:mod:`tetherperch.jit`, :func:`cache_dir`: a
+pickle; about 7 s of compile per process without it, 1 s to load with it);
+``NUMBA_DISABLE_JIT=1`` runs the same code as Python (slowly). Batches of at least
+``PARALLEL_MIN_ENVS`` envs are spread over numba's threads (``numba.set_num_threads`` or
+``NUMBA_NUM_THREADS``), a block at a time.
 """
 
 from __future__ import annotations
@@ -77,18 +78,23 @@ prange = range  # numba.prange in the parallel build (compiled())
 
 # -- columns of X: the FlipState's numbers, then the core's per-env bookkeeping
 S_PY, S_PZ, S_VY, S_VZ, S_ROLL, S_RATE, S_SP, S_THRUST = range(8)
-S_BUDGET, S_THETA, S_FREE, S_TENSION, S_TIME = range(8, 13)
+S_BUDGET, S_PSI, S_FREE, S_TENSION, S_TIME = range(8, 13)
 C_ENERGY, C_PEAK, C_DISARM_T, C_R2, C_DTARGET, C_DBRANCH = range(13, 19)
 C_TARGET_Y, C_TARGET_Z, C_HELD_Y, C_HELD_Z, C_POWER = range(19, 24)
 # the episode's physics (flip.randomize): mass, drag / mass, roll-lag gain, position noise
 D_MASS, D_DRAG, D_GAIN, D_NOISE = range(24, 28)
-# the checks' rope at the state (cos, sin of the roll, gradient, polar angle): where the
-# next step's first projection starts, kept while F_ROPE is set (the same numbers)
-R_COS, R_SIN, R_NY, R_NZ, R_THETA = range(28, 33)
+# the rope at the state (cos, sin of the roll, straight length, gradient), as the checks
+# read it and where the next step's first projection starts; kept while F_ROPE is set.
+# Within advance, the sub-steps' own (c, s) and gradient.
+R_COS, R_SIN, R_LINE, R_NY, R_NZ = range(28, 33)
 # the position observed at the previous control step: what a dropped frame holds or predicts
 # from, kept apart from C_HELD so that observing twice in one step gives the same numbers
 C_LAST_Y, C_LAST_Z = range(33, 35)
-NX = 35
+# the sub-steps' work within advance: thrust / mass, the constraint velocity change summed
+W_THRUST_ACC, W_IMPULSE = range(35, 37)
+NX = 37
+# envs whose sub-steps run in turn (_substeps): a block's rows stay in the L1 cache
+BLOCK = 16
 # F (bool), K (int64), U (uint64)
 F_DISARMED, F_NEAR, F_DROPPED, F_ROPE = range(4)
 NF = 4
@@ -165,74 +171,103 @@ def _turn(c, s, droll):
 
 
 @kernel_shared.scalar
-def advance(P, X, i, disarmed, roll_step_rad, rope_kept):
-    """One control step of flip i on its row of X, in place (§III-B).
+def begin(P, X, i, disarmed, roll_step_rad, rope_kept) -> None:
+    """Env i's set-point for its next control step and its sub-steps' start
+    (:func:`advance`), into its row. Disarmed, the action ``roll_step_rad`` is ignored.
+    ``rope_kept``: the row's R_ columns hold the rope at this state."""
+    if not rope_kept:  # the rope at the state, for the first projection (RATTLE's old one)
+        c, s, line, ny, nz, psi = rope_at_body(
+            X[i, S_PY], X[i, S_PZ], X[i, S_ROLL], X[i, S_PSI], P[P_OFF], P[P_R]
+        )
+        X[i, R_COS], X[i, R_SIN], X[i, R_LINE], X[i, R_NY], X[i, R_NZ] = c, s, line, ny, nz
+        X[i, S_PSI] = psi
+    # Disarmed, the body swings to hang below its attachment point, through the same lag.
+    if disarmed:
+        X[i, S_SP] = math.pi + np.arctan2(X[i, R_NY], -X[i, R_NZ])
+    else:
+        X[i, S_SP] = next_setpoint(X[i, S_SP], roll_step_rad)
+    X[i, W_THRUST_ACC] = X[i, S_THRUST] / X[i, D_MASS]
+    X[i, W_IMPULSE] = 0.0
+    X[i, S_RATE] = 0.0  # the last sub-step's roll change until _end
+
+
+@kernel_shared.scalar
+def _substeps(P, X, lo, hi) -> None:
+    """The physics sub-steps of envs lo..hi-1 (:func:`advance`).
+
+    A sub-step waits on the one before it (the rope's sqrt and atan2, the projection's
+    division), so each sub-step runs for every env of the block in turn: the CPU overlaps
+    the envs' chains. Each env's operations are those of its own loop, in its order.
+    """
+    dt, half, r, off = P[P_DT], P[P_HALF], P[P_R], P[P_OFF]
+    max_droll, gravity, inv_dt, off_dt = P[P_MAX_DROLL], P[P_GRAVITY], P[P_INV_DT], P[P_OFF_DT]
+    for _ in range(int(P[P_SUBSTEPS])):
+        for i in range(lo, hi):
+            py, pz, vy, vz = X[i, S_PY], X[i, S_PZ], X[i, S_VY], X[i, S_VZ]
+            c, s, ny, nz = X[i, R_COS], X[i, R_SIN], X[i, R_NY], X[i, R_NZ]
+            thrust_acc, drag = X[i, W_THRUST_ACC], X[i, D_DRAG]
+            droll = roll_change(X[i, S_SP], X[i, S_ROLL], X[i, D_GAIN], max_droll)
+            c, s = _turn(c, s, droll)
+            # Forces: a = thrust/m (-s, c) - g z - k |v| v (drag at the sub-step start).
+            kv = np.sqrt(vy * vy + vz * vz) * drag
+            ay = s * -thrust_acc - kv * vy
+            az = c * thrust_acc - gravity - kv * vz
+            # Velocity Verlet: v += a dt/2; q = p + v dt.
+            vy += ay * half
+            vz += az * half
+            qy = vy * dt + py
+            qz = vz * dt + pz
+            # Rope at the attachment point A = q + off (s, -c): g = l - r psi and its gradient.
+            g, psi, _, gy, gz = rope(s * off + qy, c * -off + qz, X[i, S_PSI], r)
+            # Unilateral rope, position: q -= mu n_old, mu = max(g - budget, 0) /
+            # (grad . n_old), and the half-step velocity it implies, then the second half kick.
+            g -= X[i, S_BUDGET]
+            taut = 1.0 if g > 0.0 else 0.0
+            mu = np.maximum(g, 0.0) / (gy * ny + gz * nz)
+            py = qy - mu * ny
+            pz = qz - mu * nz
+            mu *= inv_dt
+            vy = vy - mu * ny + ay * half
+            vz = vz - mu * nz + az * half
+            # Velocity: a taut rope stops the attachment point moving outwards (pull only);
+            # A moves with v + (off droll/dt) (c, s).
+            t1 = droll * off_dt
+            vn = np.maximum((t1 * c + vy) * gy + (t1 * s + vz) * gz, 0.0) * taut
+            X[i, S_PY], X[i, S_PZ], X[i, S_VY], X[i, S_VZ] = py, pz, vy - vn * gy, vz - vn * gz
+            X[i, S_ROLL] += droll
+            X[i, R_COS], X[i, R_SIN], X[i, R_NY], X[i, R_NZ] = c, s, gy, gz
+            X[i, S_PSI], X[i, S_RATE] = psi, droll
+            X[i, W_IMPULSE] = X[i, W_IMPULSE] + mu + vn
+
+
+@kernel_shared.scalar
+def _end(P, X, i) -> None:
+    """Env i's state after its sub-steps: the rope at it (the R_ columns), the free length,
+    the roll rate, the step's mean tension and the time."""
+    r, off, py, pz = P[P_R], P[P_OFF], X[i, S_PY], X[i, S_PZ]
+    # The rope at the final (projected) point, from the roll itself: the free length
+    # budget + r psi is the state's own, and the checks read the same numbers.
+    c, s, line, gy, gz, psi = rope_at_body(py, pz, X[i, S_ROLL], X[i, S_PSI], off, r)
+    X[i, R_COS], X[i, R_SIN], X[i, R_LINE], X[i, R_NY], X[i, R_NZ] = c, s, line, gy, gz
+    X[i, S_PSI], X[i, S_FREE] = psi, X[i, S_BUDGET] + r * psi
+    X[i, S_RATE] = X[i, S_RATE] / P[P_DT]
+    X[i, S_TENSION] = X[i, D_MASS] * X[i, W_IMPULSE] / P[P_CDT]
+    X[i, S_TIME] += P[P_CDT]
+
+
+@kernel_shared.scalar
+def advance(P, X, lo, hi) -> None:
+    """One control step of the physics of envs lo..hi-1 (§III-B), in place, each row set up
+    by :func:`begin`: physics_substeps sub-steps, then :func:`_end`.
 
     ``flip.dynamics``' module docstring: velocity Verlet with the RATTLE projection of the
     pull-only rope, the set-point tracked by a rate-limited first-order lag, quadratic drag.
-    Disarmed, the set-point turns body z along the rope (the drone hangs) and the action is
-    ignored. Writes position, velocity, roll and its rate, set-point, polar angle, free
-    length, the mean tension of the step and the time. ``rope_kept``: the row's R_ columns
-    hold the rope at this state (env_step's checks computed it).
+    Writes position, velocity, roll and its rate, tangent angle, free length, the mean
+    tension of the step, the time and the rope at the new state (the R_ columns).
     """
-    dt, half, r, off = P[P_DT], P[P_HALF], P[P_R], P[P_OFF]
-    py, pz, vy, vz = X[i, S_PY], X[i, S_PZ], X[i, S_VY], X[i, S_VZ]
-    roll, theta, budget = X[i, S_ROLL], X[i, S_THETA], X[i, S_BUDGET]
-    gain, drag, max_droll = X[i, D_GAIN], X[i, D_DRAG], P[P_MAX_DROLL]
-    thrust_acc = X[i, S_THRUST] / X[i, D_MASS]
-    # Gradient at the current point A = p + off (s, -c), for the first projection (RATTLE
-    # uses the old one).
-    if rope_kept:
-        c, s, ny, nz, theta = X[i, R_COS], X[i, R_SIN], X[i, R_NY], X[i, R_NZ], X[i, R_THETA]
-    else:
-        c, s, _, ny, nz, theta = rope_at_body(py, pz, roll, theta, off, r)
-    # Disarmed, the body swings to hang below its attachment point, through the same lag.
-    sp = math.pi + np.arctan2(ny, -nz) if disarmed else next_setpoint(X[i, S_SP], roll_step_rad)
-    impulse = 0.0  # constraint velocity change summed over the sub-steps
-    droll = 0.0
-    psi = 0.0
-    for _ in range(int(P[P_SUBSTEPS])):
-        droll = roll_change(sp, roll, gain, max_droll)
-        roll += droll
-        c, s = _turn(c, s, droll)
-        # Forces: a = thrust/m (-s, c) - g z - k |v| v (drag at the sub-step start).
-        kv = np.sqrt(vy * vy + vz * vz) * drag
-        ay = s * -thrust_acc - kv * vy
-        az = c * thrust_acc - P[P_GRAVITY] - kv * vz
-        # Velocity Verlet: v += a dt/2; q = p + v dt.
-        vy += ay * half
-        vz += az * half
-        qy = vy * dt + py
-        qz = vz * dt + pz
-        # Rope at the attachment point A = q + off (s, -c): g = l - r psi and its gradient.
-        g, psi, _, gy, gz, theta = rope(s * off + qy, c * -off + qz, theta, r)
-        # Unilateral rope, position: q -= mu n_old, mu = max(g - budget, 0) / (grad . n_old),
-        # and the half-step velocity it implies, then the second half kick.
-        g -= budget
-        taut = 1.0 if g > 0.0 else 0.0
-        mu = np.maximum(g, 0.0) / (gy * ny + gz * nz)
-        py = qy - mu * ny
-        pz = qz - mu * nz
-        mu *= P[P_INV_DT]
-        vy = vy - mu * ny + ay * half
-        vz = vz - mu * nz + az * half
-        ny, nz = gy, gz
-        # Velocity: a taut rope stops the attachment point moving outwards (pull only);
-        # A moves with v + (off droll/dt) (c, s).
-        t1 = droll * P[P_OFF_DT]
-        vn = np.maximum((t1 * c + vy) * ny + (t1 * s + vz) * nz, 0.0) * taut
-        vy -= vn * ny
-        vz -= vn * nz
-        impulse += mu
-        impulse += vn
-    # The tangent angle at the final (projected) point, so that the free length budget + r psi
-    # is the state's own (the loop's psi is the unprojected point's).
-    _, psi, _, _, _, theta = rope(s * off + py, c * -off + pz, theta, r)
-    X[i, S_PY], X[i, S_PZ], X[i, S_VY], X[i, S_VZ] = py, pz, vy, vz
-    X[i, S_ROLL], X[i, S_RATE], X[i, S_SP] = roll, droll / dt, sp
-    X[i, S_THETA], X[i, S_FREE] = theta, budget + r * psi
-    X[i, S_TENSION] = X[i, D_MASS] * impulse / P[P_CDT]
-    X[i, S_TIME] += P[P_CDT]
+    _substeps(P, X, lo, hi)
+    for i in range(lo, hi):
+        _end(P, X, i)
 
 
 # ----------------------------------------------------------- one env's MDP step (§III-B)
@@ -291,16 +326,16 @@ def observe(P, X, F, K, U, i, low, high, obs, j, randomize) -> None:
 
 
 @kernel_shared.scalar
-def env_step(P, X, F, K, U, W, i, action, baseline, low, high, obs, randomize):
-    """One control step of env i (§III-B): the physics, the checks, the disarm test, the
-    rewards and the next observation (into ``obs[i]``). Returns (reward, r1, r2, this step's
-    electrical energy, terminated, truncated).
+def env_step(P, X, F, K, U, W, i, baseline, low, high, obs, randomize):
+    """The rest of env i's control step (§III-B) after its physics (:func:`begin`,
+    :func:`advance`): the checks, the disarm test, the rewards and the next observation
+    (into ``obs[i]``). Returns (reward, r1, r2, this step's electrical energy, terminated,
+    truncated).
 
     Checks: geometry only while armed (motors off, a touch harms nothing); the capstan always
     (a perch that slips is lost). Success disarms: thrust 0, the drone hangs to t_max.
     """
     disarmed = F[i, F_DISARMED]
-    advance(P, X, i, disarmed, rules.roll_step(action, P[P_MAX_STEP]), F[i, F_ROPE])
     steps = K[i, K_STEPS] + 1
     K[i, K_STEPS] = steps
     if randomize:
@@ -308,9 +343,8 @@ def env_step(P, X, F, K, U, W, i, action, baseline, low, high, obs, randomize):
     step_energy = X[i, C_POWER] * P[P_CDT]  # the thrust before this step's disarm
     X[i, C_ENERGY] += step_energy
     py, pz = X[i, S_PY], X[i, S_PZ]
-    c, s, line, gy, gz, theta = rope_at_body(py, pz, X[i, S_ROLL], X[i, S_THETA], P[P_OFF], P[P_R])
-    X[i, R_COS], X[i, R_SIN], X[i, R_NY], X[i, R_NZ], X[i, R_THETA] = c, s, gy, gz, theta
-    F[i, F_ROPE] = True
+    c, s, line, gy, gz = X[i, R_COS], X[i, R_SIN], X[i, R_LINE], X[i, R_NY], X[i, R_NZ]
+    F[i, F_ROPE] = True  # advance left the rope at the state in R_
     code = failure_of(
         py, pz, c, s, line, gy, gz, X[i, S_TENSION], P[P_OFF], P[P_HUB2], P[P_RB2],
         P[P_ARM], P[P_ROTOR_LO], P[P_ROTOR_HI], P[P_ROTOR_H], P[P_ROTOR_R], P[P_CAPSTAN],
@@ -363,10 +397,10 @@ def env_reset(P, X, F, K, U, i, free_m, thrust_n, power_w, low, high, obs, j, ra
     py, pz, vy, vz = start_point(
         free_m, n0, n1, n2, n3, P[P_OFF], P[P_R], P[P_POS_JITTER], P[P_VEL_JITTER]
     )
-    budget, theta, free = start_rope(py, pz, 0.0, P[P_SLACK], P[P_OFF], P[P_R])
+    budget, psi, free = start_rope(py, pz, 0.0, P[P_SLACK], P[P_OFF], P[P_R])
     X[i, S_PY], X[i, S_PZ], X[i, S_VY], X[i, S_VZ] = py, pz, vy, vz
     X[i, S_ROLL], X[i, S_RATE], X[i, S_SP], X[i, S_THRUST] = 0.0, 0.0, 0.0, thrust_n
-    X[i, S_BUDGET], X[i, S_THETA], X[i, S_FREE] = budget, theta, free
+    X[i, S_BUDGET], X[i, S_PSI], X[i, S_FREE] = budget, psi, free
     X[i, S_TENSION], X[i, S_TIME] = 0.0, 0.0
     F[i, F_DISARMED], F[i, F_NEAR], F[i, F_DROPPED], F[i, F_ROPE] = False, False, False, False
     K[i, K_STEPS], K[i, K_DROP_LEFT], K[i, K_DROPPED], K[i, K_FAILURE] = 0, 0, 0, 0
@@ -386,13 +420,21 @@ def _step_envs(
     P, X, F, K, U, W, actions, baseline, low, high, randomize,
     obs, reward, r1, r2, failure, disarmed, tension, energy, step_energy, time, term, trunc,
 ):  # fmt: skip
-    """env_step for every env; the info arrays are written from the rows after it."""
-    for i in prange(X.shape[0]):
-        out = env_step(P, X, F, K, U, W, i, actions[i], baseline, low, high, obs, randomize)
-        reward[i], r1[i], r2[i], step_energy[i], term[i], trunc[i] = out
-        failure[i] = K[i, K_FAILURE]
-        disarmed[i] = F[i, F_DISARMED]
-        tension[i], energy[i], time[i] = X[i, S_TENSION], X[i, C_ENERGY], X[i, S_TIME]
+    """One control step of every env, in blocks of :data:`BLOCK` (:func:`begin`,
+    :func:`advance`, :func:`env_step`); the info arrays are written from the rows after it."""
+    n = X.shape[0]
+    for b in prange((n + BLOCK - 1) // BLOCK):
+        lo, hi = b * BLOCK, min(n, (b + 1) * BLOCK)
+        for i in range(lo, hi):
+            step = rules.roll_step(actions[i], P[P_MAX_STEP])
+            begin(P, X, i, F[i, F_DISARMED], step, F[i, F_ROPE])
+        advance(P, X, lo, hi)
+        for i in range(lo, hi):
+            out = env_step(P, X, F, K, U, W, i, baseline, low, high, obs, randomize)
+            reward[i], r1[i], r2[i], step_energy[i], term[i], trunc[i] = out
+            failure[i] = K[i, K_FAILURE]
+            disarmed[i] = F[i, F_DISARMED]
+            tension[i], energy[i], time[i] = X[i, S_TENSION], X[i, C_ENERGY], X[i, S_TIME]
 
 
 # what _episodes does to each env of idx (bits)
@@ -425,9 +467,13 @@ def _episodes(
 
 
 def _advance_envs(P, X, disarmed, roll_step_rad):
-    """advance for every row of X (the numpy API's dynamics.step)."""
-    for i in prange(X.shape[0]):
-        advance(P, X, i, disarmed[i], roll_step_rad[i], False)
+    """:func:`begin` and :func:`advance` for every row of X (the numpy API's dynamics.step)."""
+    n = X.shape[0]
+    for b in prange((n + BLOCK - 1) // BLOCK):
+        lo, hi = b * BLOCK, min(n, (b + 1) * BLOCK)
+        for i in range(lo, hi):
+            begin(P, X, i, disarmed[i], roll_step_rad[i], False)
+        advance(P, X, lo, hi)
 
 
 def _sources() -> set[str]:
@@ -476,7 +522,7 @@ def step_states(params: FlipParams, state: FlipState, roll_step_rad) -> FlipStat
         (S_SP, state.roll_setpoint_rad),
         (S_THRUST, state.thrust_n),
         (S_BUDGET, state.rope_budget_m),
-        (S_THETA, state.attach_angle_rad),
+        (S_PSI, state.tangent_angle_rad),
         (S_TIME, state.time_s),
         (D_MASS, params.mass_kg),
         (D_DRAG, params.drag_per_mass_1_m),
@@ -495,7 +541,7 @@ def step_states(params: FlipParams, state: FlipState, roll_step_rad) -> FlipStat
         roll_rad=X[:, S_ROLL].copy(),
         roll_rate_rad_s=X[:, S_RATE].copy(),
         roll_setpoint_rad=X[:, S_SP].copy(),
-        attach_angle_rad=X[:, S_THETA].copy(),
+        tangent_angle_rad=X[:, S_PSI].copy(),
         free_length_m=X[:, S_FREE].copy(),
         tension_n=X[:, S_TENSION].copy(),
         time_s=X[:, S_TIME].copy(),

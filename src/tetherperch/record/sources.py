@@ -110,7 +110,7 @@ def from_flip(traj, sc: Scenario, **metadata: str) -> Recording:
     s, c = np.sin(traj.roll_rad), np.cos(traj.roll_rad)
     attach = traj.pos_m + p.attach_offset_m * np.column_stack([s, -c])  # body z = (-s, c)
     hint = np.mod(np.arctan2(attach[:, 1], attach[:, 0]), 2.0 * math.pi)
-    _, psi, _, _, _ = rope_geometry(attach, hint, p.branch_radius_m)
+    _, psi, _, _ = rope_geometry(attach, hint, p.branch_radius_m)
     leave = p.branch_radius_m * np.column_stack([np.cos(psi), np.sin(psi)])
     rope = np.stack([np.hstack([zeros, attach]), np.hstack([zeros, leave])], axis=1)
     quat = quaternion_from_roll(traj.roll_rad)
