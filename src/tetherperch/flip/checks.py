@@ -73,8 +73,8 @@ def _crossing(rise, by, bz):
 @shared
 def rope_at_body(py, pz, roll, hint, off, r):
     """(cos roll, sin roll, straight length l, unit gradient (gy, gz), tangent angle psi) of
-    the rope from the tether point of CoMs at (py, pz) with ``roll`` (``hint``: within pi / 2
-    of psi, :func:`flip.dynamics.rope_geometry`)."""
+    the rope from the tether point of CoMs at (py, pz) with ``roll`` (``hint``: within pi of
+    psi, :func:`flip.dynamics.rope_geometry`)."""
     c, s = body_axes(roll)
     _, psi, line, gy, gz = rope(py + off * s, pz - off * c, hint, r)
     return c, s, line, gy, gz, psi
@@ -112,8 +112,9 @@ def failure_code(
     py, pz, roll, hint, tension, off, r, hub2, rb2, arm, lo, hi, rotor_h, rotor_r, capstan
 ):
     """Failure code (an index into FAILURE_CAUSES, 0 = none) of CoMs at (py, pz) with
-    ``roll``, the tangent angle's ``hint`` (:func:`rope_at_body`) and the step's mean ``tension``;
-    the other arguments are :func:`outline`'s. Arrays or one env's scalars; int64."""
+    ``roll``, the tangent angle's ``hint`` (:func:`rope_at_body`) and the step's mean
+    ``tension``; the other arguments are :func:`outline`'s. Arrays or one env's scalars;
+    int64."""
     c, s, line, gy, gz, _ = rope_at_body(py, pz, roll, hint, off, r)
     return failure_of(
         py, pz, c, s, line, gy, gz, tension, off, hub2, rb2, arm, lo, hi, rotor_h, rotor_r,

@@ -214,7 +214,7 @@ def rope_geometry(attach_m: np.ndarray, angle_hint_rad: np.ndarray, r: float):
 
     Args:
         attach_m: attachment points (N, 2).
-        angle_hint_rad: an angle within pi / 2 of each point's tangent angle (N,), to unwrap
+        angle_hint_rad: an angle within pi of each point's tangent angle (N,), to unwrap
             it: the previous psi, or the polar angle of A (psi - theta_A is in [0, pi / 2]).
         r: branch radius [m].
 
