@@ -416,6 +416,12 @@ def env_reset(P, X, F, K, U, i, free_m, thrust_n, power_w, low, high, obs, j, ra
 # ---------------------------------------------------------------- the compiled entries
 
 
+@kernel_shared.scalar
+def _block(b, n):
+    """The rows lo..hi-1 of block ``b`` of ``n`` envs (:data:`BLOCK` each, the last partial)."""
+    return b * BLOCK, min(n, (b + 1) * BLOCK)
+
+
 def _step_envs(
     P, X, F, K, U, W, actions, baseline, low, high, randomize,
     obs, reward, r1, r2, failure, disarmed, tension, energy, step_energy, time, term, trunc,
@@ -424,7 +430,7 @@ def _step_envs(
     :func:`advance`, :func:`env_step`); the info arrays are written from the rows after it."""
     n = X.shape[0]
     for b in prange((n + BLOCK - 1) // BLOCK):
-        lo, hi = b * BLOCK, min(n, (b + 1) * BLOCK)
+        lo, hi = _block(b, n)
         for i in range(lo, hi):
             step = rules.roll_step(actions[i], P[P_MAX_STEP])
             begin(P, X, i, F[i, F_DISARMED], step, F[i, F_ROPE])
@@ -470,7 +476,7 @@ def _advance_envs(P, X, disarmed, roll_step_rad):
     """:func:`begin` and :func:`advance` for every row of X (the numpy API's dynamics.step)."""
     n = X.shape[0]
     for b in prange((n + BLOCK - 1) // BLOCK):
-        lo, hi = b * BLOCK, min(n, (b + 1) * BLOCK)
+        lo, hi = _block(b, n)
         for i in range(lo, hi):
             begin(P, X, i, disarmed[i], roll_step_rad[i], False)
         advance(P, X, lo, hi)
