@@ -17,14 +17,18 @@ call (JAX compiles there) apart. Rows:
   reference of the ratio);
 - ``sb3-critic-state``: the default, an asymmetric actor-critic on 5 + 13 numbers
   (``learn.critic_state``; torch only);
-- ``lean``: what ``tetherperch train`` runs: ``learn.sac.LeanSAC`` (SB3's update in fewer
-  operations, the same bits) with the asymmetric critic, Adam's foreach arithmetic and the
-  relabelling replay buffer (``learn.train.sac_arguments``);
+- ``lean``: what ``tetherperch train`` runs with ``learn.backend = "torch"``:
+  ``learn.sac.LeanSAC`` (SB3's update in fewer operations, the same bits) with the
+  asymmetric critic, Adam's foreach arithmetic and the relabelling replay buffer
+  (``learn.train.sac_arguments``);
+- ``compiled``: what it runs by default (``learn.backend = "numba"``):
+  ``learn.compiled_sac.CompiledSAC``, the same learner with its update compiled (numba
+  compiles it in the first call, or loads it from its cache);
 - ``sbx``: sbx-rl's SAC with the plain MLP policy on the 5 observed numbers.
 
-The rewards are the env's but in the ``lean`` row (no relabelling buffer: sbx does not take
-tetherperch's torch policy; the buffer's sampling is part of the ``lean`` row's time). One
-torch thread, as in training; JAX uses what it finds (``XLA_FLAGS`` unset).
+The rewards are the env's but in the ``lean`` and ``compiled`` rows (no relabelling buffer:
+sbx does not take tetherperch's torch policy; the buffer's sampling is part of those rows'
+time). One torch thread, as in training; JAX uses what it finds (``XLA_FLAGS`` unset).
 """
 
 from __future__ import annotations
@@ -40,18 +44,20 @@ def _run(backend: str, sc, timesteps: int, seed: int) -> dict:
     from tetherperch.learn.train import sac_numbers
 
     lc = sc.learn
-    critic = backend in ("sb3-critic-state", "lean")
+    critic = backend in ("sb3-critic-state", "lean", "compiled")
     env = FlipSB3VecEnv(lc.n_envs, sc, seed=seed, randomize=True, critic_state=critic)
     kwargs = {"learning_rate": lc.learning_rate, **sac_numbers(sc), "seed": seed, "verbose": 0}
     if backend == "sbx":
         from sbx import SAC
 
         model = SAC("MlpPolicy", env, **kwargs)
-    elif backend == "lean":  # what tetherperch train runs: its whole learner
+    elif backend in ("lean", "compiled"):  # tetherperch train's learners, whole
+        from tetherperch.learn.compiled_sac import CompiledSAC
         from tetherperch.learn.sac import LeanSAC
         from tetherperch.learn.train import sac_arguments
 
-        model = LeanSAC(env=env, **sac_arguments(sc, seed, None))
+        learner = CompiledSAC if backend == "compiled" else LeanSAC
+        model = learner(env=env, **sac_arguments(sc, seed, None))
     else:
         from stable_baselines3 import SAC
 
@@ -103,7 +109,7 @@ def main() -> None:
 
     sc = load_scenario("paper")
     torch.set_num_threads(sc.learn.torch_threads)
-    backends = ["sb3", "sb3-critic-state", "lean"]
+    backends = ["sb3", "sb3-critic-state", "lean", "compiled"]
     try:
         import sbx  # noqa: F401
 

@@ -169,8 +169,9 @@ def seeds_table(reports: list[dict]) -> dict:
     }
 
 
-def ship(report: dict, notes: list[str]) -> None:
-    """Write ``report``'s run as the shipped policy, its card and its training history."""
+def ship(report: dict, notes: list[str], sc) -> None:
+    """Write ``report``'s run (of Scenario ``sc``) as the shipped policy, its card and its
+    training history."""
     import shutil
 
     import gymnasium
@@ -179,12 +180,13 @@ def ship(report: dict, notes: list[str]) -> None:
     import tetherperch
     from tetherperch.io import write_text_atomic
     from tetherperch.learn.card import model_card
+    from tetherperch.learn.train import train_command
 
     src = Path(report["out"])
     dst = Path(tetherperch.__file__).parent / "policies"
     first = report["first_eval_meeting_targets"]
     info = {
-        "command": f"tetherperch train --seed {report['seed']} --out tetherperch-out/train",
+        "command": f"{train_command(sc, report['seed'])} --out tetherperch-out/train",
         **{k: report[k] for k in ("seed", "timesteps", "best_timesteps", "wall_s", "env_s")},
         **{k: report[k] for k in ("update_s", "eval_s", "time_to_targets_s")},
         **{k: report.get(k, 0) for k in ("polish_s", "polish_generations")},
@@ -257,7 +259,7 @@ def main() -> None:
         if not args.json:
             _print_run(reports[-1], args.episodes)
     if args.ship:
-        ship({**reports[0], "machine_words": args.machine}, notes)
+        ship({**reports[0], "machine_words": args.machine}, notes, sc)
     if len(reports) == 1:
         if args.json:
             print(json.dumps(reports[0], indent=1, default=str))

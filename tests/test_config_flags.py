@@ -149,6 +149,15 @@ def test_a_checkpoint_from_before_the_polish_resumes_without_it(paper) -> None:
     assert scenario_from_state({"scenario": scenario_state(paper)}).learn.polish_generations == 80
 
 
+def test_a_checkpoint_from_before_the_compiled_update_resumes_on_torch(paper) -> None:
+    """A stored Scenario without learn.backend was trained by torch's update (LeanSAC): its
+    resumed run goes on with that learner; a stored value is kept."""
+    state = json.loads(json.dumps({"scenario": scenario_state(paper)}))
+    assert state["scenario"]["learn"].pop("backend") == "numba"
+    assert scenario_from_state(state).learn.backend == "torch"
+    assert scenario_from_state({"scenario": scenario_state(paper)}).learn.backend == "numba"
+
+
 def test_a_checkpoint_with_a_bad_flag_is_one_user_error(paper: Scenario) -> None:
     state = {"scenario": scenario_state(paper)}
     state["scenario"]["learn"] = {**state["scenario"]["learn"], "randomize": 2}

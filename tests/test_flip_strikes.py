@@ -56,6 +56,32 @@ def test_the_count_is_a_whole_evaluations(paper, amplitude, randomize) -> None:
     assert got.control_steps <= n_steps
 
 
+@pytest.mark.parametrize("amplitude", [0.0, 0.4, 1.0])
+def test_chunks_give_one_batchs_count_and_a_check_stops_after_a_struck_chunk(
+    paper, amplitude, monkeypatch
+) -> None:
+    from tetherperch.flip import strikes
+
+    whole = count_propeller_strikes(paper, Perturbed(paper, amplitude), EPISODES, 300_000)
+    monkeypatch.setattr(strikes, "CHUNK", 100)
+    got = count_propeller_strikes(paper, Perturbed(paper, amplitude), EPISODES, 300_000)
+    assert (got.episodes, got.strikes) == (EPISODES, whole.strikes)
+    stop = count_propeller_strikes(
+        paper, Perturbed(paper, amplitude), EPISODES, 300_000, stop_at_strike=True
+    )
+    if whole.strikes == 0:  # nothing to stop at: every chunk flies
+        assert (stop.episodes, stop.strikes) == (EPISODES, 0)
+    else:  # the chunk of the first strike is the last flown
+        assert stop.strikes >= 1 and stop.episodes % 100 == 0
+        if stop.episodes > 100:  # the chunks before it saw none
+            before = count_propeller_strikes(
+                paper, Perturbed(paper, amplitude), stop.episodes - 100, 300_000
+            )
+            assert before.strikes == 0
+    if amplitude == 1.0:  # most flips strike: the first chunk ends the check
+        assert stop.episodes == 100
+
+
 def test_the_mixed_case_is_mixed(paper) -> None:
     """The perturbed controller at 0.4 strikes in some randomised episodes, disarms in some,
     flies armed to t_max in others: the test above covers each ending."""

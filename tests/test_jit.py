@@ -67,6 +67,7 @@ def test_an_entry_is_compiled_from_a_clone_with_its_own_prange(tmp_path, monkeyp
 def test_importing_the_kernels_imports_no_numba() -> None:
     code = (
         "import sys; import tetherperch.jit, tetherperch.approach.windup_swing, "
-        "tetherperch.flip.kernel; assert 'numba' not in sys.modules"
+        "tetherperch.flip.kernel, tetherperch.learn.sac_kernel; "
+        "assert 'numba' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

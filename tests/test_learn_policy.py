@@ -125,3 +125,28 @@ def test_bad_policy_paths(cli, tmp_path) -> None:
     r = cli("export-policy", "--onnx", str(tmp_path / "a.onnx"), "--policy", str(junk))
     assert r.code == 2 and "--policy" in r.stderr and not (tmp_path / "a.onnx").exists()
     assert not out.exists()
+
+
+def test_a_loaded_policys_weights_sit_in_fresh_aligned_memory(tmp_path) -> None:
+    """BLAS rounds by the alignment of its operands: the same weights loaded at another
+    offset flew the paper's plan to another peak tension (40.04402327 against 40.04402382 N,
+    a metadata 24 bytes longer). load_policy copies them into torch's own 64-byte-aligned
+    memory, wherever the file (and safetensors' copy) put them, so a flight depends on the
+    weights alone: the same flips whatever the metadata's length."""
+    from dataclasses import replace
+
+    from tetherperch.config import load_scenario
+    from tetherperch.flip.evaluate import evaluate_controller
+    from tetherperch.learn.policy import PolicyController
+    from tetherperch.learn.weights import load_policy, save_policy
+
+    shipped = PolicyController.load().actor
+    sc = load_scenario("paper")
+    results = []
+    for pad in range(0, 64, 8):  # safetensors pads its header to 8 bytes
+        meta = replace(shipped.meta, source=shipped.meta.source + " " * pad)
+        actor = load_policy(save_policy(shipped.tensors(), meta, tmp_path / f"p{pad}.st"))
+        assert all(t.data_ptr() % 64 == 0 for t in actor.state_dict().values())
+        ev = evaluate_controller(sc, PolicyController(actor), 16, 7, record=None, randomize=True)
+        results.append((ev.mean_return, ev.mean_energy_j, ev.mean_time_to_disarm_s))
+    assert all(r == results[0] for r in results)

@@ -181,8 +181,10 @@ def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatc
     for strikes, kept in ((1, 0), (0, 1)):
         checked = []
 
-        def fake_count(sc, controller, n, seed, randomize=False, _s=strikes, _c=checked):
-            _c.append((n, seed, randomize))
+        def fake_count(
+            sc, controller, n, seed, randomize=False, stop_at_strike=False, _s=strikes, _c=checked
+        ):
+            _c.append((n, seed, randomize, stop_at_strike))
             return flip_strikes.StrikeCount(episodes=n, strikes=_s, control_steps=1)
 
         monkeypatch.setattr(flip_strikes, "count_propeller_strikes", fake_count)
@@ -190,7 +192,7 @@ def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatc
         # the best so far never disarms; still the striking model is not kept over it
         cb.best = score(_full(ev(ret=1.0, success=0.0, rand=0.0, energy=2.0)), REF)
         rec = cb.evaluate()
-        assert checked == [(10_000, STRIKE_SEED, True)]
+        assert checked == [(10_000, STRIKE_SEED, True, True)]  # one strike ends the check
         assert rec.strike_check_episodes == 10_000 and rec.strike_check_strikes == strikes
         assert (rec.score >= 0) == bool(kept) and cb.model.saved == kept
         confirm_end = CONFIRM_SEED + load_scenario("paper").learn.confirm_episodes
@@ -201,7 +203,7 @@ def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatc
         monkeypatch.setattr(
             flip_strikes,
             "count_propeller_strikes",
-            lambda sc, c, n, seed, randomize=False, _s=strikes, _c=checked: (
+            lambda sc, c, n, seed, randomize=False, stop_at_strike=False, _s=strikes, _c=checked: (
                 _c.append(n) or flip_strikes.StrikeCount(episodes=n, strikes=_s, control_steps=1)
             ),
         )
@@ -231,7 +233,7 @@ def test_a_model_meeting_all_five_flies_the_whole_check_one_that_misses_the_scre
         monkeypatch.setattr(
             flip_strikes,
             "count_propeller_strikes",
-            lambda sc, c, n, seed, randomize=False, _c=checked: (
+            lambda sc, c, n, seed, randomize=False, stop_at_strike=False, _c=checked: (
                 _c.append((n, seed)) or flip_strikes.StrikeCount(n, 0, 1)
             ),
         )

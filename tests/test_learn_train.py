@@ -226,7 +226,7 @@ def test_a_run_cut_before_its_strike_screens_flew_resumes_to_the_uncut_runs_kept
     _strike_free(monkeypatch)
     flights = []
 
-    def count(sc, controller, n, seed, randomize=False):  # the tiny model never strikes here
+    def count(sc, controller, n, seed, randomize=False, stop_at_strike=False):  # none here
         flights.append(n)
         return flip_strikes.StrikeCount(episodes=n, strikes=0, control_steps=1)
 
@@ -256,3 +256,21 @@ def test_a_run_cut_before_its_strike_screens_flew_resumes_to_the_uncut_runs_kept
 
     assert records(done.history) == records(uncut.history)
     assert (out / BEST_POLICY).read_bytes() == (tmp_path / "uncut" / BEST_POLICY).read_bytes()
+
+
+def test_a_policys_source_is_the_command_that_trains_its_scenario() -> None:
+    """learn.train.train_command: the defaults are the bare command; every other value is a
+    --set that loads back to the same Scenario (the card's re-creating command)."""
+    import shlex
+
+    from tetherperch.learn.train import train_command
+    from tetherperch.learn.weights import scenario_sha256
+
+    assert train_command(load_scenario("paper"), 6) == "tetherperch train --seed 6"
+    sets = ["learn.backend=torch", "learn.randomize=false", "flip.max_roll_step_rad=0.0925"]
+    sc = load_scenario("paper", sets=sets)
+    words = shlex.split(train_command(sc, 6))
+    assert words[:4] == ["tetherperch", "train", "--seed", "6"]
+    given = [w for i, w in enumerate(words) if i and words[i - 1] == "--set"]
+    assert sorted(given) == sorted(sets) and words.count("--set") == len(sets)
+    assert scenario_sha256(load_scenario("paper", sets=given)) == scenario_sha256(sc)

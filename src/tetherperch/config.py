@@ -270,6 +270,8 @@ class LearnConfig:
     dropout_position: str = _c("predicted", ("predicted", "held"))
     # SAC (stable-baselines3), sized for 2 CPU cores (docs/assumptions.md, BENCHMARKS.md).
     timesteps: int = _i(120_000, le=MAX_STEPS)
+    # SAC's update: compiled ("numba", learn.compiled_sac) or torch's autograd (docs/learning.md)
+    backend: str = _c("numba", ("numba", "torch"))
     n_envs: int = _i(16, le=256)
     hidden_units: int = _i(64, le=4096)  # two hidden layers, actor and critics
     learning_rate: float = _p(1e-3, ge=1e-07, le=1.0)

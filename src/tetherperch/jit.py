@@ -1,5 +1,5 @@
-"""numba-compiled kernels and their on-disk cache: the flip's env step (``flip.kernel``) and
-the wind-up search's swings (``approach.windup_swing``).
+"""numba-compiled kernels and their on-disk cache: the flip's env step (``flip.kernel``), the
+wind-up search's swings (``approach.windup_swing``) and SAC's update (``learn.sac_kernel``).
 
 Every kernel is compiled with no fast-math and numpy's error model, so its IEEE operations
 are the ones its Python source names, in that order. numba's on-disk cache of compiled code

@@ -21,9 +21,12 @@ from tetherperch.flip.checks import FAILURE_CAUSES
 from tetherperch.flip.controllers import Controller
 from tetherperch.flip.env import FlipCore
 
-__all__ = ["ArmedFlights", "StrikeCount", "count_propeller_strikes", "fly_while_armed"]
+__all__ = ["CHUNK", "ArmedFlights", "StrikeCount", "count_propeller_strikes", "fly_while_armed"]
 
 PROPELLER = FAILURE_CAUSES.index("propeller_tether")
+#: flips flown together: 30 000 take 2.0 s in chunks of 2500 or 5000 against 2.9 s in one
+#: batch here (the shipped policy, randomised; BENCHMARKS.md), and a struck check stops sooner
+CHUNK = 2500
 
 
 @dataclass(frozen=True)
@@ -32,7 +35,7 @@ class StrikeCount:
 
     episodes: int
     strikes: int
-    control_steps: int  # of the batch, until every episode had disarmed or ended
+    control_steps: int  # summed over the chunks, each until its episodes disarmed or ended
 
 
 @dataclass(frozen=True)
@@ -92,23 +95,34 @@ def fly_while_armed(
 
 
 def count_propeller_strikes(
-    sc: Scenario, controller: Controller, episodes: int, seed: int = 0, randomize: bool = True
+    sc: Scenario,
+    controller: Controller,
+    episodes: int,
+    seed: int = 0,
+    randomize: bool = True,
+    stop_at_strike: bool = False,
 ) -> StrikeCount:
-    """Fly episodes ``seed .. seed + episodes - 1`` together until each has disarmed or
-    ended, and count those that ended on a propeller strike.
+    """Fly episodes ``seed .. seed + episodes - 1``, :data:`CHUNK` at a time, each until it
+    disarms or ends, and count those that ended on a propeller strike.
+
+    An episode's flight does not depend on the others flown with it (``flip.kernel``), so
+    the chunks give one batch's count (``tests/test_flip_strikes.py``).
 
     Args:
         sc: the Scenario.
         controller: obs (N, 5) -> action (N, 1), with an optional ``reset(n_envs)``.
-        episodes: batch size (>= 1).
+        episodes: how many (>= 1).
         seed: seed of the first episode.
         randomize: under the training randomisation (``sc.learn``), as the check is flown.
+        stop_at_strike: fly no chunk after one with a strike (training's check, which one
+            strike decides); the count's ``episodes`` are then those flown.
     """
     if episodes < 1:
         raise ValueError(f"episodes = {episodes}: expected >= 1")
-    flown = fly_while_armed(sc, controller, seed + np.arange(episodes), randomize)
-    return StrikeCount(
-        episodes=episodes,
-        strikes=int(np.sum(flown.failure == PROPELLER)),
-        control_steps=flown.control_steps,
-    )
+    flown = strikes = steps = 0
+    while flown < episodes and not (stop_at_strike and strikes):
+        n = min(CHUNK, episodes - flown)
+        f = fly_while_armed(sc, controller, seed + flown + np.arange(n), randomize)
+        flown, strikes = flown + n, strikes + int(np.sum(f.failure == PROPELLER))
+        steps += f.control_steps
+    return StrikeCount(episodes=flown, strikes=strikes, control_steps=steps)

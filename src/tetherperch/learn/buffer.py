@@ -28,13 +28,14 @@ that SAC's horizon sees (docs/assumptions.md).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
-__all__ = ["RelabelReplayBuffer"]
+__all__ = ["ArrayBatch", "RelabelReplayBuffer"]
 
 
 class RelabelReplayBuffer(ReplayBuffer):
@@ -162,8 +163,9 @@ class RelabelReplayBuffer(ReplayBuffer):
         """Drop the unfinished tails (after a resume, the envs start new episodes)."""
         self._pending[:] = -1
 
-    def sample(self, batch_size: int, env=None) -> ReplayBufferSamples:
-        """A batch of valid transitions, uniform over them."""
+    def _sampled(self, batch_size: int, env=None) -> tuple[Any, ...] | None:
+        """(obs, actions, next obs, dones, rewards) of a batch uniform over the valid
+        transitions, as numpy arrays; None while none is valid."""
         end = self.buffer_size if self.full else self.pos
         rows, envs = np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
         for _ in range(100):
@@ -175,14 +177,76 @@ class RelabelReplayBuffer(ReplayBuffer):
             rows, envs = np.append(rows, r[ok]), np.append(envs, e[ok])
             if rows.size >= batch_size:
                 break
-        if rows.size == 0:  # nothing valid yet: fall back to SB3's uniform sampling
-            return super().sample(batch_size, env)
+        if rows.size == 0:
+            return None
         rows, envs = rows[:batch_size], envs[:batch_size]
-        data = (
+        return (
             self._normalize_obs(self.observations[rows, envs, :], env),
             self.actions[rows, envs, :],
             self._normalize_obs(self.next_observations[rows, envs, :], env),
             (self.dones[rows, envs] * (1 - self.timeouts[rows, envs])).reshape(-1, 1),
             self._normalize_reward(self.rewards[rows, envs].reshape(-1, 1), env),
         )
+
+    def sample(self, batch_size: int, env=None) -> ReplayBufferSamples:
+        """A batch of valid transitions, uniform over them."""
+        data = self._sampled(batch_size, env)
+        if data is None:  # nothing valid yet: fall back to SB3's uniform sampling
+            return super().sample(batch_size, env)
         return ReplayBufferSamples(*tuple(map(self.to_torch, data)))
+
+    def sample_arrays(self, batch_size: int, env=None) -> ArrayBatch:
+        """:meth:`sample`'s batch (the same draws, the same rows) as float32 arrays,
+        gathered by the compiled learner's kernel (``learn.sac_kernel``); ``env`` must be
+        None (SB3's ``VecNormalize`` is not used here)."""
+        from tetherperch.learn import sac_kernel
+
+        if env is not None:
+            raise ValueError("the compiled learner's batches are not normalised")
+        end = self.buffer_size if self.full else self.pos
+        skip = (self.pos - 1) % self.buffer_size if self.full else -1  # being written next
+        f32 = np.float32
+        obs_dim, act_dim = self.observations.shape[2], self.actions.shape[2]
+        batch = (
+            np.empty((batch_size, obs_dim), dtype=f32),
+            np.empty((batch_size, act_dim), dtype=f32),
+            np.empty((batch_size, obs_dim), dtype=f32),
+            np.empty((batch_size, 1), dtype=f32),
+            np.empty((batch_size, 1), dtype=f32),
+        )
+        gather = sac_kernel.compiled().gather
+        taken = 0
+        for _ in range(100):
+            r = np.random.randint(0, end, size=4 * batch_size)
+            e = np.random.randint(0, self.n_envs, size=4 * batch_size)
+            taken = gather(self.valid, r, e, skip, taken, *self._stored(), batch)
+            if taken == batch_size:
+                break
+        if taken == 0:  # nothing valid yet: SB3's uniform sampling, as sample() falls back
+            arrays = tuple(t.numpy() for t in ReplayBuffer.sample(self, batch_size, env)[:5])
+            obs, act, nxt, done, rew = (np.ascontiguousarray(a, dtype=f32) for a in arrays)
+            return ArrayBatch(obs, act, nxt, rew[:, 0], done[:, 0])
+        obs, act, nxt, rew, done = (a[:taken] for a in batch)  # fewer if 100 draws fell short
+        return ArrayBatch(obs, act, nxt, rew[:, 0], done[:, 0])
+
+    def _stored(self) -> tuple[np.ndarray, ...]:
+        """The stored arrays the gather reads, in its order."""
+        return (
+            self.observations,
+            self.actions,
+            self.next_observations,
+            self.rewards,
+            self.dones,
+            self.timeouts,
+        )
+
+
+@dataclass(frozen=True)
+class ArrayBatch:
+    """A replay batch for the compiled update (``learn.sac_kernel``): float32, C order."""
+
+    observations: np.ndarray  # (n, obs)
+    actions: np.ndarray  # (n, act)
+    next_observations: np.ndarray  # (n, obs)
+    rewards: np.ndarray  # (n,): scaled and relabelled
+    dones: np.ndarray  # (n,): 1 where the episode ended there (not a time limit)

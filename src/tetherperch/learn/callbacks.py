@@ -456,8 +456,9 @@ class EvalCallback(BaseCallback):
         strike screen: :meth:`fly_pending_screens`).
 
         Args:
-            candidate: what to evaluate; None: SAC's live actor (``PolicyController``),
-                kept with ``save_best``.
+            candidate: what to evaluate; None: SAC's live actor, kept with ``save_best``,
+                flown as a copy from ``freeze`` where given (the arithmetic of the file it
+                would be kept in), else as it is (``PolicyController.from_model``).
             timesteps: the record's step count; None: the model's.
             polish_generation: the polish's generation (``learn.polish``), 0 for SAC.
         """
@@ -465,8 +466,11 @@ class EvalCallback(BaseCallback):
 
         t = time.perf_counter()
         controller: Callable[[np.ndarray], np.ndarray]
-        if candidate is None:
-            controller, save = PolicyController.from_model(self.model), self.save_best
+        live: Candidate | None = None
+        if candidate is None:  # the live actor, as the file it would be kept in flies it
+            live = None if self.freeze is None else self.freeze(None)
+            flown = PolicyController.from_model(self.model) if live is None else live.controller
+            controller, save = flown, self.save_best
         else:
             controller, save = candidate.controller, candidate.save
         s = evaluate_pair(self.sc, controller, self.episodes)
@@ -499,7 +503,7 @@ class EvalCallback(BaseCallback):
                 self.logger.record(f"eval/{k}", v)
         self.logger.record("eval/return_ratio", s.return_ratio(ref))
         if defer:
-            frozen = candidate or self.freeze(None)  # type: ignore[misc]
+            frozen = candidate or live or self.freeze(None)  # type: ignore[misc]
             self.pending.append(Pending(len(self.history) - 1, frozen, ref is not self.ref))
         elif _kept_so_far(rec) and rec.score > self.best:
             self._keep(rec.score, save)
@@ -599,15 +603,18 @@ class EvalCallback(BaseCallback):
         return evaluate_pair(self.sc, controller, self.confirm_episodes, CONFIRM_SEED)
 
     def _strike_check(self, controller, ev: Evaluation, n: int) -> Evaluation:
-        """``ev`` with the propeller strikes of ``controller`` in ``n`` randomised flips from
-        ``STRIKE_SEED`` (each flown until it disarms or ends: the same count as a whole
-        evaluation's, ``flip.strikes``)."""
+        """``ev`` with the propeller strikes of ``controller`` in up to ``n`` randomised
+        flips from ``STRIKE_SEED`` (each flown until it disarms or ends: the same count as a
+        whole evaluation's, ``flip.strikes``). One strike rejects the model, so the flips
+        stop after the chunk that saw the first: the record holds those flown."""
         from tetherperch.flip.strikes import count_propeller_strikes
 
         if n < 1:
             return ev
-        flown = count_propeller_strikes(self.sc, controller, n, STRIKE_SEED, randomize=True)
-        return replace(ev, strike_check_episodes=n, strike_check_strikes=flown.strikes)
+        flown = count_propeller_strikes(
+            self.sc, controller, n, STRIKE_SEED, randomize=True, stop_at_strike=True
+        )
+        return replace(ev, strike_check_episodes=flown.episodes, strike_check_strikes=flown.strikes)
 
 
 class UpdateTimer(BaseCallback):

@@ -68,7 +68,8 @@ def model_card(info: dict[str, Any], path: str | Path) -> Path:
         f"- versions: tetherperch {v.get('tetherperch', '?')}, torch {v['torch']}, "
         f"stable-baselines3 {v['stable_baselines3']}, gymnasium {v.get('gymnasium', '?')}, "
         f"numpy {v.get('numpy', '?')}, Python {platform.python_version()}",
-        "- Scenario: the paper preset with the `[learn]` defaults (docs/learning.md)",
+        "- Scenario: the paper preset with the `[learn]` defaults, but for what the command "
+        "sets (docs/learning.md)",
         "",
         "## Evaluation: 500 episodes each, seeds 0..499, final weights (0.2, 0.8)",
         "",

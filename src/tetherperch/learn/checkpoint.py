@@ -47,7 +47,7 @@ __all__ = [
 
 FORMAT = "tetherperch-checkpoint/1"
 #: [learn] values of a run stored before the key existed: what that run did
-_BEFORE_THE_KEY = {"dropout_position": "held", "polish_generations": 0}
+_BEFORE_THE_KEY = {"dropout_position": "held", "polish_generations": 0, "backend": "torch"}
 CHECKPOINT = "checkpoint"
 STATE = "state.json"
 FILES = ("policy.safetensors", "optimizers.safetensors", "replay_buffer.npz")

@@ -239,9 +239,10 @@ def sac_arguments(sc: Scenario, seed: int, tb: Path | None) -> dict[str, Any]:
 
 
 def new_model(sc: Scenario, env: FlipSB3VecEnv, seed: int, tb: Path | None) -> SAC:
-    """A fresh SAC learner on ``env`` with :func:`sac_arguments`: a
-    :class:`~tetherperch.learn.sac.LeanSAC`, SB3's update with the same bits in fewer
-    operations.
+    """A fresh SAC learner on ``env`` with :func:`sac_arguments`, by ``learn.backend``: a
+    :class:`~tetherperch.learn.compiled_sac.CompiledSAC` ("numba", the update compiled) or
+    a :class:`~tetherperch.learn.sac.LeanSAC` ("torch", SB3's update with the same bits in
+    fewer operations).
 
     Args:
         sc: the Scenario to train on.
@@ -254,17 +255,34 @@ def new_model(sc: Scenario, env: FlipSB3VecEnv, seed: int, tb: Path | None) -> S
     """
     from stable_baselines3.common.logger import Logger
 
+    from tetherperch.learn.compiled_sac import CompiledSAC
     from tetherperch.learn.sac import LeanSAC
 
-    model = LeanSAC(env=env, **sac_arguments(sc, seed, tb))
+    learner = CompiledSAC if sc.learn.backend == "numba" else LeanSAC
+    model = learner(env=env, **sac_arguments(sc, seed, tb))
     if tb is None:
         # SB3's own logger would make an empty SB3-<date> folder in the system temp folder
         model.set_logger(Logger(folder=None, output_formats=[]))
     return model
 
 
-def _source(seed: int) -> str:
-    return f"tetherperch train --seed {seed}"
+def train_command(sc: Scenario, seed: int) -> str:
+    """The command that trains ``sc`` from ``seed``: ``tetherperch train --seed S`` with a
+    ``--set section.key=value`` for each value that differs from ``sc``'s preset (all of
+    them past its name when ``sc`` is no preset's); a policy file's ``source``."""
+    from tetherperch.config import available_presets, load_scenario
+    from tetherperch.learn.checkpoint import scenario_diff
+
+    preset = sc.name if sc.name in available_presets() else "paper"
+    diff = scenario_diff(load_scenario(preset), sc)
+    sets = "".join(f" --set {key}={_toml(value)}" for key, _, value in diff)
+    head = "" if preset == "paper" else f" --preset {preset}"
+    return f"tetherperch train{head} --seed {seed}{sets}"
+
+
+def _toml(value: Any) -> str:
+    """A value as ``--set`` reads it (``true``, ``0.2``, ``numba``)."""
+    return json.dumps(value) if isinstance(value, bool) else str(value)
 
 
 def _save_actor(model, meta, path: Path) -> None:
@@ -410,7 +428,7 @@ def open_run(
         model = new_model(sc, env, seed, tb)
         history = [EvalRecord.from_dict(r) for r in state["history"]]
         weights_log = [tuple(w) for w in state["weights_log"]]
-    meta = policy_meta(sc, (lc.hidden_units, lc.hidden_units), source=_source(seed))
+    meta = policy_meta(sc, (lc.hidden_units, lc.hidden_units), source=train_command(sc, seed))
     curriculum = CurriculumCallback(RewardSchedule.from_scenario(sc), total)
     curriculum.log = list(weights_log)
     evaluator = EvalCallback(

@@ -221,7 +221,11 @@ class SafeActor(torch.nn.Module):
             width = h
         self.latent_pi = torch.nn.Sequential(*layers)
         self.mu = torch.nn.Linear(width, 1, device="meta")
-        self.load_state_dict(tensors, strict=True, assign=True)
+        # copies in torch's own 64-byte-aligned memory: BLAS rounds by its operands'
+        # alignment, so where a file (or a flat vector of weights) held them must not move
+        # a flight's numbers (tests/test_learn_policy.py)
+        own = {k: t.detach().clone() for k, t in tensors.items()}
+        self.load_state_dict(own, strict=True, assign=True)
         self.requires_grad_(False)
         self.eval()
         self.meta, self.obs_dim = meta, len(meta.obs_names)

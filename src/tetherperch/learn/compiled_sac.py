@@ -1,0 +1,222 @@
+"""SAC with its update compiled (``learn.backend = "numba"``, issue 19): stable-baselines3's
+learner, whose ``train`` runs ``learn.sac_kernel`` instead of torch's autograd.
+
+Everything but the update is SB3's, as ``LeanSAC`` has it: the policy's modules, the
+collection of transitions, the replay buffer, the learning-rate schedule, the logger, the
+checkpoints. The update is the same arithmetic in float32 (the same losses, gradients, Adam
+and Polyak average; ``tests/test_sac_kernel.py`` compares one step with LeanSAC's to float32
+rounding), in one compiled call instead of about 300 torch operations, about a fifth of
+LeanSAC's time an update here (``benchmarks/sac_update.py``, BENCHMARKS.md). Its bits are its
+own, not torch's: the same seed gives the same weights, not LeanSAC's.
+
+The weights stay where torch has them: each network's parameters are made views of one flat
+float32 vector (and Adam's moments of two more, in the optimizers' state), which the kernel
+updates in place; so the policy that flies, is saved, checkpointed and exported is always
+the one just trained. The noise of the squashed Gaussian comes from torch's generator, two
+draws an update in SB3's order (the actions at o, then at o'), and one a collection step
+(the exploration action, from the compiled forward pass). BLAS runs on one thread here.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from tetherperch.learn import sac_kernel
+from tetherperch.learn.sac import LeanSAC
+
+__all__ = ["LOGGED", "CompiledSAC", "flat_views"]
+
+#: what the kernel's ``out`` holds, logged as SB3 logs them (``train/<name>``, means)
+LOGGED = ("ent_coef", "actor_loss", "critic_loss", "ent_coef_loss")
+
+
+def flat_views(tensors: Sequence[torch.Tensor]) -> torch.Tensor:
+    """One flat float32 vector holding ``tensors`` in order; each tensor's ``data`` becomes
+    a view of its piece (the same values, the same ``nn.Parameter`` objects)."""
+    flat = torch.empty(sum(t.numel() for t in tensors), dtype=torch.float32)
+    o = 0
+    for t in tensors:
+        n = t.numel()
+        piece = flat[o : o + n].view_as(t)
+        piece.copy_(t.detach())
+        t.data = piece
+        o += n
+    return flat
+
+
+def _inside(t: torch.Tensor | None, flat: torch.Tensor) -> bool:
+    """Whether ``t`` is a float32 view into ``flat``."""
+    lo = flat.data_ptr()
+    return t is not None and t.dtype == torch.float32 and lo <= t.data_ptr() < lo + 4 * flat.numel()
+
+
+class _Bound:
+    """A network's flat weights and Adam moments, bound to its optimizer's state."""
+
+    def __init__(self, params: list[torch.Tensor], optimizer: torch.optim.Optimizer) -> None:
+        state = optimizer.state
+        moments = [
+            [state[p][k] if k in state[p] else torch.zeros_like(p) for p in params]
+            for k in ("exp_avg", "exp_avg_sq")
+        ]
+        self.params = params
+        self.flat = flat_views(params)
+        self.m, self.v = flat_views(moments[0]), flat_views(moments[1])
+        steps = {float(state[p]["step"]) for p in params if "step" in state[p]}
+        if len(steps) > 1:
+            raise ValueError(f"Adam's step counts differ between parameters: {sorted(steps)}")
+        self.step = steps.pop() if steps else 0.0
+        for p, m, v in zip(params, moments[0], moments[1], strict=True):
+            state[p] = {"step": torch.tensor(self.step), "exp_avg": m, "exp_avg_sq": v}
+        self.optimizer = optimizer
+        self.arrays = (self.flat.numpy(), self.m.numpy(), self.v.numpy())
+
+    def current(self) -> bool:
+        """Whether the parameters and the optimizer's moments are still these views (a
+        checkpoint's load replaces the moments; a user may replace a parameter's data)."""
+        state = self.optimizer.state
+        return all(
+            _inside(p, self.flat)
+            and _inside(state.get(p, {}).get("exp_avg"), self.m)
+            and _inside(state.get(p, {}).get("exp_avg_sq"), self.v)
+            for p in self.params
+        )
+
+    def set_step(self, step: float) -> None:
+        """Adam's step count, as torch keeps it, after the kernel's updates."""
+        self.step = step
+        for p in self.params:
+            self.optimizer.state[p]["step"].fill_(step)
+
+
+def _adam_numbers(optimizers: Sequence[torch.optim.Optimizer]) -> tuple[float, ...]:
+    """(learning rate, beta1, beta2, eps) of plain Adams with the same numbers (what the
+    kernel computes: SB3 builds the actor's, the critics' and the entropy's alike)."""
+    numbers = set()
+    for opt in optimizers:
+        group = opt.param_groups[0]
+        plain = (
+            isinstance(opt, torch.optim.Adam)
+            and len(opt.param_groups) == 1
+            and group.get("weight_decay", 0.0) == 0.0
+            and not group.get("amsgrad", False)
+            and not group.get("maximize", False)
+        )
+        if not plain:
+            raise ValueError("the compiled update runs plain Adam (no weight decay, no amsgrad)")
+        beta1, beta2 = group["betas"]
+        numbers.add((float(group["lr"]), float(beta1), float(beta2), float(group["eps"])))
+    if len(numbers) != 1:
+        raise ValueError(f"the compiled update runs one Adam setting, not {sorted(numbers)}")
+    return numbers.pop()
+
+
+@functools.lru_cache(maxsize=1)
+def _blas() -> Any:
+    """The BLAS libraries this process has loaded (numba's products call scipy's)."""
+    import scipy.linalg.cython_blas  # noqa: F401  (loaded, so that it is found)
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController().select(user_api="blas")
+
+
+def _two_hidden_layers(policy) -> bool:
+    """Whether the actor and both critics are the kernel's MLPs (two ReLU hidden layers)."""
+    linear, relu = torch.nn.Linear, torch.nn.ReLU
+    ok = [type(m) for m in policy.actor.latent_pi] == [linear, relu, linear, relu]
+    for q in policy.critic.q_networks:
+        ok &= [type(m) for m in q] == [linear, relu, linear, relu, linear]
+    return ok and policy.critic.n_critics == 2
+
+
+class CompiledSAC(LeanSAC):
+    """SB3's SAC whose :meth:`train` is ``learn.sac_kernel``'s compiled update."""
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        if self.ent_coef_optimizer is None or self.log_ent_coef is None:
+            raise ValueError("the compiled update learns the entropy coefficient ('auto')")
+        if not _two_hidden_layers(self.policy) or self.use_sde:
+            raise ValueError("the compiled update runs two hidden ReLU layers and two critics")
+        self._bound: tuple[_Bound, _Bound, _Bound] | None = None
+        self._target = torch.empty(0)
+
+    def _bind(self) -> tuple[_Bound, _Bound, _Bound]:
+        """The actor's, the critics' and the entropy coefficient's flat views (made anew
+        when a load replaced them)."""
+        targets = list(self.critic_target.parameters())
+        bound = self._bound
+        current = bound is not None and all(b.current() for b in bound)
+        if bound is None or not current or not all(_inside(p, self._target) for p in targets):
+            alpha_opt: Any = self.ent_coef_optimizer  # not None: _setup_model checked it
+            bound = (
+                _Bound(list(self.actor.parameters()), self.actor.optimizer),
+                _Bound(list(self.critic.parameters()), self.critic.optimizer),
+                _Bound([self.log_ent_coef], alpha_opt),  # type: ignore[list-item]
+            )
+            self._target = flat_views(targets)
+            self._bound = bound
+        return bound
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        """``gradient_steps`` SAC updates on batches of ``batch_size``, compiled."""
+        if self.target_update_interval != 1 or self._stats:
+            raise ValueError("the compiled update averages the targets every step, no norms")
+        optimizers = [self.actor.optimizer, self.critic.optimizer, self.ent_coef_optimizer]
+        self._update_learning_rate(optimizers)  # type: ignore[arg-type]
+        actor, critic, alpha = self._bind()
+        lr, beta1, beta2, eps = _adam_numbers(optimizers)  # type: ignore[arg-type]
+        hyper = np.array([lr, self.gamma, self.tau, float(self.target_entropy), beta1, beta2, eps])
+        steps = np.array([actor.step, critic.step, alpha.step])
+        logged = np.zeros((gradient_steps, 4))
+        update = sac_kernel.compiled().update
+        with _blas().limit(limits=1):  # 64-wide products: a second thread only waits
+            self._updates(gradient_steps, batch_size, update, hyper, steps, logged)
+        for bound, step in zip((actor, critic, alpha), steps, strict=True):
+            bound.set_step(float(step))
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        means = logged.mean(axis=0)
+        for key, value in zip(LOGGED, means, strict=True):
+            self.logger.record(f"train/{key}", float(value))
+
+    def _sample_action(self, learning_starts: int, action_noise=None, n_envs: int = 1):
+        """SB3's exploration action (its warm-up's uniform draws as SB3 makes them), the
+        actor's squashed Gaussian from the compiled forward pass: (env action, buffer action)."""
+        if self.num_timesteps < learning_starts or action_noise is not None:
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+        actor, _, _ = self._bind()
+        obs = np.ascontiguousarray(self._last_obs, dtype=np.float32)  # type: ignore[arg-type]
+        n_act = int(np.prod(self.action_space.shape))  # type: ignore[arg-type]
+        eps = torch.empty((obs.shape[0], n_act)).normal_().numpy()
+        scaled = np.empty((obs.shape[0], n_act), dtype=np.float32)
+        first = self.actor.latent_pi[0]
+        sac_kernel.compiled().act(
+            actor.arrays[0], obs, eps, first.in_features, first.out_features, scaled
+        )
+        return self.policy.unscale_action(scaled), scaled
+
+    def _updates(self, gradient_steps, batch_size, update, hyper, steps, logged) -> None:
+        """The kernel's updates, each on a fresh batch and two fresh noise draws."""
+        actor, critic, alpha = self._bound  # type: ignore[misc]
+        nets = (actor.arrays[0], critic.arrays[0], self._target.numpy(), alpha.arrays[0])
+        moments = (*actor.arrays[1:], *critic.arrays[1:], *alpha.arrays[1:])
+        hidden = self.actor.latent_pi[0].out_features
+        obs_in = self.actor.latent_pi[0].in_features
+        n_act = int(np.prod(self.action_space.shape))  # type: ignore[arg-type]
+        for k in range(gradient_steps):
+            b = self.replay_buffer.sample_arrays(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            eps_pi = torch.empty((batch_size, n_act)).normal_().numpy()
+            eps_next = torch.empty((batch_size, n_act)).normal_().numpy()
+            update(
+                nets,
+                moments,
+                steps,
+                (b.observations, b.actions, b.next_observations, b.rewards, b.dones),
+                *(eps_pi, eps_next, hyper, obs_in, hidden, logged[k]),
+            )
