@@ -268,8 +268,8 @@ def new_model(sc: Scenario, env: FlipSB3VecEnv, seed: int, tb: Path | None) -> S
 
 def train_command(sc: Scenario, seed: int) -> str:
     """The command that trains ``sc`` from ``seed``: ``tetherperch train --seed S`` with a
-    ``--set section.key=value`` for each value that differs from ``sc``'s preset (all of
-    them past its name when ``sc`` is no preset's); a policy file's ``source``."""
+    ``--set section.key=value`` for each value that differs from ``sc``'s preset (from
+    the paper preset when ``sc``'s name is no preset's); a policy file's ``source``."""
     from tetherperch.config import available_presets, load_scenario
     from tetherperch.learn.checkpoint import scenario_diff
 
