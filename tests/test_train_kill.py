@@ -92,6 +92,9 @@ def test_a_save_cut_at_any_file_operation_leaves_a_whole_checkpoint(sc, tmp_path
     assert outcomes[0] == 100 and outcomes[-1] == 200  # the old one kept until the new is whole
 
 
+STEPS = 3000  # the compiled learner makes 1200 in about a second: a drawn kill came after the end
+
+
 def _train(out: Path, resume: bool) -> subprocess.Popen:
     """``tetherperch train`` in its own process; on resume with the run's own --set values
     (agreeing with its Scenario, so accepted)."""
@@ -99,7 +102,7 @@ def _train(out: Path, resume: bool) -> subprocess.Popen:
     where = ["--resume" if resume else "--out", str(out)]
     return subprocess.Popen(
         [sys.executable, "-m", "tetherperch.cli", "train", *where, *sets, "--no-progress",
-         "--timesteps", "1200"],
+         "--timesteps", str(STEPS)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         env={**os.environ, "MPLBACKEND": "Agg"},
@@ -137,11 +140,11 @@ def test_training_killed_at_drawn_moments_resumes_to_its_saved_steps(sc, tmp_pat
         ck.load_checkpoint(out / ck.CHECKPOINT, state, resumed)
         assert resumed.num_timesteps == state["num_timesteps"] > 0
         saved.append(state["num_timesteps"])
-    assert saved[1] < saved[2] < 1200  # each kill kept what the run had saved
+    assert saved[1] < saved[2] < STEPS  # each kill kept what the run had saved
     proc = _train(out, resume=True)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
-    assert read_state(out)["num_timesteps"] == 1200
+    assert read_state(out)["num_timesteps"] == STEPS
 
 
 def test_sigterm_saves_the_checkpoint_like_ctrl_c(sc, tmp_path) -> None:
@@ -161,5 +164,5 @@ def test_sigterm_saves_the_checkpoint_like_ctrl_c(sc, tmp_path) -> None:
     stopped = re.search(r"interrupted at (\d+) steps; checkpoint saved", text)
     assert stopped is not None and "Traceback" not in text, text[-2000:]
     steps = int(stopped.group(1))
-    assert 0 < steps < 1200 and read_state(out)["num_timesteps"] == steps  # saved on the signal
+    assert 0 < steps < STEPS and read_state(out)["num_timesteps"] == steps  # saved on the signal
     assert ck.find_checkpoint(out)[1]["num_timesteps"] == steps  # whole: --resume reads it
