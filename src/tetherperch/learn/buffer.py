@@ -28,6 +28,7 @@ that SAC's horizon sees (docs/assumptions.md).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -163,14 +164,19 @@ class RelabelReplayBuffer(ReplayBuffer):
         """Drop the unfinished tails (after a resume, the envs start new episodes)."""
         self._pending[:] = -1
 
+    def _draws(self, batch_size: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Rows and envs drawn uniformly (numpy's global generator, which SB3 seeds), four
+        batches' worth at a time, at most 100 times: the valid ones among them are the batch."""
+        end = self.buffer_size if self.full else self.pos
+        for _ in range(100):
+            r = np.random.randint(0, end, size=4 * batch_size)
+            yield r, np.random.randint(0, self.n_envs, size=4 * batch_size)
+
     def _sampled(self, batch_size: int, env=None) -> tuple[Any, ...] | None:
         """(obs, actions, next obs, dones, rewards) of a batch uniform over the valid
         transitions, as numpy arrays; None while none is valid."""
-        end = self.buffer_size if self.full else self.pos
         rows, envs = np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
-        for _ in range(100):
-            r = np.random.randint(0, end, size=4 * batch_size)
-            e = np.random.randint(0, self.n_envs, size=4 * batch_size)
+        for r, e in self._draws(batch_size):
             ok = self.valid[r, e]
             if self.full:
                 ok &= r != (self.pos - 1) % self.buffer_size  # being written next
@@ -203,7 +209,6 @@ class RelabelReplayBuffer(ReplayBuffer):
 
         if env is not None:
             raise ValueError("the compiled learner's batches are not normalised")
-        end = self.buffer_size if self.full else self.pos
         skip = (self.pos - 1) % self.buffer_size if self.full else -1  # being written next
         f32 = np.float32
         obs_dim, act_dim = self.observations.shape[2], self.actions.shape[2]
@@ -216,9 +221,7 @@ class RelabelReplayBuffer(ReplayBuffer):
         )
         gather = sac_kernel.compiled().gather
         taken = 0
-        for _ in range(100):
-            r = np.random.randint(0, end, size=4 * batch_size)
-            e = np.random.randint(0, self.n_envs, size=4 * batch_size)
+        for r, e in self._draws(batch_size):
             taken = gather(self.valid, r, e, skip, taken, *self._stored(), batch)
             if taken == batch_size:
                 break

@@ -192,23 +192,24 @@ class CompiledSAC(LeanSAC):
             return super()._sample_action(learning_starts, action_noise, n_envs)
         actor, _, _ = self._bind()
         obs = np.ascontiguousarray(self._last_obs, dtype=np.float32)  # type: ignore[arg-type]
-        n_act = int(np.prod(self.action_space.shape))  # type: ignore[arg-type]
+        obs_in, hidden, n_act = self._sizes()
         eps = torch.empty((obs.shape[0], n_act)).normal_().numpy()
         scaled = np.empty((obs.shape[0], n_act), dtype=np.float32)
-        first = self.actor.latent_pi[0]
-        sac_kernel.compiled().act(
-            actor.arrays[0], obs, eps, first.in_features, first.out_features, scaled
-        )
+        sac_kernel.compiled().act(actor.arrays[0], obs, eps, obs_in, hidden, scaled)
         return self.policy.unscale_action(scaled), scaled
+
+    def _sizes(self) -> tuple[int, int, int]:
+        """The actor's input width, the hidden layers' width, the action's size."""
+        first: Any = self.actor.latent_pi[0]  # a Linear (_setup_model checked it)
+        n_act = int(np.prod(self.action_space.shape))  # type: ignore[arg-type]
+        return int(first.in_features), int(first.out_features), n_act
 
     def _updates(self, gradient_steps, batch_size, update, hyper, steps, logged) -> None:
         """The kernel's updates, each on a fresh batch and two fresh noise draws."""
         actor, critic, alpha = self._bound  # type: ignore[misc]
         nets = (actor.arrays[0], critic.arrays[0], self._target.numpy(), alpha.arrays[0])
         moments = (*actor.arrays[1:], *critic.arrays[1:], *alpha.arrays[1:])
-        hidden = self.actor.latent_pi[0].out_features
-        obs_in = self.actor.latent_pi[0].in_features
-        n_act = int(np.prod(self.action_space.shape))  # type: ignore[arg-type]
+        obs_in, hidden, n_act = self._sizes()
         for k in range(gradient_steps):
             b = self.replay_buffer.sample_arrays(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
             eps_pi = torch.empty((batch_size, n_act)).normal_().numpy()

@@ -73,18 +73,15 @@ def _dense(x, w, b, relu):
     return z
 
 
-def _back(g, x, w, gw, gb, need_input):
+def _back(g, x, gw, gb):
     """Add the weight and bias gradients of z = x W^T + b for upstream ``g`` to ``gw``,
-    ``gb``; return the input's gradient g W (or an empty array)."""
+    ``gb`` (the input's gradient, g W, is the caller's ``np.dot``)."""
     gw += np.dot(g.T, x)
     for j in range(g.shape[1]):
         s = np.float32(0.0)
         for i in range(g.shape[0]):
             s += g[i, j]
         gb[j] += s
-    if need_input:
-        return np.dot(g, w)
-    return np.empty((0, 0), dtype=np.float32)
 
 
 def _relu_mask(g, h):
@@ -134,22 +131,35 @@ def _critic(p, o, s, hidden):
     return _dense(h2, w3, b3, False)[:, 0], h1, h2
 
 
-def _critic_back(p, gp, o, s, h1, h2, gq, hidden, weights):
-    """Backpropagate ``gq`` (dL/dQ per row) through one critic at offset ``o``: its weight
-    gradients into ``gp`` where ``weights``; the input's gradient (rows, inputs) returned."""
-    w1, _, o1 = _layer(p, o, hidden, s.shape[1])
+def _critic_back(p, gp, o, s, h1, h2, gq, hidden):
+    """Backpropagate ``gq`` (dL/dQ per row) through one critic at offset ``o`` into its
+    weight gradients in ``gp`` (the critics' layout)."""
+    _, _, o1 = _layer(p, o, hidden, s.shape[1])
     w2, _, o2 = _layer(p, o1, hidden, hidden)
     w3, _, _ = _layer(p, o2, 1, hidden)
     gw1, gb1, _ = _layer(gp, o, hidden, s.shape[1])
     gw2, gb2, _ = _layer(gp, o1, hidden, hidden)
     gw3, gb3, _ = _layer(gp, o2, 1, hidden)
     g = gq.reshape((gq.shape[0], 1)).copy()
-    g2 = _back(g, h2, w3, gw3, gb3, True) if weights else np.dot(g, w3)
+    _back(g, h2, gw3, gb3)
+    g2 = np.dot(g, w3)
     _relu_mask(g2, h2)
-    g1 = _back(g2, h1, w2, gw2, gb2, True) if weights else np.dot(g2, w2)
+    _back(g2, h1, gw2, gb2)
+    g1 = np.dot(g2, w2)
     _relu_mask(g1, h1)
-    if weights:
-        return _back(g1, s, w1, gw1, gb1, False)
+    _back(g1, s, gw1, gb1)
+
+
+def _critic_input_grad(p, o, s, h1, h2, gq, hidden):
+    """The gradient (rows, inputs) at the inputs ``s`` of one critic at offset ``o`` for
+    upstream ``gq``; its weights take none."""
+    w1, _, o1 = _layer(p, o, hidden, s.shape[1])
+    w2, _, o2 = _layer(p, o1, hidden, hidden)
+    w3, _, _ = _layer(p, o2, 1, hidden)
+    g2 = np.dot(gq.reshape((gq.shape[0], 1)).copy(), w3)
+    _relu_mask(g2, h2)
+    g1 = np.dot(g2, w2)
+    _relu_mask(g1, h1)
     return np.dot(g1, w1)
 
 
@@ -227,7 +237,7 @@ def _critic_grads(critic, obs, act, y, hidden):
             sq += d * d
             gq[i] = d * inv_n  # d/dq of 0.5 mean(d^2)
         loss += np.float32(0.5) * (sq * inv_n)
-        _critic_back(critic, gc, k * size, s, c1, c2, gq, hidden, True)
+        _critic_back(critic, gc, k * size, s, c1, c2, gq, hidden)
     return gc, loss
 
 
@@ -250,9 +260,8 @@ def _min_q_grads(critic, obs, a_pi, alpha, logp, hidden):
             g1[i] = -inv_n
         else:
             g2[i] = -inv_n
-    unused = np.zeros_like(critic)  # the critics take no gradient from the actor's loss
-    gs = _critic_back(critic, unused, 0, sp, d11, d12, g1, hidden, False)
-    gs += _critic_back(critic, unused, size, sp, d21, d22, g2, hidden, False)
+    gs = _critic_input_grad(critic, 0, sp, d11, d12, g1, hidden)
+    gs += _critic_input_grad(critic, size, sp, d21, d22, g2, hidden)
     return total * inv_n, gs[:, obs.shape[1] :]
 
 
@@ -275,7 +284,7 @@ def _actor_grads(actor, x, h1, h2, ls, std, a_pi, eps_pi, g_a, alpha, hidden):
             inside = LOG_STD_MIN <= ls[i, j] <= LOG_STD_MAX  # the clip's gradient
             g_ls[i, j] = (gu * std[i, j] * eps_pi[i, j] - g_logp) if inside else 0.0
     gp = np.zeros_like(actor)
-    w1, _, o1 = _layer(actor, 0, hidden, x.shape[1])
+    _, _, o1 = _layer(actor, 0, hidden, x.shape[1])
     w2, _, o2 = _layer(actor, o1, hidden, hidden)
     wm, _, o3 = _layer(actor, o2, act_n, hidden)
     ws, _, _ = _layer(actor, o3, act_n, hidden)
@@ -283,12 +292,15 @@ def _actor_grads(actor, x, h1, h2, ls, std, a_pi, eps_pi, g_a, alpha, hidden):
     gw2, gb2, _ = _layer(gp, o1, hidden, hidden)
     gwm, gbm, _ = _layer(gp, o2, act_n, hidden)
     gws, gbs, _ = _layer(gp, o3, act_n, hidden)
-    gh2 = _back(g_mu, h2, wm, gwm, gbm, True)
-    gh2 += _back(g_ls, h2, ws, gws, gbs, True)
+    _back(g_mu, h2, gwm, gbm)
+    gh2 = np.dot(g_mu, wm)
+    _back(g_ls, h2, gws, gbs)
+    gh2 += np.dot(g_ls, ws)
     _relu_mask(gh2, h2)
-    gh1 = _back(gh2, h1, w2, gw2, gb2, True)
+    _back(gh2, h1, gw2, gb2)
+    gh1 = np.dot(gh2, w2)
     _relu_mask(gh1, h1)
-    _back(gh1, x, w1, gw1, gb1, False)
+    _back(gh1, x, gw1, gb1)
     return gp
 
 
@@ -365,9 +377,10 @@ def compiled() -> types.SimpleNamespace:
     from :func:`tetherperch.jit.cache_dir` of this file)."""
     from numba.extending import register_jitable
 
-    helpers = (_layer, _dense, _back, _relu_mask, _actor, _critic, _critic_back, _adam, _inputs)
+    helpers = (_layer, _dense, _back, _relu_mask, _actor, _critic, _adam, _inputs)
+    grads = (_critic_back, _critic_input_grad)
     steps = (_alpha_step, _bellman, _critic_grads, _min_q_grads, _actor_grads, _polyak)
-    for fn in (*helpers, *steps, critic_size):
+    for fn in (*helpers, *grads, *steps, critic_size):
         register_jitable(error_model="numpy")(fn)
     entries: dict[str, tuple[Callable[..., Any], bool]] = {
         "update": (_update, False),
