@@ -27,12 +27,14 @@ install-dev: $(VENV)/.installed-dev
 demo: $(VENV)/.installed
 	$(BIN)/tetherperch demo
 
+# pytest writes its workers' and subprocesses' bytecode (.pyc, git-ignored) where the shell
+# says not to: each of them otherwise compiles every test module and source again (6 s a worker)
 test: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/lint-imports --no-cache
 	$(BIN)/mypy
 	$(MKDOCS)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 # the docs site (mkdocs.yml) into site/: a broken link, anchor or docstring fails it
 MKDOCS = NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet

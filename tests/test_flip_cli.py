@@ -112,12 +112,13 @@ def test_twin_runs_are_reported_per_controller(cli) -> None:
     """--twin: whole missions in MuJoCo, their flips again in the MDP from the twin's flip
     starts (twin/agreement.py); the baseline perches in both and disarms alike."""
     pytest.importorskip("mujoco")
-    args = ("flip", "--episodes", "4", "--twin", "2", "--jobs", "2", "--json")
+    # one mission: the policy's agreement on three seeds is test_twin_chain's
+    args = ("flip", "--episodes", "4", "--twin", "1", "--json")
     d = cli(*args, timeout=600).json()
     twin = d["twin"]
-    assert twin["runs"] == 2 and twin["flips"] == 2 and twin["outcomes"] == {"perched": 2}
+    assert twin["runs"] == 1 and twin["flips"] == 1 and twin["outcomes"] == {"perched": 1}
     assert twin["success_rate"] == 1.0 and twin["mean_disarm_time_s"] > 0.5
     a = twin["agreement"]
     assert a["agreement"] == 1.0 and a["disagreeing_seeds"] == []
     assert a["disarm_ratio"] == pytest.approx(1.0, abs=0.1)
-    assert a["classes"] == {"perched": {"perched": 2}}
+    assert a["classes"] == {"perched": {"perched": 1}}

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+import threading
 
 import numpy as np
+import pytest
 
 from tetherperch import jit
 
@@ -71,3 +74,61 @@ def test_importing_the_kernels_imports_no_numba() -> None:
         "assert 'numba' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _poke() -> None:
+    """Stands for any moment of numba's compile: its overload, typed below, sends SIGINT."""
+
+
+def _plus_one(x):
+    _poke()
+    return x + 1.0
+
+
+def test_ctrl_c_during_a_compile_lands_after_the_kernel_is_whole(monkeypatch) -> None:
+    """A stop that arrives while numba compiles (or loads its cache inside LLVM's ctypes
+    callbacks, where a KeyboardInterrupt is ignored and the process later dies of a
+    segfault) is held until the compile is done, then raised: the kernel is usable."""
+    from numba.extending import overload
+
+    monkeypatch.setenv("TETHERPERCH_JIT_CACHE", "0")
+    sent = []
+
+    @overload(_poke)
+    def _poke_typed():
+        sent.append(True)
+        os.kill(os.getpid(), signal.SIGINT)  # while numba types _plus_one
+        return lambda: None
+
+    k = jit.njit_entries([__file__], {"plus_one": (_plus_one, False)})
+    with pytest.raises(KeyboardInterrupt):
+        k.plus_one(1.0)
+    assert sent and len(k.plus_one.signatures) == 1  # compiled whole before the interrupt
+    assert k.plus_one(2.0) == 3.0
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_held_signals_reach_their_own_handlers_once_each_after_the_block() -> None:
+    got: list[int] = []
+    before = signal.signal(signal.SIGTERM, lambda s, _f: got.append(s))
+    try:
+        with jit.signals_held():
+            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), signal.SIGTERM)
+            assert got == []  # held
+        assert got == [signal.SIGTERM]
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
+def test_outside_the_main_thread_the_block_runs_as_it_is() -> None:
+    ran: list[object] = []
+
+    def body() -> None:
+        with jit.signals_held():  # signal.signal would raise ValueError here
+            ran.append(signal.getsignal(signal.SIGINT))
+
+    t = threading.Thread(target=body)
+    t.start()
+    t.join()
+    assert ran == [signal.default_int_handler]

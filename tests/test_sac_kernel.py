@@ -222,3 +222,54 @@ def test_a_compiled_exploration_action_is_sb3s_for_the_same_noise(compiled_model
         np.testing.assert_allclose(buffer_action, sb3_buffer, rtol=0, atol=1e-6)
         np.testing.assert_allclose(env_action, sb3_env, rtol=0, atol=1e-6)
     assert np.abs(buffer_action).max() < 1.0 and np.unique(buffer_action).size > 1
+
+
+def test_a_stop_while_blas_is_looked_up_lands_after_the_lookup(monkeypatch) -> None:
+    """threadpoolctl lists the loaded libraries in a ctypes callback, where a Ctrl-C is
+    ignored (the run went on to its end, exit 0): the lookup holds the stop (jit.signals_held)."""
+    import os
+    import signal
+
+    import threadpoolctl
+
+    from tetherperch.learn import compiled_sac
+
+    done = []
+
+    class Controller:
+        def __init__(self) -> None:
+            os.kill(os.getpid(), signal.SIGINT)  # as if during the library listing
+            done.append(True)
+
+        def select(self, user_api: str) -> str:
+            return user_api
+
+    monkeypatch.setattr(threadpoolctl, "ThreadpoolController", Controller)
+    compiled_sac._blas.cache_clear()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            compiled_sac._blas()
+        assert done == [True]  # the lookup finished before the interrupt
+    finally:
+        compiled_sac._blas.cache_clear()
+
+
+def test_a_compiled_training_and_its_resume_never_import_torchs_compiler(tmp_path) -> None:
+    """torch.optim's wrappers would import torch._dynamo (1.5 s) at the first optimizer
+    made; the compiled learner marks them done (compiled_sac._no_dynamo_import)."""
+    import subprocess
+    import sys
+
+    from test_learn_train import TINY
+
+    sets = [x for kv in TINY for x in ("--set", kv)]
+    code = (
+        "import sys; from tetherperch.cli import main\n"
+        f"assert main(['train', '--out', {str(tmp_path)!r}, *{sets!r}, '--timesteps', '300', "
+        "'--no-progress']) == 0\n"
+        f"assert main(['train', '--resume', {str(tmp_path)!r}, *{sets!r}, '--timesteps', '400', "
+        "'--no-progress']) == 0\n"
+        "assert 'torch._dynamo' not in sys.modules\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-2000:]

@@ -98,7 +98,8 @@ STEPS = 3000  # the compiled learner makes 1200 in about a second: a drawn kill 
 def _train(out: Path, resume: bool) -> subprocess.Popen:
     """``tetherperch train`` in its own process; on resume with the run's own --set values
     (agreeing with its Scenario, so accepted)."""
-    sets = [x for kv in (*TINY, "learn.checkpoint_interval=100") for x in ("--set", kv)]
+    extra = ("learn.checkpoint_interval=100", "learn.eval_interval=1500")  # saves, few evaluations
+    sets = [x for kv in (*TINY, *extra) for x in ("--set", kv)]
     where = ["--resume" if resume else "--out", str(out)]
     return subprocess.Popen(
         [sys.executable, "-m", "tetherperch.cli", "train", *where, *sets, "--no-progress",

@@ -10,17 +10,28 @@ Importing this module does not import numba.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import hashlib
 import os
+import signal
 import tempfile
+import threading
 import types
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["CACHE_COMPILED", "cache_dir", "cache_enabled", "is_private_folder", "njit_entries"]
+__all__ = [
+    "CACHE_COMPILED",
+    "cache_dir",
+    "cache_enabled",
+    "is_private_folder",
+    "njit_entries",
+    "signals_held",
+]
 
 # a first-call compile costs seconds of CPU per process, a cached load a fraction of that
 CACHE_COMPILED = True
@@ -72,6 +83,51 @@ def cache_enabled() -> bool:
     return CACHE_COMPILED and not config.DISABLE_JIT and not off
 
 
+#: the signals a user stops a run with (SIGTERM is Ctrl-C to ``tetherperch``: cli._interrupt)
+HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def signals_held() -> Iterator[None]:
+    """Ctrl-C and SIGTERM held until the block ends, then delivered to their own handlers.
+
+    numba compiles and loads its cache partly inside LLVM's ctypes callbacks: a
+    KeyboardInterrupt raised there is ignored and leaves LLVM's buffer unset, and the process
+    dies of a segfault instead of saving its checkpoint (seen: ``kill`` at a training's first
+    SAC update, exit -11). Held, the stop lands once the kernel is whole. Only the main
+    thread may set handlers; elsewhere the block runs as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    saved = {
+        s: signal.signal(s, lambda signum, _frame: caught.append(signum)) for s in HELD_SIGNALS
+    }
+    try:
+        yield
+    finally:
+        for s, handler in saved.items():
+            signal.signal(s, handler)
+        for signum in dict.fromkeys(caught):  # each once, in arrival order
+            signal.raise_signal(signum)
+
+
+def _held_compile(dispatcher: Any) -> None:
+    """Every compile (or cache load) of ``dispatcher`` under :func:`signals_held`: numba's
+    dispatcher compiles through ``self.compile`` on a call with new argument types; under
+    ``NUMBA_DISABLE_JIT`` it is the Python function, left as it is."""
+    compile_sig = getattr(dispatcher, "compile", None)
+    if compile_sig is None:
+        return
+
+    @functools.wraps(compile_sig)
+    def compile_held(sig: Any) -> Any:
+        with signals_held():
+            return compile_sig(sig)
+
+    dispatcher.compile = compile_held
+
+
 def njit_entries(
     sources: Iterable[str], entries: dict[str, tuple[Callable[..., Any], bool]]
 ) -> types.SimpleNamespace:
@@ -81,7 +137,8 @@ def njit_entries(
     compiles on its first call, or loads from the cache.
 
     A function is compiled as a clone whose global ``prange`` is ``numba.prange`` for a
-    parallel entry and ``range`` otherwise, so one source gives both builds."""
+    parallel entry and ``range`` otherwise, so one source gives both builds. Each compile
+    or cache load runs with Ctrl-C and SIGTERM held (:func:`signals_held`)."""
     import numba
 
     config: Any = numba.config  # its settings are set at run time (mypy cannot see them)
@@ -93,7 +150,9 @@ def njit_entries(
         glb = dict(fn.__globals__, prange=numba.prange if parallel else range)
         clone = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
         clone.__qualname__ = fn.__qualname__ + ("_parallel" if parallel else "")  # cache name
-        return numba.njit(parallel=parallel, cache=cache, **OPTIONS)(clone)
+        dispatcher = numba.njit(parallel=parallel, cache=cache, **OPTIONS)(clone)
+        _held_compile(dispatcher)
+        return dispatcher
 
     saved = config.CACHE_DIR
     config.CACHE_DIR = str(where) if cache else saved  # read when njit sets up its cache

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from tetherperch import jit
 from tetherperch.learn import sac_kernel
 from tetherperch.learn.sac import LeanSAC
 
@@ -122,7 +123,8 @@ def _blas() -> Any:
     import scipy.linalg.cython_blas  # noqa: F401  (loaded, so that it is found)
     from threadpoolctl import ThreadpoolController
 
-    return ThreadpoolController().select(user_api="blas")
+    with jit.signals_held():  # it lists the libraries in a ctypes callback (jit.signals_held)
+        return ThreadpoolController().select(user_api="blas")
 
 
 def _two_hidden_layers(policy) -> bool:
@@ -134,10 +136,28 @@ def _two_hidden_layers(policy) -> bool:
     return ok and policy.critic.n_critics == 2
 
 
+def _no_dynamo_import() -> None:
+    """Keep torch's compiler unimported: ``torch.optim.Optimizer``'s methods are wrapped so
+    that ``torch.compile`` never traces them, and each wrapper imports ``torch._dynamo``
+    (1.5 s, sympy with it) on its first call to make the marker it then keeps on the method
+    (``__dynamo_disable``). Nothing the compiled learner runs is compiled by torch, and its
+    Adam steps are the kernel's, so the marker is the method itself: the same call, no
+    import."""
+    probe = getattr(getattr(torch, "_compile", None), "_disable_dynamo", None)
+    if probe is None:
+        return
+    wrapper = probe(lambda: None).__code__  # the code of every such wrapper
+    for attr in vars(torch.optim.Optimizer).values():
+        fn = getattr(attr, "__wrapped__", None)
+        if getattr(attr, "__code__", None) is wrapper and not hasattr(fn, "__dynamo_disable"):
+            fn.__dynamo_disable = fn  # type: ignore[union-attr]
+
+
 class CompiledSAC(LeanSAC):
     """SB3's SAC whose :meth:`train` is ``learn.sac_kernel``'s compiled update."""
 
     def _setup_model(self) -> None:
+        _no_dynamo_import()
         super()._setup_model()
         if self.ent_coef_optimizer is None or self.log_ent_coef is None:
             raise ValueError("the compiled update learns the entropy coefficient ('auto')")

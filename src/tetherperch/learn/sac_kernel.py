@@ -178,12 +178,28 @@ def _adam(p, g, m, v, lr, beta1, beta2, eps, step):
         p[k] -= step_size * m[k] / (np.sqrt(v[k]) / r2 + e)
 
 
+# Copies are loops, not slice assignments: numba compiles a slice assignment's shape-error
+# message (string formatting, about 2 s a shape) into every kernel that has one.
+
+
+def _columns(x, n):
+    """The first ``n`` columns of ``x``, C-contiguous (the actor's part of an observation)."""
+    out = np.empty((x.shape[0], n), dtype=np.float32)
+    for i in range(x.shape[0]):
+        for j in range(n):
+            out[i, j] = x[i, j]
+    return out
+
+
 def _inputs(obs, a):
     """The critic's input: the observation and the action side by side."""
     n, d, k = obs.shape[0], obs.shape[1], a.shape[1]
     s = np.empty((n, d + k), dtype=np.float32)
-    s[:, :d] = obs
-    s[:, d:] = a
+    for i in range(n):
+        for j in range(d):
+            s[i, j] = obs[i, j]
+        for j in range(k):
+            s[i, d + j] = a[i, j]
     return s
 
 
@@ -206,7 +222,7 @@ def _alpha_step(log_alpha, logp, target_entropy, m, v, adam, step):
 def _bellman(actor, target, next_obs, eps_next, rew, done, alpha, gamma, actor_obs, hidden):
     """Step 3: y = r + (1 - done) gamma (min of the target critics at (o', a') - alpha
     log pi(a'|o')), a' drawn at o' with ``eps_next``."""
-    xn = np.ascontiguousarray(next_obs[:, :actor_obs])
+    xn = _columns(next_obs, actor_obs)
     a_next, logp_next = _actor(actor, xn, eps_next, hidden)[4:]
     sn = _inputs(next_obs, a_next)
     size = critic_size(sn.shape[1], hidden)
@@ -328,7 +344,7 @@ def _update(nets, moments, steps, batch, eps_pi, eps_next, hyper, actor_obs, hid
     actor, critic, target, log_alpha = nets
     obs, act, next_obs, rew, done = batch
     adam = (hyper[0], hyper[4], hyper[5], hyper[6])
-    x = np.ascontiguousarray(obs[:, :actor_obs])
+    x = _columns(obs, actor_obs)
     h1, h2, ls, std, a_pi, logp = _actor(actor, x, eps_pi, hidden)
     steps[2] += 1.0
     alpha, out[3] = _alpha_step(log_alpha, logp, hyper[3], moments[4], moments[5], adam, steps[2])
@@ -347,8 +363,10 @@ def _update(nets, moments, steps, batch, eps_pi, eps_next, hyper, actor_obs, hid
 def _act(actor, obs, eps, obs_in, hidden, out):
     """The actor's squashed Gaussian action tanh(mu + std eps) at the first ``obs_in``
     numbers of each observation, into ``out`` (what SB3's ``predict`` samples)."""
-    x = np.ascontiguousarray(obs[:, :obs_in])
-    out[:, :] = _actor(actor, x, eps, hidden)[4]
+    a = _actor(actor, _columns(obs, obs_in), eps, hidden)[4]
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            out[i, j] = a[i, j]
 
 
 def _gather(valid, rows, envs, skip_row, taken, obs, act, nxt, rew, done, timeout, b):
@@ -362,9 +380,11 @@ def _gather(valid, rows, envs, skip_row, taken, obs, act, nxt, rew, done, timeou
         r, e = rows[k], envs[k]
         if not valid[r, e] or r == skip_row:
             continue
-        b[0][taken, :] = obs[r, e, :]
-        b[1][taken, :] = act[r, e, :]
-        b[2][taken, :] = nxt[r, e, :]
+        for j in range(obs.shape[2]):
+            b[0][taken, j] = obs[r, e, j]
+            b[2][taken, j] = nxt[r, e, j]
+        for j in range(act.shape[2]):
+            b[1][taken, j] = act[r, e, j]
         b[3][taken, 0] = rew[r, e]
         b[4][taken, 0] = done[r, e] * (np.float32(1.0) - timeout[r, e])
         taken += 1
@@ -377,7 +397,7 @@ def compiled() -> types.SimpleNamespace:
     from :func:`tetherperch.jit.cache_dir` of this file)."""
     from numba.extending import register_jitable
 
-    helpers = (_layer, _dense, _back, _relu_mask, _actor, _critic, _adam, _inputs)
+    helpers = (_layer, _dense, _back, _relu_mask, _actor, _critic, _adam, _columns, _inputs)
     grads = (_critic_back, _critic_input_grad)
     steps = (_alpha_step, _bellman, _critic_grads, _min_q_grads, _actor_grads, _polyak)
     for fn in (*helpers, *grads, *steps, critic_size):
