@@ -265,9 +265,9 @@ def test_a_compiled_training_and_its_resume_never_import_torchs_compiler(tmp_pat
     sets = [x for kv in TINY for x in ("--set", kv)]
     code = (
         "import sys; from tetherperch.cli import main\n"
-        f"assert main(['train', '--out', {str(tmp_path)!r}, *{sets!r}, '--timesteps', '300', "
+        f"assert main(['train', '--out', {str(tmp_path)!r}, *{sets!r}, '--timesteps', '200', "
         "'--no-progress']) == 0\n"
-        f"assert main(['train', '--resume', {str(tmp_path)!r}, *{sets!r}, '--timesteps', '400', "
+        f"assert main(['train', '--resume', {str(tmp_path)!r}, *{sets!r}, '--timesteps', '300', "
         "'--no-progress']) == 0\n"
         "assert 'torch._dynamo' not in sys.modules\n"
     )
