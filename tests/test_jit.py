@@ -85,7 +85,16 @@ def _plus_one(x):
     return x + 1.0
 
 
-def test_ctrl_c_during_a_compile_lands_after_the_kernel_is_whole(monkeypatch) -> None:
+@pytest.fixture
+def ctrl_c():
+    """Python's own SIGINT handler for the test (a shell's background job inherits SIGINT
+    ignored), restored after."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+def test_ctrl_c_during_a_compile_lands_after_the_kernel_is_whole(monkeypatch, ctrl_c) -> None:
     """A stop that arrives while numba compiles (or loads its cache inside LLVM's ctypes
     callbacks, where a KeyboardInterrupt is ignored and the process later dies of a
     segfault) is held until the compile is done, then raised: the kernel is usable."""
@@ -121,7 +130,7 @@ def test_held_signals_reach_their_own_handlers_once_each_after_the_block() -> No
         signal.signal(signal.SIGTERM, before)
 
 
-def test_outside_the_main_thread_the_block_runs_as_it_is() -> None:
+def test_outside_the_main_thread_the_block_runs_as_it_is(ctrl_c) -> None:
     ran: list[object] = []
 
     def body() -> None:

@@ -246,11 +246,15 @@ def test_a_stop_while_blas_is_looked_up_lands_after_the_lookup(monkeypatch) -> N
 
     monkeypatch.setattr(threadpoolctl, "ThreadpoolController", Controller)
     compiled_sac._blas.cache_clear()
+    before = signal.signal(
+        signal.SIGINT, signal.default_int_handler
+    )  # a background job's is SIG_IGN
     try:
         with pytest.raises(KeyboardInterrupt):
             compiled_sac._blas()
         assert done == [True]  # the lookup finished before the interrupt
     finally:
+        signal.signal(signal.SIGINT, before)
         compiled_sac._blas.cache_clear()
 
 
