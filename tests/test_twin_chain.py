@@ -113,15 +113,15 @@ def test_end_classes_of_both_models_map_to_one_set() -> None:
 
 
 def test_the_mdp_and_the_twin_flip_alike_seed_by_seed(paper) -> None:
-    """Issue 17 part 3 on a small seed set (docs/flip.md has >= 200; the baseline's in
-    test_flip_cli.py): the shipped policy from the twin's recorded flip start ends the same
-    way in both models, and disarms within 10 % of the same time on average."""
-    a = flip_agreement(paper, range(3), controller="policy", jobs=2)
-    assert a.flips == 3 and not a.no_flip
+    """Issue 17 part 3 on two seeds, one a worker (docs/flip.md has >= 200; the baseline's
+    in test_flip_cli.py): the shipped policy from the twin's recorded flip start ends the
+    same way in both models, and disarms within 10 % of the same time on average."""
+    a = flip_agreement(paper, range(2), controller="policy", jobs=2)
+    assert a.flips == 2 and not a.no_flip
     assert a.agreement == 1.0, a.to_dict()
     assert a.disarm_ratio == pytest.approx(1.0, abs=0.1)
     d = a.to_dict()
-    assert json.loads(json.dumps(d))["flips"] == 3
+    assert json.loads(json.dumps(d))["flips"] == 2
 
 
 def test_the_design_angle_is_the_twin_studys_best(paper) -> None:

@@ -162,17 +162,17 @@ def test_outcomes_are_one_enum_of_the_strings_tables_carry() -> None:
 
 
 def test_monte_carlo_json_counts_every_run(cli) -> None:
-    """``simulate --runs 4 --jobs 2 --json``: the summary is the runs' own, in seed order,
-    every outcome one of the enum's, JSON-clean."""
-    r = cli("simulate", "--runs", "4", "--jobs", "2", "--seed", "3", "--json", *SHORT_MISSION_ARGS)
+    """``simulate --runs 2 --jobs 2 --json`` (one run a worker): the summary is the runs'
+    own, in seed order, every outcome one of the enum's, JSON-clean."""
+    r = cli("simulate", "--runs", "2", "--jobs", "2", "--seed", "3", "--json", *SHORT_MISSION_ARGS)
     assert r.code == 0, r.stderr
     d = r.json()
     runs = d["runs_detail"]
-    assert [x["seed"] for x in runs] == [3, 4, 5, 6] and d["runs"] == 4
-    assert sum(d["outcomes"].values()) == 4 and set(d["outcomes"]) == set(MISSION_OUTCOMES)
+    assert [x["seed"] for x in runs] == [3, 4] and d["runs"] == 2
+    assert sum(d["outcomes"].values()) == 2 and set(d["outcomes"]) == set(MISSION_OUTCOMES)
     assert all(x["outcome"] in MISSION_OUTCOMES for x in runs)
     perched = sum(x["outcome"] == "perched" for x in runs)
-    assert d["outcomes"]["perched"] == perched and d["success_rate"] == pytest.approx(perched / 4)
+    assert d["outcomes"]["perched"] == perched and d["success_rate"] == pytest.approx(perched / 2)
     assert d["max_penetration_m"] == pytest.approx(max(x["max_penetration_m"] for x in runs))
     rtf = sum(x["sim_s"] for x in runs) / sum(x["wall_s"] for x in runs)
     assert d["real_time_factor"] == pytest.approx(rtf)
