@@ -117,17 +117,21 @@ def test_ctrl_c_during_a_compile_lands_after_the_kernel_is_whole(monkeypatch, ct
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
 
 
-def test_held_signals_reach_their_own_handlers_once_each_after_the_block() -> None:
+def test_held_signals_reach_their_own_handlers_once_each_after_the_block(capsys) -> None:
     got: list[int] = []
     before = signal.signal(signal.SIGTERM, lambda s, _f: got.append(s))
     try:
-        with jit.signals_held():
+        with jit.signals_held("the test's block"):
             os.kill(os.getpid(), signal.SIGTERM)
             os.kill(os.getpid(), signal.SIGTERM)
             assert got == []  # held
         assert got == [signal.SIGTERM]
     finally:
         signal.signal(signal.SIGTERM, before)
+    # one line for the stop held, whatever the number of signals
+    assert (
+        capsys.readouterr().err == "tetherperch: stopping once the test's block in progress ends\n"
+    )
 
 
 def test_outside_the_main_thread_the_block_runs_as_it_is(ctrl_c) -> None:

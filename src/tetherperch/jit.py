@@ -15,6 +15,7 @@ import functools
 import hashlib
 import os
 import signal
+import sys
 import tempfile
 import threading
 import types
@@ -88,8 +89,10 @@ HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 @contextlib.contextmanager
-def signals_held() -> Iterator[None]:
-    """Ctrl-C and SIGTERM held until the block ends, then delivered to their own handlers.
+def signals_held(what: str = "numba's compile") -> Iterator[None]:
+    """Ctrl-C and SIGTERM held until the block ends, then delivered to their own handlers;
+    the first one held says so on stderr, in a line naming ``what`` (a cold compile of SAC's
+    update takes about 16 s).
 
     numba compiles and loads its cache partly inside LLVM's ctypes callbacks: a
     KeyboardInterrupt raised there is ignored and leaves LLVM's buffer unset, and the process
@@ -100,9 +103,13 @@ def signals_held() -> Iterator[None]:
         yield
         return
     caught: list[int] = []
-    saved = {
-        s: signal.signal(s, lambda signum, _frame: caught.append(signum)) for s in HELD_SIGNALS
-    }
+
+    def hold(signum: int, _frame: object) -> None:
+        if not caught:
+            sys.stderr.write(f"tetherperch: stopping once {what} in progress ends\n")
+        caught.append(signum)
+
+    saved = {s: signal.signal(s, hold) for s in HELD_SIGNALS}
     try:
         yield
     finally:

@@ -123,7 +123,7 @@ def _blas() -> Any:
     import scipy.linalg.cython_blas  # noqa: F401  (loaded, so that it is found)
     from threadpoolctl import ThreadpoolController
 
-    with jit.signals_held():  # it lists the libraries in a ctypes callback (jit.signals_held)
+    with jit.signals_held("the BLAS lookup"):  # it lists libraries in a ctypes callback
         return ThreadpoolController().select(user_api="blas")
 
 
