@@ -76,8 +76,9 @@ def _allowed_nulls(command: str) -> set[str]:
         return set(UNDEFINED_UNLESS_REACHED)
     if command in ("reproduce", "demo"):  # --missions 0: the twin's rows and figures not run
         # demo's stages answer as their commands do (a baseline that never disarms in the
-        # flip stage: no disarm time); the report's flip rows as flip's
-        stages = ("design", "energy", "flip", "plan") if command == "demo" else ("flip",)
+        # flip stage: no disarm time); the report's flip rows as flip's, its break-even claim
+        # as energy's (a perched power past the hover's: a perch never pays, "none")
+        stages = ("design", "energy", "flip", "plan") if command == "demo" else ("energy", "flip")
         never = {n for stage in stages for n in _allowed_nulls(stage)}
         return {"success_rate", "mean_wrap_time_s", "file", *never}
     return set()

@@ -8,7 +8,7 @@ Scenario the checks refuse."""
 from __future__ import annotations
 
 import pytest
-from hypothesis import Phase, assume, given, settings
+from hypothesis import Phase, assume, example, given, settings
 from hypothesis import strategies as st
 
 from conftest import SHORT_MISSION
@@ -47,6 +47,7 @@ def test_costly_commands_on_hostile_scenarios(command) -> None:
 
     @settings(max_examples=15, phases=_NO_SHRINK, **SETTINGS)
     @given(_mostly_plausible())
+    @example(["energy.perched_power_w=9466.886776727035"])  # a perch that never pays: "none"
     def check(sets) -> None:
         assume(cheap(sets))
         # the short mission's holds first, so that a drawn value of the same field wins
