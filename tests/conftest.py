@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -154,6 +155,15 @@ def run_cli_in_process(
         else:
             os.environ["COLUMNS"] = saved
     return Run(int(code), out.getvalue(), err.getvalue())
+
+
+@pytest.fixture
+def ctrl_c():
+    """Python's own SIGINT handler for the test, restored after: a shell's background job
+    (``cmd &`` in a script, as CI may run) inherits SIGINT ignored."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
 
 
 @pytest.fixture()

@@ -112,7 +112,7 @@ def test_twin_runs_are_reported_per_controller(cli) -> None:
     """--twin: whole missions in MuJoCo, their flips again in the MDP from the twin's flip
     starts (twin/agreement.py); the baseline perches in both and disarms alike."""
     pytest.importorskip("mujoco")
-    # one mission: the policy's agreement on three seeds is test_twin_chain's
+    # one mission: the policy's agreement seed by seed is test_twin_chain's
     args = ("flip", "--episodes", "4", "--twin", "1", "--json")
     d = cli(*args, timeout=600).json()
     twin = d["twin"]

@@ -85,15 +85,6 @@ def _plus_one(x):
     return x + 1.0
 
 
-@pytest.fixture
-def ctrl_c():
-    """Python's own SIGINT handler for the test (a shell's background job inherits SIGINT
-    ignored), restored after."""
-    before = signal.signal(signal.SIGINT, signal.default_int_handler)
-    yield
-    signal.signal(signal.SIGINT, before)
-
-
 def test_ctrl_c_during_a_compile_lands_after_the_kernel_is_whole(monkeypatch, ctrl_c) -> None:
     """A stop that arrives while numba compiles (or loads its cache inside LLVM's ctypes
     callbacks, where a KeyboardInterrupt is ignored and the process later dies of a

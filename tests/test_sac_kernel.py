@@ -224,7 +224,7 @@ def test_a_compiled_exploration_action_is_sb3s_for_the_same_noise(compiled_model
     assert np.abs(buffer_action).max() < 1.0 and np.unique(buffer_action).size > 1
 
 
-def test_a_stop_while_blas_is_looked_up_lands_after_the_lookup(monkeypatch) -> None:
+def test_a_stop_while_blas_is_looked_up_lands_after_the_lookup(monkeypatch, ctrl_c) -> None:
     """threadpoolctl lists the loaded libraries in a ctypes callback, where a Ctrl-C is
     ignored (the run went on to its end, exit 0): the lookup holds the stop (jit.signals_held)."""
     import os
@@ -246,15 +246,11 @@ def test_a_stop_while_blas_is_looked_up_lands_after_the_lookup(monkeypatch) -> N
 
     monkeypatch.setattr(threadpoolctl, "ThreadpoolController", Controller)
     compiled_sac._blas.cache_clear()
-    before = signal.signal(
-        signal.SIGINT, signal.default_int_handler
-    )  # a background job's is SIG_IGN
     try:
         with pytest.raises(KeyboardInterrupt):
             compiled_sac._blas()
         assert done == [True]  # the lookup finished before the interrupt
     finally:
-        signal.signal(signal.SIGINT, before)
         compiled_sac._blas.cache_clear()
 
 

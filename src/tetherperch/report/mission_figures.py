@@ -272,6 +272,8 @@ def animate_mission(sc, run: MissionRun, path: Path, renderer: str = "auto") -> 
     Returns:
         (``path``, the renderer used).
     """
+    from PIL import Image
+
     ft = run.series.frame_t_s
     fps = 1.0 / np.median(np.diff(ft)) if ft.size > 1 else 25.0
     frames = mujoco_frames(sc, run, _FRAME_SIZE) if renderer in ("auto", "mujoco") else None
@@ -281,8 +283,6 @@ def animate_mission(sc, run: MissionRun, path: Path, renderer: str = "auto") -> 
         frames = _matplotlib_frames(sc, run)
     font = _font(16)
     phases = frame_phases(run)
-    from PIL import Image
-
     # each frame's palette by fast octree: 6x quicker than Pillow's median cut for a GIF's
     # save (0.5 s against 3 s for 168 frames), a file 40 % smaller, the same picture
     fast = Image.Quantize.FASTOCTREE
