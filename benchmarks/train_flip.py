@@ -51,7 +51,9 @@ def run_seed(sc, seed: int, out: Path, args) -> dict:
     from tetherperch.learn.train import train
 
     t0 = time.perf_counter()
-    res = train(sc, out, timesteps=args.timesteps, seed=seed, progress=False)
+    res = train(
+        sc, out, timesteps=args.timesteps, seed=seed, progress=False, beside=not args.in_turn
+    )
     wall = time.perf_counter() - t0
     first = next((h for h in res.history if h["score"] >= 0), None)
     best = kept_record(res.history)
@@ -72,9 +74,16 @@ def run_seed(sc, seed: int, out: Path, args) -> dict:
         "env_s": res.env_s,
         "update_s": res.update_s,
         "eval_s": res.eval_s,
+        "eval_beside_s": res.eval_beside_s,
+        "eval_wait_s": res.eval_wait_s,
         "polish_s": res.polish_s,
         "polish_generations": res.polish_generations,
-        "other_s": wall - res.env_s - res.update_s - res.eval_s - res.polish_s,
+        # what the training's own thread spent: evaluations beside it count only as its wait
+        "other_s": wall
+        - res.env_s
+        - res.update_s
+        - (res.eval_s - res.eval_beside_s + res.eval_wait_s)
+        - res.polish_s,
         "updates": updates,
         "updates_per_s": updates / res.update_s if res.update_s else float("nan"),
         "env_steps_per_s": res.timesteps / res.env_s if res.env_s else float("nan"),
@@ -125,7 +134,9 @@ def _print_run(report: dict, episodes: int) -> None:
     print(
         f"seed {report['seed']}: trained {report['timesteps']} steps in {report['wall_s']:.1f} "
         f"s: env {report['env_s']:.1f} s, updates {report['update_s']:.1f} s "
-        f"({report['updates_per_s']:.0f} updates/s), evaluation {report['eval_s']:.1f} s, "
+        f"({report['updates_per_s']:.0f} updates/s), evaluation {report['eval_s']:.1f} s "
+        f"({report['eval_beside_s']:.1f} s beside the training, which waited "
+        f"{report['eval_wait_s']:.1f} s for them), "
         f"polish {report['polish_s']:.1f} s ({report['polish_generations']} generations), "
         f"other {report['other_s']:.1f} s"
     )
@@ -240,6 +251,11 @@ def main() -> None:
         "--machine",
         default="this project's 2-core CPU machine, alone on it (one torch thread)",
         help="the card's words for where it ran (--ship)",
+    )
+    ap.add_argument(
+        "--in-turn",
+        action="store_true",
+        help="fly SAC's evaluations between its steps, not beside them (train(beside=False))",
     )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()

@@ -114,7 +114,12 @@ def test_train_writes_outputs_and_resumes(
     assert t["timesteps"] == 1200 and t["update_s"] > 0 and t["env_s"] > 0
 
 
-def test_ctrl_c_saves_a_checkpoint_that_resumes(tiny: Scenario, tmp_path, monkeypatch) -> None:
+@pytest.mark.parametrize("beside", [True, False])
+def test_ctrl_c_saves_a_checkpoint_that_resumes(
+    tiny: Scenario, tmp_path, monkeypatch, beside: bool
+) -> None:
+    """Ctrl-C where the 400-step record is reported: in turn, at step 400; beside the
+    training, where the record landed (a step or more later, never an interval)."""
     import tempfile
 
     from tetherperch.learn.train import read_state, train
@@ -133,11 +138,15 @@ def test_ctrl_c_saves_a_checkpoint_that_resumes(tiny: Scenario, tmp_path, monkey
         progress=False,
         tensorboard=False,
         on_eval=interrupt,
+        beside=beside,
     )
-    assert res.interrupted and res.timesteps == 400
-    assert read_state(out)["num_timesteps"] == 400
-    res2 = train(tiny, out, resume=True, progress=False, tensorboard=False)
+    assert res.interrupted and (res.timesteps == 400 if not beside else 400 <= res.timesteps < 800)
+    state = read_state(out)
+    assert state["num_timesteps"] == res.timesteps
+    assert [h["timesteps"] for h in state["history"]] == [400] and state["due"] == []
+    res2 = train(tiny, out, resume=True, progress=False, tensorboard=False, beside=beside)
     assert res2.timesteps == 1200 and not res2.interrupted  # the run's own total
+    assert [h["timesteps"] for h in res2.history] == [400, 800, 1200]
     assert not list(system_tmp.iterdir())  # no TensorBoard: nothing written outside out
 
 
@@ -274,3 +283,84 @@ def test_a_policys_source_is_the_command_that_trains_its_scenario() -> None:
     given = [w for i, w in enumerate(words) if i and words[i - 1] == "--set"]
     assert sorted(given) == sorted(sets) and words.count("--set") == len(sets)
     assert scenario_sha256(load_scenario("paper", sets=given)) == scenario_sha256(sc)
+
+
+def _checks_strike_free(monkeypatch) -> None:
+    """The strike checks and screens flown as counted, none striking (see _strike_free)."""
+    from tetherperch.flip import strikes as flip_strikes
+
+    def count(sc, controller, n, seed, randomize=False, stop_at_strike=False):
+        return flip_strikes.StrikeCount(episodes=n, strikes=0, control_steps=1)
+
+    monkeypatch.setattr(flip_strikes, "count_propeller_strikes", count)
+
+
+def _records(history) -> str:
+    """Records as training.json holds them, but for their wall times (NaN where none disarmed)."""
+    return json.dumps([{**h, "wall_s": 0} for h in history])
+
+
+def test_evaluations_beside_the_training_decide_as_those_flown_in_turn(
+    tiny: Scenario, tmp_path, monkeypatch
+) -> None:
+    """learn.beside: the same records, the same kept and final files, bit for bit."""
+    from tetherperch.learn.policy import BEST_POLICY, FINAL_POLICY
+    from tetherperch.learn.train import train
+
+    _strike_free(monkeypatch)
+    _checks_strike_free(monkeypatch)
+    sc = tiny.with_values(learn={"eval_interval": 200})
+    runs = {
+        beside: train(sc, tmp_path / str(beside), timesteps=1200, seed=3, beside=beside,
+                      progress=False, tensorboard=False)
+        for beside in (False, True)
+    }  # fmt: skip
+    assert [h["timesteps"] for h in runs[True].history] == list(range(200, 1201, 200))
+    assert _records(runs[True].history) == _records(runs[False].history)
+    assert runs[True].eval_beside_s > 0 and runs[False].eval_beside_s == 0
+    for name in (BEST_POLICY, FINAL_POLICY):
+        assert (tmp_path / "True" / name).read_bytes() == (tmp_path / "False" / name).read_bytes()
+
+
+def test_a_run_cut_with_evaluations_due_resumes_to_the_uncut_runs_records(
+    tiny: Scenario, tmp_path, monkeypatch
+) -> None:
+    """Ctrl-C while evaluations wait beside the training: the one flying ends, the rest are
+    due in the checkpoint with the actors they froze, and --resume flies them first."""
+    import threading
+
+    from tetherperch.learn import callbacks
+    from tetherperch.learn.train import read_state, train
+
+    _strike_free(monkeypatch)
+    _checks_strike_free(monkeypatch)
+    sc = tiny.with_values(learn={"eval_interval": 200})
+    uncut = train(sc, tmp_path / "uncut", timesteps=800, seed=3, progress=False)
+    gate, judge, cut = threading.Event(), callbacks.EvalCallback._judge, []
+
+    def slow_at_400(self, candidate, timesteps, generation):
+        if timesteps == 400:
+            assert gate.wait(10.0)
+        return judge(self, candidate, timesteps, generation)
+
+    def ctrl_c_at_700(self) -> bool:
+        if self.num_timesteps >= 700 and not cut:
+            cut.append(self.num_timesteps)
+            threading.Timer(0.3, gate.set).start()  # while stop() waits for the 400
+            raise KeyboardInterrupt
+        return True
+
+    monkeypatch.setattr(callbacks.EvalCallback, "_judge", slow_at_400)
+    monkeypatch.setattr(callbacks.UpdateTimer, "_on_step", ctrl_c_at_700)
+    out = tmp_path / "cut"
+    res = train(sc, out, timesteps=800, seed=3, progress=False)
+    assert res.interrupted and cut == [res.timesteps]
+    state = read_state(out)
+    assert [h["timesteps"] for h in state["history"]] == [200, 400]
+    assert state["due"] == [{"timesteps": 600}]
+    monkeypatch.undo()
+    _strike_free(monkeypatch)
+    _checks_strike_free(monkeypatch)
+    done = train(sc, out, resume=True, progress=False)
+    assert [h["timesteps"] for h in done.history] == [200, 400, 600, 800]
+    assert _records(done.history[:3]) == _records(uncut.history[:3])  # 600: its own actor

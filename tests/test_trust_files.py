@@ -310,6 +310,12 @@ def test_a_replay_buffer_with_object_arrays_is_refused(cli, run_folder, tmp_path
         {"pending": [{"index": "0", "confirmed": False}]},
         {"pending": [{"index": 0}]},
         {"pending": "not a list"},
+        {"due": [{"timesteps": 0}]},  # not after the history's last record
+        {"due": [{"timesteps": "600"}]},
+        {"due": [{"timesteps": 10**30}]},
+        {"due": [{}]},
+        {"due": [{"timesteps": 10**11}]},  # no weights of its actor
+        {"due": "not a list"},
     ],
 )
 def test_a_hand_edited_state_is_refused_in_one_line(cli, run_folder, tmp_path, changes) -> None:

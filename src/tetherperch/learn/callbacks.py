@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields, replace
@@ -24,6 +25,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from tetherperch.config import Scenario
+from tetherperch.learn.beside import Beside
 from tetherperch.learn.schedule import RewardSchedule
 from tetherperch.learn.targets import TARGETS
 
@@ -31,6 +33,7 @@ __all__ = [
     "Candidate",
     "CheckpointCallback",
     "CurriculumCallback",
+    "Due",
     "EvalCallback",
     "EvalRecord",
     "Evaluation",
@@ -48,6 +51,7 @@ __all__ = [
 EVAL_SEED = 100_000  # evaluation seeds during training; the final 500 use 0..499
 CONFIRM_SEED = 200_000  # confirming evaluations: apart from both, so no batch is reused
 STRIKE_SEED = 300_000  # the strike check's randomised episodes: apart from all three
+DUE_PREFIX = "due/"  # a checkpoint's weights of the evaluations not decided (EvalCallback)
 STRIKE_PENALTY = 1000.0  # score(): more than any other miss can cost (at most 510)
 
 
@@ -368,6 +372,15 @@ class Pending:
     confirmed: bool  # scored against the baseline on the confirming seeds
 
 
+@dataclass(eq=False)
+class Due:
+    """An evaluation asked for and not decided yet: its step and the actor frozen there."""
+
+    timesteps: int
+    candidate: Candidate
+    asked: bool = True  # handed to the worker (False: restored from a checkpoint, or cut)
+
+
 class EvalCallback(BaseCallback):
     """Evaluate every ``interval`` steps; save the best model that struck no propeller.
 
@@ -405,6 +418,12 @@ class EvalCallback(BaseCallback):
             until a better one comes, and never as one meeting every target.
         freeze: a :class:`Candidate` of the given actor tensors, or of the live actor's
             now (None); None: screens fly at once, in :meth:`evaluate`.
+        beside: with ``freeze``, the evaluations during SAC's steps fly on a worker thread
+            beside the training (:class:`~tetherperch.learn.beside.Beside`), one at a time
+            in order, each on the actor frozen at its step: the same decisions, records and
+            kept file as flown in turn, the training's core not waiting for them (but at
+            the run's last step, a checkpoint, :meth:`drain` and :meth:`stop`). A record's
+            ``wall_s`` is when its evaluation ended.
     """
 
     def __init__(
@@ -420,6 +439,7 @@ class EvalCallback(BaseCallback):
         strike_check_episodes: int = 0,
         strike_screen_episodes: int | None = None,
         freeze: Callable[[Mapping[str, Any] | None], Candidate] | None = None,
+        beside: bool = False,
     ) -> None:
         super().__init__()
         self.sc, self.ref, self.interval, self.episodes = sc, reference, interval, episodes
@@ -436,15 +456,85 @@ class EvalCallback(BaseCallback):
         # the best strike-free score so far: a model that struck is never kept (issue 19)
         self.best = best_kept_score(self.history)
         self._next = (self.history[-1].timesteps if self.history else 0) + interval
+        self.lock = threading.Lock()
+        self.due: list[Due] = []  # asked for, not decided yet (beside the training)
         self._t0 = time.perf_counter()
         self.wall_offset_s = self.history[-1].wall_s if self.history else 0.0
         self.eval_s = 0.0
+        self.beside = Beside("tetherperch-eval") if beside and freeze is not None else None
+
+    def _last_step(self) -> int | None:
+        """The step of the last evaluation asked for: due (:attr:`due`) or recorded."""
+        if self.due:
+            return self.due[-1].timesteps
+        return self.history[-1].timesteps if self.history else None
+
+    def _on_training_start(self) -> None:
+        self.fly_due()  # what a checkpoint held undecided, each on the actor it froze
+        # a resumed run whose checkpoint came before its step's evaluation (learn.train.fit)
+        # flies it first, on the checkpoint's weights: the actor that evaluation would freeze
+        last = self._last_step()
+        if last is not None and last < self.num_timesteps and self._next <= self.num_timesteps:
+            self._next += self.interval
+            self._ask(self.freeze(None) if self.freeze is not None else None, self.num_timesteps)
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self._next:
             self._next += self.interval
-            self.evaluate()
+            if self.num_timesteps < self.model._total_timesteps:
+                self._ask(None if self.freeze is None else self.freeze(None), self.num_timesteps)
+            else:  # the run's last step: nothing left to overlap, and both cores are free
+                self.drain()
+                self.evaluate()
+        if self.beside is not None:
+            for rec, ratio in self.beside.landed():
+                self._report(rec, ratio)
         return True
+
+    def _ask(self, candidate: Candidate | None, timesteps: int) -> None:
+        """Evaluate ``candidate`` (None: the live actor) at ``timesteps``: beside the
+        training where there is a worker (due until it is decided), else now."""
+        if self.beside is None or candidate is None:
+            self.evaluate(candidate, int(timesteps))
+            return
+        due = Due(int(timesteps), candidate)
+        with self.lock:
+            self.due.append(due)
+        self.beside.submit(self._judge, candidate, due.timesteps, 0)
+
+    def fly_due(self) -> None:
+        """Fly the evaluations a checkpoint held due (:meth:`restore_due`) that no worker
+        has taken yet: beside the training where there is a worker, else now."""
+        queued = [d for d in self.due if not d.asked]
+        for d in queued:
+            d.asked = True
+            if self.beside is None:
+                self.evaluate(d.candidate, d.timesteps)
+            else:
+                self.beside.submit(self._judge, d.candidate, d.timesteps, 0)
+
+    def drain(self) -> None:
+        """Wait for the evaluations flying beside the training and report them (in order):
+        the history, the kept file and the pending screens are then whole."""
+        if self.beside is not None:
+            for rec, ratio in self.beside.drain():
+                self._report(rec, ratio)
+
+    def stop(self) -> None:
+        """Ctrl-C: the evaluations beside not started stay due (a checkpoint holds them,
+        :meth:`due_state`); report those that end."""
+        if self.beside is not None:
+            for rec, ratio in self.beside.stop():
+                self._report(rec, ratio)
+            with self.lock:
+                for d in self.due:
+                    d.asked = False
+
+    def close(self) -> None:
+        """End the worker beside (after :meth:`stop`); a later evaluation starts another."""
+        self.stop()
+        if self.beside is not None:
+            self.beside.close()
 
     def evaluate(
         self,
@@ -464,15 +554,23 @@ class EvalCallback(BaseCallback):
         """
         from tetherperch.learn.policy import PolicyController
 
-        t = time.perf_counter()
-        controller: Callable[[np.ndarray], np.ndarray]
-        live: Candidate | None = None
         if candidate is None:  # the live actor, as the file it would be kept in flies it
             live = None if self.freeze is None else self.freeze(None)
             flown = PolicyController.from_model(self.model) if live is None else live.controller
-            controller, save = flown, self.save_best
-        else:
-            controller, save = candidate.controller, candidate.save
+            candidate = Candidate({}, flown, self.save_best) if live is None else live
+        steps = int(self.num_timesteps if timesteps is None else timesteps)
+        rec, ratio = self._judge(candidate, steps, polish_generation)
+        self._report(rec, ratio)
+        return rec
+
+    def _judge(
+        self, candidate: Candidate, timesteps: int, polish_generation: int
+    ) -> tuple[EvalRecord, float]:
+        """Fly ``candidate``'s evaluations, record them, keep it or defer its screen: every
+        decision of :meth:`evaluate` (on the worker beside, or the caller's thread); its
+        record and return ratio for :meth:`_report`."""
+        t = time.perf_counter()
+        controller = candidate.controller
         s = evaluate_pair(self.sc, controller, self.episodes)
         ref, episodes = self.ref, self.episodes
         if self.confirm_episodes and self._would_keep(s, ref) and meets_all(s, ref):
@@ -489,7 +587,7 @@ class EvalCallback(BaseCallback):
                 defer = self.strike_screen_episodes >= 1
         self.eval_s += time.perf_counter() - t
         rec = EvalRecord.of(
-            int(self.num_timesteps if timesteps is None else timesteps),
+            timesteps,
             self.wall_offset_s + time.perf_counter() - self._t0,
             s,
             score(s, ref),
@@ -497,19 +595,25 @@ class EvalCallback(BaseCallback):
             polish_generation,
             defer,
         )
-        self.history.append(rec)
-        for k, v in rec.to_dict().items():
-            if k not in ("timesteps", "screen_pending"):
-                self.logger.record(f"eval/{k}", v)
-        self.logger.record("eval/return_ratio", s.return_ratio(ref))
-        if defer:
-            frozen = candidate or live or self.freeze(None)  # type: ignore[misc]
-            self.pending.append(Pending(len(self.history) - 1, frozen, ref is not self.ref))
-        elif _kept_so_far(rec) and rec.score > self.best:
-            self._keep(rec.score, save)
+        with self.lock:  # a checkpoint reads the three together (learn.train)
+            self.history.append(rec)
+            if defer:
+                self.pending.append(Pending(len(self.history) - 1, candidate, ref is not self.ref))
+            elif _kept_so_far(rec) and rec.score > self.best:
+                self._keep(rec.score, candidate.save)
+            self.due = [d for d in self.due if d.candidate is not candidate]
+        return rec, s.return_ratio(ref)
+
+    def _report(self, rec: EvalRecord, return_ratio: float) -> None:
+        """A record to SB3's logger (once SB3 gave the callback its model) and ``on_eval``,
+        on the caller's thread."""
+        if getattr(self, "model", None) is not None:  # SB3 sets it in init_callback
+            for k, v in rec.to_dict().items():
+                if k not in ("timesteps", "screen_pending"):
+                    self.logger.record(f"eval/{k}", v)
+            self.logger.record("eval/return_ratio", return_ratio)
         if self.on_eval is not None:
             self.on_eval(rec)
-        return rec
 
     def _would_keep(self, ev: Evaluation, ref: Evaluation) -> bool:
         """Whether ``ev`` would be the new best: a higher score and no strike seen."""
@@ -529,6 +633,7 @@ class EvalCallback(BaseCallback):
         until one is clean, and keep that model; the rest can no longer be kept. Each
         screen's record gets its strikes and score as :meth:`evaluate` would have given;
         ``flown`` is called after each (progress)."""
+        self.drain()
         t = time.perf_counter()
         try:
             for p in sorted(self.pending, key=lambda p: (-self.history[p.index].score, p.index)):
@@ -556,6 +661,45 @@ class EvalCallback(BaseCallback):
         for p in self.pending:  # below the one kept: never the best
             self.history[p.index] = replace(self.history[p.index], screen_pending=False)
         self.pending = []
+
+    def due_state(self) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+        """What a checkpoint holds of the evaluations not decided yet (:attr:`due`):
+        ``[{"timesteps"}]`` in order and their weights by ``"due/{k}/{name}"``."""
+        entries = [{"timesteps": d.timesteps} for d in self.due]
+        tensors = {
+            f"{DUE_PREFIX}{k}/{name}": v
+            for k, d in enumerate(self.due)
+            for name, v in d.candidate.tensors.items()
+        }
+        return entries, tensors
+
+    def restore_due(self, entries: Sequence[Mapping[str, Any]], tensors: Mapping[str, Any]):
+        """The evaluations a checkpoint held due (:meth:`due_state`), flown before the
+        resumed run's first step (:meth:`fly_due`).
+
+        Raises:
+            ValueError: the steps are not after the history's and rising, or the weights
+                do not match the entries.
+        """
+        if entries and self.freeze is None:
+            raise ValueError("due evaluations need a freeze to fly them")
+        last = self.history[-1].timesteps if self.history else -1
+        due = []
+        for k, e in enumerate(entries):
+            t = e["timesteps"]
+            if type(t) is not int or t <= last:
+                raise ValueError(f"due evaluation {k} at step {t!r}, expected after {last}")
+            own = {n[len(f"{DUE_PREFIX}{k}/") :]: v for n, v in tensors.items()
+                   if n.startswith(f"{DUE_PREFIX}{k}/")}  # fmt: skip
+            due.append(Due(t, self.freeze(own), asked=False))  # type: ignore[misc]
+            last = t
+        if any(not n.startswith(DUE_PREFIX) for n in tensors) or (
+            {n.split("/")[1] for n in tensors} - {str(k) for k in range(len(entries))}
+        ):
+            raise ValueError("weights of no due evaluation")
+        self.due = due
+        if due:
+            self._next = max(self._next, due[-1].timesteps + self.interval)
 
     def pending_state(self, records: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
         """What a checkpoint of the first ``records`` records holds of the pending screens:

@@ -5,9 +5,11 @@ A checkpoint is a folder ``OUT/checkpoint/``:
     policy.safetensors      SB3's SAC policy: actor, critics and target critics
     optimizers.safetensors  the Adam moments (actor, critic, entropy) and log_ent_coef
     replay_buffer.npz       the replay buffer's arrays, read with allow_pickle=False
-    pending.safetensors     the actors whose strike screens wait (``learn.callbacks.Pending``),
-                            only when there are some
-    state.json              run state: steps, seed, the Scenario, history, the optimizers'
+    pending.safetensors     the actors whose strike screens wait (``learn.callbacks.Pending``)
+                            and those of the evaluations due (``learn.callbacks.Due``,
+                            names ``due/K/...``), only when there are some
+    state.json              run state: steps, seed, the Scenario, history, the waiting
+                            screens, the due evaluations' steps, the optimizers'
                             hyper-parameters, and the size of each file above
 
 Saving writes a whole new folder ``checkpoint.new/`` (each file fsynced, ``state.json``

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import time
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -85,6 +86,8 @@ class TrainResult:
     reference: dict[str, Any] = field(repr=False)
     polish_s: float = 0.0  # the polish's flights and steps (this session; its evaluations: eval_s)
     polish_generations: int = 0  # flown (this session)
+    eval_beside_s: float = 0.0  # of eval_s, flown beside SAC's steps (learn.beside)
+    eval_wait_s: float = 0.0  # the training's wait for the evaluations beside
 
 
 def final_scenario(sc: Scenario) -> Scenario:
@@ -113,6 +116,9 @@ def _check_state(state: dict[str, Any]) -> None:
     for e in state.get("pending", []):  # learn.callbacks.EvalCallback.pending_state
         if type(e["index"]) is not int or type(e["confirmed"]) is not bool:
             raise ValueError(f"pending entry {e!r}, expected an index and a confirmed flag")
+    for e in state.get("due", []):  # learn.callbacks.EvalCallback.due_state
+        if type(e["timesteps"]) is not int or not 0 <= e["timesteps"] <= _MAX_STEPS:
+            raise ValueError(f"due entry {e!r}, expected a step count")
 
 
 def read_state(folder: str | Path, option: str = "--resume") -> dict[str, Any]:
@@ -334,12 +340,17 @@ def _resumed_scenario(sc: Scenario, state: dict[str, Any], out: Path) -> Scenari
 def _resume_into(model, out: Path, state: dict[str, Any], evaluator) -> None:
     """Load the run's checkpoint into a fresh ``model`` and its pending strike screens into
     ``evaluator`` (finishing a swap a kill cut)."""
+    from tetherperch.learn.callbacks import DUE_PREFIX
     from tetherperch.learn.checkpoint import load_checkpoint, load_pending, settle
 
     settle(out)
     try:
         load_checkpoint(out / CHECKPOINT, state, model)
-        evaluator.restore_pending(state.get("pending", []), load_pending(out / CHECKPOINT, state))
+        held = load_pending(out / CHECKPOINT, state)
+        due = {k: v for k, v in held.items() if k.startswith(DUE_PREFIX)}
+        screens = {k: v for k, v in held.items() if k not in due}
+        evaluator.restore_pending(state.get("pending", []), screens)
+        evaluator.restore_due(state.get("due", []), due)
     except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
         raise UserError(
             f"--resume {str(out)!r}: cannot load the checkpoint ({exc.__class__.__name__}); "
@@ -386,9 +397,11 @@ def open_run(
     resume: bool,
     tensorboard: bool,
     on_eval=None,
+    beside: bool = True,
 ) -> TrainingRun:
     """A new run in ``out`` (the baseline's reference evaluated, SAC made), or the run in
-    ``out`` restored from its checkpoint (``resume``); nothing has trained yet."""
+    ``out`` restored from its checkpoint (``resume``); nothing has trained yet. ``beside``:
+    SAC's evaluations fly on a worker thread beside its steps (``EvalCallback``)."""
     import torch
 
     from tetherperch.flip.baseline import BaselineController
@@ -443,6 +456,7 @@ def open_run(
         strike_check_episodes=lc.strike_check_episodes,
         strike_screen_episodes=lc.strike_screen_episodes,
         freeze=_freezer(model, meta, out),
+        beside=beside,
     )
     if state is not None:
         _resume_into(model, out, state, evaluator)
@@ -459,8 +473,10 @@ def _save(run: TrainingRun, polish_cut: bool = False) -> None:
     from tetherperch.learn.polish_run import sac_records
 
     ev = run.evaluator
-    history = sac_records(ev.history) if polish_cut else ev.history
-    pending, tensors = ev.pending_state(len(history))
+    with ev.lock:  # an evaluation beside may be deciding: its record, screen and file together
+        history = sac_records(ev.history) if polish_cut else list(ev.history)
+        pending, tensors = ev.pending_state(len(history))
+        due, due_tensors = ev.due_state()  # undecided: --resume flies them on these actors
     save_checkpoint(
         run.out,
         run.model,
@@ -473,8 +489,9 @@ def _save(run: TrainingRun, polish_cut: bool = False) -> None:
             "reference": run.reference.to_dict(),
             "scenario": scenario_state(run.sc),
             "pending": pending,
+            "due": due,
         },
-        tensors,
+        {**tensors, **due_tensors},
     )
 
 
@@ -483,11 +500,14 @@ def fit(run: TrainingRun, progress: bool) -> bool:
     model if the last evaluation was not at the last step. Returns whether Ctrl-C cut it."""
     from stable_baselines3.common.callbacks import CallbackList
 
+    from tetherperch.learn.beside import quick_turns
     from tetherperch.learn.callbacks import CheckpointCallback
     from tetherperch.learn.progress import fly_screens
 
     checkpoints = CheckpointCallback(run.sc.learn.checkpoint_interval, lambda: _save(run))
-    callbacks = CallbackList([run.curriculum, run.evaluator, checkpoints, run.timer])
+    # the checkpoint before the evaluation of its step: it waits for none flying beside, and
+    # --resume flies that evaluation on the checkpoint's own weights (the actor it froze)
+    callbacks = CallbackList([run.curriculum, checkpoints, run.evaluator, run.timer])
     model, evaluator = run.model, run.evaluator
     try:
         remaining = run.total - int(model.num_timesteps)
@@ -495,17 +515,21 @@ def fit(run: TrainingRun, progress: bool) -> bool:
             from tetherperch.learn.polish_run import forget_polish
 
             forget_polish(run)  # more SAC steps: a polish of the shorter run is void
-            model.learn(
-                remaining,
-                callback=callbacks,
-                reset_num_timesteps=False,
-                tb_log_name="sac",
-                progress_bar=progress,
-            )
+            with quick_turns() if evaluator.beside is not None else nullcontext():
+                model.learn(
+                    remaining,
+                    callback=callbacks,
+                    reset_num_timesteps=False,
+                    tb_log_name="sac",
+                    progress_bar=progress,
+                )
+        evaluator.fly_due()  # a run resumed at its last step: what its checkpoint held due
+        evaluator.drain()
         if not evaluator.history or evaluator.history[-1].timesteps != model.num_timesteps:
-            evaluator.evaluate()
+            evaluator.evaluate(timesteps=int(model.num_timesteps))
         fly_screens(evaluator, progress)  # the SAC phase's kept model: the polish's start
     except KeyboardInterrupt:
+        evaluator.stop()
         return True
     return False
 
@@ -527,6 +551,7 @@ def finish(
     """Save the checkpoint and (unless interrupted) the final actor; write training.json."""
     from tetherperch.learn.policy import BEST_POLICY, FINAL_POLICY
 
+    run.evaluator.close()
     _save(run, polish_cut=polished is not None and polished.interrupted)
     if not interrupted:
         _save_actor(run.model, run.meta, run.out / FINAL_POLICY)
@@ -546,6 +571,8 @@ def finish(
         reference=run.reference.to_dict(),
         polish_s=0.0 if polished is None else polished.wall_s,
         polish_generations=0 if polished is None else polished.generations,
+        eval_beside_s=0.0 if run.evaluator.beside is None else run.evaluator.beside.busy_s,
+        eval_wait_s=0.0 if run.evaluator.beside is None else run.evaluator.beside.wait_s,
     )
     _atomic_json(
         run.out / "training.json",
@@ -563,6 +590,7 @@ def train(
     progress: bool = True,
     tensorboard: bool = True,
     on_eval=None,
+    beside: bool = True,
 ) -> TrainResult:
     """Train (or, ``resume=True``, continue training) a flip policy into ``out``: open the
     run (:func:`open_run`), :func:`fit` it, :func:`finish` it.
@@ -576,11 +604,13 @@ def train(
         progress: show a progress bar.
         tensorboard: write TensorBoard logs to ``out/tb``.
         on_eval: called with each EvalRecord.
+        beside: fly SAC's evaluations on a worker thread beside its steps (the same
+            decisions and files: ``learn.callbacks.EvalCallback``); False: in turn.
 
     Raises:
         UserError: bad timesteps, or (resume) no readable checkpoint in ``out``.
     """
-    run = open_run(sc, Path(out), timesteps, seed, resume, tensorboard, on_eval)
+    run = open_run(sc, Path(out), timesteps, seed, resume, tensorboard, on_eval, beside)
     if fit(run, progress):
         return finish(run, True)
     interrupted, polished = polish(run, progress)
