@@ -140,3 +140,83 @@ def test_the_controller_flies_only_while_a_flip_is_armed(
         assert np.all(batch.length_s == batch.length_s.max())  # yet every hang was flown
     else:  # some fly armed to t_max (the mixed case above): called every step
         assert ctrl.calls == n_steps
+
+
+class _Stateless:
+    """The shipped policy plus a fixed function of the observation: no state, no reset, so
+    its chunks may fly at once (count_propeller_strikes(spread=True)); at amplitude 1 about
+    1 flip in 36 strikes."""
+
+    def __init__(self, amplitude: float) -> None:
+        from tetherperch.learn.policy import PolicyController, shipped_policy_path
+
+        self.policy = PolicyController.load(shipped_policy_path())
+        self.amplitude = amplitude
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip(self.policy(obs) + self.amplitude * np.sin(40 * obs[:, :1]), -1.0, 1.0)
+
+
+def test_chunks_flown_at_once_count_as_chunks_flown_in_turn(paper, monkeypatch) -> None:
+    """spread=True: rounds of as many chunks as cores (three here, over 7 chunks), the count
+    and the episodes flown as in turn, a struck chunk still the last one counted."""
+    from tetherperch import jit
+    from tetherperch.flip import strikes
+
+    monkeypatch.setattr(strikes, "CHUNK", 100)
+    monkeypatch.setattr(jit, "cores", lambda: 3)
+    struck = 0
+    for amplitude in (0.0, 1.0):
+        ctrl = _Stateless(amplitude)
+        for stop in (False, True):
+            turn = count_propeller_strikes(paper, ctrl, 650, 300_000, True, stop)
+            once = count_propeller_strikes(paper, ctrl, 650, 300_000, True, stop, spread=True)
+            assert once == turn
+            struck += turn.strikes
+    assert struck > 0  # the struck case was flown
+
+
+class _WithReset(_Stateless):
+    """The same controller declaring state: its batch is never narrowed."""
+
+    def reset(self, n: int) -> None:
+        pass
+
+
+def test_a_stateless_controllers_flights_go_on_without_the_finished_ones(
+    paper, monkeypatch
+) -> None:
+    """fly_while_armed narrows the batch to its live flips (FlipCore.keep_rows) for a
+    controller without state: every flip ends as in the whole batch, at the same steps."""
+    from tetherperch.flip.strikes import fly_while_armed
+
+    kept, keep = [], FlipCore.keep_rows
+    monkeypatch.setattr(FlipCore, "keep_rows", lambda self, r: kept.append(r.size) or keep(self, r))
+    keys = 300_000 + np.arange(400)
+    for amplitude in (0.0, 1.0):  # all disarm but stragglers; some strike
+        kept.clear()
+        narrowed = fly_while_armed(paper, _Stateless(amplitude), keys, True)
+        assert kept and kept[0] <= 200 and kept == sorted(kept, reverse=True)
+        whole = fly_while_armed(paper, _WithReset(amplitude), keys, True)
+        assert np.array_equal(narrowed.disarmed, whole.disarmed)
+        assert np.array_equal(narrowed.failure, whole.failure)
+        assert narrowed.control_steps == whole.control_steps
+    assert whole.failure.any() and whole.disarmed.any()
+
+
+def test_kept_rows_step_as_they_did_in_the_whole_core(paper) -> None:
+    keys = [int(k) for k in 300_000 + np.arange(50)]
+    a, b = FlipCore(paper, 50, True), FlipCore(paper, 50, True)
+    obs_a, _ = a.reset(seeds=keys), b.reset(seeds=keys)
+    act = np.random.default_rng(3).uniform(-1, 1, (30, 50))
+    for t in range(10):
+        obs_a, *_ = a.step(act[t])
+        b.step(act[t])
+    rows = np.array([1, 7, 8, 30, 49])
+    b.keep_rows(rows)
+    for t in range(10, 30):
+        obs_a, ra, *_ = a.step(act[t])
+        obs_b, rb, *_ = b.step(act[t][rows])
+        assert np.array_equal(obs_a[rows], obs_b) and np.array_equal(ra[rows], rb)
+    with pytest.raises(ValueError, match="rows: expected 1 to 5 indices"):
+        b.keep_rows(np.array([5]))

@@ -143,22 +143,30 @@ def test_beside_the_training_the_records_and_the_kept_model_are_those_flown_in_t
     assert kept_record(records) == records[4]
 
 
-def test_a_resumed_run_flies_the_evaluation_its_checkpoint_came_before(fakes) -> None:  # noqa: F811
-    """The checkpoint of a step precedes that step's evaluation (learn.train.fit): a run
-    resumed from it evaluates the checkpoint's weights before its first step."""
+def _restoring(freeze=None) -> EvalCallback:
+    """A callback resumed on a history of one record (step 5000), freezing with ``freeze``
+    (default: a model that misses a target, holding the given weights)."""
     first = EvalCallback(None, REF, 5000, 64, lambda: None)  # type: ignore[arg-type]
     first.model = _Model(20_000)  # type: ignore[assignment]
     first.evaluate(Candidate({}, _miss(1.0), lambda: None), 5000)  # type: ignore[arg-type]
-    m = _meets(1.25)
-    cb = EvalCallback(
+    if freeze is None:
+        freeze = lambda tensors=None: Candidate(dict(tensors or {}), _miss(1.0), lambda: None)  # noqa: E731
+    return EvalCallback(
         None,  # type: ignore[arg-type]
         REF,
         5000,
         64,
         lambda: None,
         history=first.history,
-        freeze=lambda tensors=None: Candidate({}, m, lambda: fakes.append(m)),  # type: ignore[arg-type]
+        freeze=freeze,
     )
+
+
+def test_a_resumed_run_flies_the_evaluation_its_checkpoint_came_before(fakes) -> None:  # noqa: F811
+    """The checkpoint of a step precedes that step's evaluation (learn.train.fit): a run
+    resumed from it evaluates the checkpoint's weights before its first step."""
+    m = _meets(1.25)
+    cb = _restoring(lambda tensors=None: Candidate({}, m, lambda: fakes.append(m)))  # type: ignore[arg-type]
     model = _Model(20_000)
     model.num_timesteps = 10_000  # the checkpoint's step: its evaluation never flew
     cb.init_callback(model)  # type: ignore[arg-type]
@@ -167,21 +175,6 @@ def test_a_resumed_run_flies_the_evaluation_its_checkpoint_came_before(fakes) ->
     model.num_timesteps = cb.num_timesteps = 10_016
     cb._on_step()  # the next evaluation is the next interval's
     assert len(cb.history) == 2
-
-
-def _restoring() -> EvalCallback:
-    first = EvalCallback(None, REF, 5000, 64, lambda: None)  # type: ignore[arg-type]
-    first.model = _Model(20_000)  # type: ignore[assignment]
-    first.evaluate(Candidate({}, _miss(1.0), lambda: None), 5000)  # type: ignore[arg-type]
-    return EvalCallback(
-        None,  # type: ignore[arg-type]
-        REF,
-        5000,
-        64,
-        lambda: None,
-        history=first.history,
-        freeze=lambda tensors=None: Candidate(dict(tensors or {}), _miss(1.0), lambda: None),  # type: ignore[arg-type]
-    )
 
 
 @pytest.mark.parametrize(

@@ -37,7 +37,7 @@ def fakes(monkeypatch):
             return REF
         return controller.small if episodes == 64 else controller.large
 
-    def count(sc, controller, n, seed, randomize=False, stop_at_strike=False):
+    def count(sc, controller, n, seed, randomize=False, stop_at_strike=False, spread=False):
         assert (seed, randomize) == (STRIKE_SEED, True)
         controller.flights.append(n)
         return flip_strikes.StrikeCount(episodes=n, strikes=controller.strikes, control_steps=1)

@@ -67,6 +67,28 @@ def test_population_acts_as_the_torch_actor_of_each_member() -> None:
         np.testing.assert_allclose(got[m * per : (m + 1) * per], want.numpy(), atol=1e-5)
 
 
+def test_a_generation_split_over_cores_flies_each_member_as_whole(sc, monkeypatch) -> None:
+    """fly_generation splits the members over jit.cores() threads: every flip's numbers are
+    the same bits on one, two or three (an uneven split of five members)."""
+    from dataclasses import fields
+
+    from tetherperch import jit
+
+    thetas, wide = _thetas(5, seed=2), es.widened(sc, 1.25)
+    flown = {}
+    for n in (1, 2, 3):
+        monkeypatch.setattr(jit, "cores", lambda n=n: n)
+        flown[n] = es.fly_generation(sc, wide, thetas, SHAPES, 3, 4, 8, 1.0)
+    for n in (2, 3):
+        for f in fields(EpisodeBatch):
+            a, b = getattr(flown[1].nominal, f.name), getattr(flown[n].nominal, f.name)
+            assert (a is None and b is None) or np.array_equal(a, b, equal_nan=True), f.name
+        assert np.array_equal(flown[1].randomised.failure, flown[n].randomised.failure)
+        assert np.array_equal(flown[1].randomised.disarmed, flown[n].randomised.disarmed)
+        assert flown[1].randomised.control_steps == flown[n].randomised.control_steps
+    assert flown[1].nominal.success.shape == (20,) and flown[1].randomised.failure.shape == (40,)
+
+
 def test_live_actions_are_the_actions_on_live_rows_and_zero_on_the_rest() -> None:
     pop = es.Population(_thetas(4), SHAPES, 5)
     obs = np.random.default_rng(2).normal(0.0, 1.0, (20, 5))

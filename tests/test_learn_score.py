@@ -182,7 +182,15 @@ def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatc
         checked = []
 
         def fake_count(
-            sc, controller, n, seed, randomize=False, stop_at_strike=False, _s=strikes, _c=checked
+            sc,
+            controller,
+            n,
+            seed,
+            randomize=False,
+            stop_at_strike=False,
+            spread=False,
+            _s=strikes,
+            _c=checked,
         ):
             _c.append((n, seed, randomize, stop_at_strike))
             return flip_strikes.StrikeCount(episodes=n, strikes=_s, control_steps=1)
@@ -203,7 +211,7 @@ def test_a_confirmed_model_that_strikes_once_in_the_check_is_not_kept(monkeypatc
         monkeypatch.setattr(
             flip_strikes,
             "count_propeller_strikes",
-            lambda sc, c, n, seed, randomize=False, stop_at_strike=False, _s=strikes, _c=checked: (
+            lambda sc, c, n, seed, _s=strikes, _c=checked, **_: (
                 _c.append(n) or flip_strikes.StrikeCount(episodes=n, strikes=_s, control_steps=1)
             ),
         )
@@ -233,7 +241,7 @@ def test_a_model_meeting_all_five_flies_the_whole_check_one_that_misses_the_scre
         monkeypatch.setattr(
             flip_strikes,
             "count_propeller_strikes",
-            lambda sc, c, n, seed, randomize=False, stop_at_strike=False, _c=checked: (
+            lambda sc, c, n, seed, _c=checked, **_: (
                 _c.append((n, seed)) or flip_strikes.StrikeCount(n, 0, 1)
             ),
         )

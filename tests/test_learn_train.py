@@ -235,7 +235,9 @@ def test_a_run_cut_before_its_strike_screens_flew_resumes_to_the_uncut_runs_kept
     _strike_free(monkeypatch)
     flights = []
 
-    def count(sc, controller, n, seed, randomize=False, stop_at_strike=False):  # none here
+    def count(
+        sc, controller, n, seed, randomize=False, stop_at_strike=False, spread=False
+    ):  # none here
         flights.append(n)
         return flip_strikes.StrikeCount(episodes=n, strikes=0, control_steps=1)
 
@@ -289,7 +291,7 @@ def _checks_strike_free(monkeypatch) -> None:
     """The strike checks and screens flown as counted, none striking (see _strike_free)."""
     from tetherperch.flip import strikes as flip_strikes
 
-    def count(sc, controller, n, seed, randomize=False, stop_at_strike=False):
+    def count(sc, controller, n, seed, randomize=False, stop_at_strike=False, spread=False):
         return flip_strikes.StrikeCount(episodes=n, strikes=0, control_steps=1)
 
     monkeypatch.setattr(flip_strikes, "count_propeller_strikes", count)
@@ -323,7 +325,7 @@ def test_evaluations_beside_the_training_decide_as_those_flown_in_turn(
 
 
 def test_a_run_cut_with_evaluations_due_resumes_to_the_uncut_runs_records(
-    tiny: Scenario, tmp_path, monkeypatch
+    tiny: Scenario, tmp_path, monkeypatch, capsys
 ) -> None:
     """Ctrl-C while evaluations wait beside the training: the one flying ends, the rest are
     due in the checkpoint with the actors they froze, and --resume flies them first."""
@@ -353,8 +355,10 @@ def test_a_run_cut_with_evaluations_due_resumes_to_the_uncut_runs_records(
     monkeypatch.setattr(callbacks.EvalCallback, "_judge", slow_at_400)
     monkeypatch.setattr(callbacks.UpdateTimer, "_on_step", ctrl_c_at_700)
     out = tmp_path / "cut"
+    capsys.readouterr()
     res = train(sc, out, timesteps=800, seed=3, progress=False)
     assert res.interrupted and cut == [res.timesteps]
+    assert "stopping once the evaluation in flight ends" in capsys.readouterr().err
     state = read_state(out)
     assert [h["timesteps"] for h in state["history"]] == [200, 400]
     assert state["due"] == [{"timesteps": 600}]

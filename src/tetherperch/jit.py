@@ -19,18 +19,23 @@ import sys
 import tempfile
 import threading
 import types
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
+
+T = TypeVar("T")
 
 __all__ = [
     "CACHE_COMPILED",
     "cache_dir",
     "cache_enabled",
+    "cores",
     "is_private_folder",
     "njit_entries",
+    "on_cores",
     "signals_held",
 ]
 
@@ -169,3 +174,39 @@ def njit_entries(
         )
     finally:
         config.CACHE_DIR = saved
+
+
+def cores() -> int:
+    """How many threads :func:`on_cores` spreads work over: numba's thread count
+    (``NUMBA_NUM_THREADS``, the machine's cores unless set), 1 under ``NUMBA_DISABLE_JIT``."""
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        return 1
+    import numba
+
+    return max(1, int(numba.config.NUMBA_NUM_THREADS))
+
+
+def _one_numba_thread() -> None:
+    import numba
+
+    numba.set_num_threads(1)  # per thread: this worker's kernels on its own core
+
+
+@functools.cache
+def _pool(threads: int) -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(threads, "tetherperch-core", initializer=_one_numba_thread)
+
+
+def on_cores(jobs: Sequence[Callable[[], T]]) -> list[T]:
+    """Run ``jobs`` at once on :func:`cores` threads, each flying numba's parallel kernels on
+    one thread; their results in order (one job, or one core: in this thread).
+
+    For batches whose rows do not depend on each other (a flip's episodes, a population's
+    members): numba's kernels and numpy's and torch's products leave the GIL, so each thread
+    flies its part on a core, and each row's numbers are the same however the rows are
+    split. A polish generation in two halves took 0.67-0.73 s against 1.26-1.46 s whole
+    (BENCHMARKS.md), the controller's products being most of a control step."""
+    n = min(cores(), len(jobs))
+    if n <= 1:
+        return [job() for job in jobs]
+    return list(_pool(n).map(lambda job: job(), jobs))

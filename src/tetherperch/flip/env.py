@@ -31,7 +31,7 @@ construction where matplotlib cannot open one.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
@@ -349,14 +349,18 @@ class FlipCore:
             if name != "dropout_max_burst_steps":
                 getattr(d, name)[idx] = getattr(new, name)
         self.domain = replace(d, dropout_max_burst_steps=new.dropout_max_burst_steps)
-        p = self.params
-        self._step_params = replace(
+        self._step_params = self._drawn_params()
+        self._set_physics()
+
+    def _drawn_params(self) -> FlipParams:
+        """The step params of each env's drawn physics (``domain``)."""
+        p, d = self.params, self.domain
+        return replace(
             p,
             mass_kg=d.mass_kg.copy(),
             drag_per_mass_1_m=p.drag_per_mass_1_m * p.mass_kg / d.mass_kg,
             roll_lag_gain=d.roll_lag_gain(p.dt_s),
         )
-        self._set_physics()
 
     def _set_physics(self) -> None:
         """The episode's physics (step params and draws) into the packed rows."""
@@ -407,6 +411,30 @@ class FlipCore:
     def set_reward_weights(self, w1: float, w2: float, indices=None) -> None:
         """Set w1 (R1) and w2 (R2) for the envs ``indices`` (default all), from the next step."""
         self.weights[slice(None) if indices is None else indices] = (float(w1), float(w2))
+
+    def keep_rows(self, rows: np.ndarray) -> None:
+        """Go on with the envs ``rows`` (indices, in order) alone: their packed state, weights
+        and draws, as they are. Each env's step is its own (``flip.kernel``: the same bits
+        whatever the batch), so the kept envs fly on as they would have."""
+        rows = np.asarray(rows, dtype=np.int64)
+        if rows.ndim != 1 or rows.size < 1 or rows.min() < 0 or rows.max() >= self.n:
+            raise ValueError(f"rows: expected 1 to {self.n} indices of this core's envs")
+        self._X, self._F = self._X[rows], self._F[rows]
+        self._K, self._U = self._K[rows], self._U[rows]
+        self.weights = self.weights[rows]
+        d = self.domain
+        self.domain = replace(
+            d,
+            **{
+                f.name: getattr(d, f.name)[rows]
+                for f in fields(d)
+                if isinstance(getattr(d, f.name), np.ndarray)
+            },
+        )
+        if self._step_params is not self.params:  # drawn per env: of the kept envs
+            self._step_params = self._drawn_params()
+        self.n = int(rows.size)
+        self._snapshot, self._buffers = None, None
 
     # -- stepping
 

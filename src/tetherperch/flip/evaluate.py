@@ -12,7 +12,8 @@ drone's action is ignored (``flip.kernel.begin``), so the results are the same b
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ __all__ = [
     "FlipEvaluation",
     "FlipTrajectory",
     "evaluate_controller",
+    "joined_batches",
     "run_episodes",
 ]
 
@@ -114,6 +116,18 @@ class EpisodeBatch:
     peak_tension_n: np.ndarray  # (N,)
     length_s: np.ndarray  # (N,) episode duration
     trajectory: FlipTrajectory | None = field(default=None, repr=False)
+
+
+def joined_batches(batches: Sequence[EpisodeBatch]) -> EpisodeBatch:
+    """Batches flown apart as one, rows in order (none recorded a trajectory)."""
+    if any(b.trajectory is not None for b in batches):
+        raise ValueError("batches with a recorded trajectory are not joined")
+    rows: dict[str, Any] = {
+        f.name: np.concatenate([getattr(b, f.name) for b in batches])
+        for f in fields(EpisodeBatch)
+        if f.name != "trajectory"
+    }
+    return EpisodeBatch(**rows)
 
 
 def run_episodes(

@@ -12,10 +12,12 @@ best (issue 19, ``learn.callbacks.EvalCallback``) flies this.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
+from tetherperch import jit
 from tetherperch.config import Scenario
 from tetherperch.flip.checks import FAILURE_CAUSES
 from tetherperch.flip.controllers import Controller
@@ -57,7 +59,11 @@ def fly_while_armed(
     """Fly one episode per seed in ``keys`` together until each has disarmed or ended.
 
     A controller with a ``live_actions(obs, live)`` method is asked only for the rows where
-    ``live`` (not yet disarmed or ended); the others' actions are ignored by the kernel.
+    ``live`` (not yet disarmed or ended); the others' actions are ignored by the kernel. One
+    with neither that nor a ``reset`` (it keeps no state, ``PolicyController``) flies on
+    with the live flips alone once at most half the batch is live (``FlipCore.keep_rows``:
+    each flip's numbers are its own): a batch whose last flip flies armed to t_max no longer
+    steps the others' hang with it.
 
     Args:
         sc: the Scenario.
@@ -75,20 +81,25 @@ def fly_while_armed(
     if hasattr(controller, "reset"):
         controller.reset(n)
     live_actions = getattr(controller, "live_actions", None)
+    compact = live_actions is None and not hasattr(controller, "reset")
+    rows = np.arange(n)  # the core's envs, as indices of the batch
     ended = np.zeros(n, dtype=bool)
     disarmed = np.zeros(n, dtype=bool)
     failure = np.zeros(n, dtype=np.int8)
     limit = core.params.n_steps if max_steps is None else min(max_steps, core.params.n_steps)
     steps = 0
     while steps < limit:
-        live = ~(ended | disarmed)
+        live = ~(ended[rows] | disarmed[rows])
+        if compact and 2 * np.count_nonzero(live) <= rows.size:
+            core.keep_rows(np.flatnonzero(live))
+            rows, obs, live = rows[live], obs[live], live[live]
         action = controller(obs) if live_actions is None else live_actions(obs, live)
         obs, _, term, trunc, info = core.step(action)
         steps += 1
         failed = live & term & (info["failure"] > 0)
-        failure[failed] = info["failure"][failed]
-        disarmed |= live & ~failed & info["disarmed"]
-        ended |= term | trunc
+        failure[rows[failed]] = info["failure"][failed]
+        disarmed[rows[live & ~failed & info["disarmed"]]] = True
+        ended[rows[term | trunc]] = True
         if np.all(ended | disarmed):  # a disarmed episode can fail no more while armed
             break
     return ArmedFlights(disarmed=disarmed, failure=failure, control_steps=steps)
@@ -101,6 +112,7 @@ def count_propeller_strikes(
     seed: int = 0,
     randomize: bool = True,
     stop_at_strike: bool = False,
+    spread: bool = False,
 ) -> StrikeCount:
     """Fly episodes ``seed .. seed + episodes - 1``, :data:`CHUNK` at a time, each until it
     disarms or ends, and count those that ended on a propeller strike.
@@ -116,13 +128,34 @@ def count_propeller_strikes(
         randomize: under the training randomisation (``sc.learn``), as the check is flown.
         stop_at_strike: fly no chunk after one with a strike (training's check, which one
             strike decides); the count's ``episodes`` are then those flown.
+        spread: fly as many chunks at once as there are cores (``jit.on_cores``) when the
+            controller keeps no state (no ``reset``): the same count, chunks flown past a
+            struck one left out of it.
     """
     if episodes < 1:
         raise ValueError(f"episodes = {episodes}: expected >= 1")
+    at_once = jit.cores() if spread and not hasattr(controller, "reset") else 1
     flown = strikes = steps = 0
     while flown < episodes and not (stop_at_strike and strikes):
-        n = min(CHUNK, episodes - flown)
-        f = fly_while_armed(sc, controller, seed + flown + np.arange(n), randomize)
-        flown, strikes = flown + n, strikes + int(np.sum(f.failure == PROPELLER))
-        steps += f.control_steps
+        starts = range(flown, min(episodes, flown + at_once * CHUNK), CHUNK)
+        chunks = jit.on_cores(
+            [
+                functools.partial(_chunk, sc, controller, seed, s, episodes, randomize)
+                for s in starts
+            ]
+        )
+        for n, struck, chunk_steps in chunks:
+            if stop_at_strike and strikes:
+                break  # flown beside a struck chunk: the serial check never flew it
+            flown, strikes, steps = flown + n, strikes + struck, steps + chunk_steps
     return StrikeCount(episodes=flown, strikes=strikes, control_steps=steps)
+
+
+def _chunk(
+    sc: Scenario, controller: Controller, seed: int, start: int, episodes: int, randomize: bool
+) -> tuple[int, int, int]:
+    """The chunk of :func:`count_propeller_strikes` from episode ``start``: (flips, propeller
+    strikes, control steps)."""
+    n = min(CHUNK, episodes - start)
+    f = fly_while_armed(sc, controller, seed + start + np.arange(n), randomize)
+    return n, int(np.sum(f.failure == PROPELLER)), f.control_steps

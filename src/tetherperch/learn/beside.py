@@ -101,11 +101,16 @@ class Beside:
         finally:
             self.wait_s += time.perf_counter() - t
 
-    def stop(self) -> list[Any]:
-        """Drop the jobs not started, wait for the one flying; the results of those ended."""
+    def cancel_queued(self) -> int:
+        """Drop the jobs not started; how many are left (the one flying, or none)."""
         for f in self._flying:
             f.cancel()
         self._flying = deque(f for f in self._flying if not f.cancelled())
+        return len(self._flying)
+
+    def stop(self) -> list[Any]:
+        """Drop the jobs not started, wait for the one flying; the results of those ended."""
+        self.cancel_queued()
         return self.drain()
 
     def close(self) -> None:

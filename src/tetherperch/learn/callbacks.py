@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -524,7 +525,9 @@ class EvalCallback(BaseCallback):
         """Ctrl-C: the evaluations beside not started stay due (a checkpoint holds them,
         :meth:`due_state`); report those that end."""
         if self.beside is not None:
-            for rec, ratio in self.beside.stop():
+            if self.beside.cancel_queued():  # a strike check on one core: up to ~20 s
+                sys.stderr.write("tetherperch: stopping once the evaluation in flight ends\n")
+            for rec, ratio in self.beside.drain():
                 self._report(rec, ratio)
             with self.lock:
                 for d in self.due:
@@ -755,8 +758,10 @@ class EvalCallback(BaseCallback):
 
         if n < 1:
             return ev
+        # on the training's own thread both cores are free (the worker beside is idle then)
+        spread = threading.current_thread() is threading.main_thread()
         flown = count_propeller_strikes(
-            self.sc, controller, n, STRIKE_SEED, randomize=True, stop_at_strike=True
+            self.sc, controller, n, STRIKE_SEED, randomize=True, stop_at_strike=True, spread=spread
         )
         return replace(ev, strike_check_episodes=flown.episodes, strike_check_strikes=flown.strikes)
 

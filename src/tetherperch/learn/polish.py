@@ -25,15 +25,17 @@ evaluates and keeps the centre is the training run's (``learn.train``).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
+from tetherperch import jit
 from tetherperch.config import Scenario
 from tetherperch.flip.checks import FAILURE_CAUSES
-from tetherperch.flip.evaluate import EpisodeBatch, run_episodes
+from tetherperch.flip.evaluate import EpisodeBatch, joined_batches, run_episodes
 from tetherperch.flip.strikes import ArmedFlights, fly_while_armed
 from tetherperch.learn.targets import TARGETS
 
@@ -184,14 +186,32 @@ def fly_generation(
     """Fly every member (rows of ``members``) on the same ``nominal`` nominal flips (the
     score's scenario ``sc``) and the same ``randomised`` flips of ``wide`` (common random
     numbers: the members differ by their weights alone), those flown for at most
-    ``armed_s`` while armed (:func:`armed_limit_s`); new seeds each generation."""
-    m = len(members)
-    nk = NOMINAL_SEED + generation * nominal + np.tile(np.arange(nominal), m)
-    rk = RANDOM_SEED + generation * randomised + np.tile(np.arange(randomised), m)
+    ``armed_s`` while armed (:func:`armed_limit_s`); new seeds each generation.
+
+    The members are split over the cores (``jit.on_cores``): each member's flips are its
+    own, however many fly beside them.
+    """
     limit = round(armed_s * sc.flip.control_rate_hz)
-    nom = run_episodes(sc, Population(members, shapes, nominal), nk, record=None)
-    ran = fly_while_armed(wide, Population(members, shapes, randomised), rk, True, limit)
-    return Generation(nominal=nom, randomised=ran, members=m)
+
+    def fly(rows: np.ndarray) -> tuple[EpisodeBatch, ArmedFlights]:  # some members' flips
+        m = len(rows)
+        nk = NOMINAL_SEED + generation * nominal + np.tile(np.arange(nominal), m)
+        rk = RANDOM_SEED + generation * randomised + np.tile(np.arange(randomised), m)
+        nom = run_episodes(sc, Population(rows, shapes, nominal), nk, record=None)
+        return nom, fly_while_armed(wide, Population(rows, shapes, randomised), rk, True, limit)
+
+    parts = [p for p in np.array_split(np.arange(len(members)), jit.cores()) if p.size]
+    flown = jit.on_cores([functools.partial(fly, members[p]) for p in parts])
+    ran = [r for _, r in flown]
+    return Generation(
+        nominal=joined_batches([n for n, _ in flown]),
+        randomised=ArmedFlights(
+            disarmed=np.concatenate([r.disarmed for r in ran]),
+            failure=np.concatenate([r.failure for r in ran]),
+            control_steps=max(r.control_steps for r in ran),
+        ),
+        members=len(members),
+    )
 
 
 def fitness(g: Generation, base_return: float, base_energy_j: float) -> np.ndarray:
