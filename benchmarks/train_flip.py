@@ -7,7 +7,10 @@ model on 500 episodes, nominal and randomised, against the baseline on the same 
 scored with the final reward weights. Reports:
 
 - wall time of the run, split into env stepping, SAC updates, evaluation and the rest
-  (action sampling, buffer, callbacks); updates per second;
+  (action sampling, buffer, callbacks); updates per second. The evaluations during SAC's
+  steps fly on a worker thread beside them (``learn.beside``; ``--in-turn``: between
+  them): ``eval_beside_s`` is the worker's share of ``eval_s``, ``eval_wait_s`` the
+  training's wait for it, and ``other_s`` counts only what the training's thread spent;
 - the first evaluation during training at which every target was met (on 64 + 64 episodes,
   seeds 100000.., then confirmed on 500 + 500, seeds 200000.., ``learn.confirm_episodes``),
   and its wall time: the "time to the targets";
