@@ -60,6 +60,7 @@ def test_an_untrained_run_that_strikes_keeps_no_model(cli, tmp_path) -> None:
     assert [h["timesteps"] for h in history] == [400, 800]
     assert all(h["propeller_strikes"] + h["rand_propeller_strikes"] > 0 for h in history)
     assert info["best_policy"] is None and info["best"] is None
+    assert 0 < info["eval_beside_s"] <= info["eval_s"]  # the 400-step one flew beside
     assert not (out / "best_policy.safetensors").exists()
     assert json.loads((out / "training.json").read_text())["best_path"] is None
     assert (out / FINAL_POLICY).is_file()

@@ -161,6 +161,7 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
         "env_s": res.env_s,
         "update_s": res.update_s,
         "eval_s": res.eval_s,
+        "eval_beside_s": res.eval_beside_s,
         "polish_s": res.polish_s,
         "polish_generations": res.polish_generations,
         "best": best,
@@ -174,7 +175,8 @@ def run(args: argparse.Namespace, sc: Scenario) -> int:
             (
                 "wall time",
                 f"{res.wall_s:.0f} s (env {res.env_s:.0f} s, updates "
-                f"{res.update_s:.0f} s, evaluation {res.eval_s:.0f} s)",
+                f"{res.update_s:.0f} s, evaluation {res.eval_s:.0f} s, "
+                f"{res.eval_beside_s:.0f} s of it beside the updates)",
             ),
             ("polish", _polish_words(res)),
             ("best policy", _kept_words(res)),
