@@ -36,6 +36,7 @@ __all__ = [
     "is_private_folder",
     "njit_entries",
     "on_cores",
+    "one_numba_thread",
     "signals_held",
 ]
 
@@ -179,22 +180,23 @@ def njit_entries(
 def cores() -> int:
     """How many threads :func:`on_cores` spreads work over: numba's thread count
     (``NUMBA_NUM_THREADS``, the machine's cores unless set), 1 under ``NUMBA_DISABLE_JIT``."""
-    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
-        return 1
     import numba
 
-    return max(1, int(numba.config.NUMBA_NUM_THREADS))
+    config: Any = numba.config  # as cache_enabled reads it
+    return 1 if config.DISABLE_JIT else max(1, int(config.NUMBA_NUM_THREADS))
 
 
-def _one_numba_thread() -> None:
+def one_numba_thread() -> None:
+    """This thread's numba kernels on one thread (``numba.set_num_threads`` is per thread):
+    a worker thread's initializer, leaving the other cores to the others."""
     import numba
 
-    numba.set_num_threads(1)  # per thread: this worker's kernels on its own core
+    numba.set_num_threads(1)
 
 
 @functools.cache
 def _pool(threads: int) -> ThreadPoolExecutor:
-    return ThreadPoolExecutor(threads, "tetherperch-core", initializer=_one_numba_thread)
+    return ThreadPoolExecutor(threads, "tetherperch-core", initializer=one_numba_thread)
 
 
 def on_cores(jobs: Sequence[Callable[[], T]]) -> list[T]:

@@ -20,6 +20,8 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 from typing import Any
 
+from tetherperch import jit
+
 __all__ = ["SWITCH_INTERVAL_S", "Beside", "quick_turns"]
 
 # the GIL's turn while a worker flies beside (Python's own: 5 ms): each of an evaluation's
@@ -36,13 +38,6 @@ def quick_turns() -> Iterator[None]:
         yield
     finally:
         sys.setswitchinterval(saved)
-
-
-def _one_numba_thread() -> None:
-    """The worker's own numba thread count: one (``numba.set_num_threads`` is per thread)."""
-    import numba
-
-    numba.set_num_threads(1)
 
 
 class Beside:
@@ -71,7 +66,7 @@ class Beside:
     def submit(self, job: Callable[..., Any], *args: Any) -> None:
         """Queue ``job(*args)`` after the jobs given before it."""
         if self._pool is None:
-            self._pool = ThreadPoolExecutor(1, self.name, initializer=_one_numba_thread)
+            self._pool = ThreadPoolExecutor(1, self.name, initializer=jit.one_numba_thread)
         self._flying.append(self._pool.submit(self._timed, job, *args))
 
     def _timed(self, job: Callable[..., Any], *args: Any) -> Any:
