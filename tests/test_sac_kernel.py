@@ -273,3 +273,130 @@ def test_a_compiled_training_and_its_resume_never_import_torchs_compiler(tmp_pat
     )
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr[-2000:]
+
+
+def _run_snapshot(model) -> dict[str, np.ndarray]:
+    """:func:`_snapshot` and where numpy's and torch's generators stand."""
+    out = _snapshot(model)
+    out["numpy"] = np.random.get_state()[1].copy()
+    out["torch"] = torch.random.get_rng_state().numpy().copy()
+    return out
+
+
+def _learned(monkeypatch, inside: bool, steps: int = 2400):
+    """A compiled learner after ``steps``: its batches drawn inside the kernel, or each
+    from Python (``compiled_draws`` unavailable, as where numpy's generator is not MT19937)."""
+    from tetherperch.learn.buffer import RelabelReplayBuffer
+
+    if not inside:
+        monkeypatch.setattr(RelabelReplayBuffer, "compiled_draws", lambda self, n: None)
+    sc = load_scenario("paper", sets=["learn.backend=numba"])
+    model = new_model(sc, make_env(sc, 3), 3, None)
+    model.learn(steps)
+    return model
+
+
+def test_batches_drawn_inside_the_kernel_train_bit_for_bit_as_drawn_from_python(
+    monkeypatch,
+) -> None:
+    inside = _run_snapshot(_learned(monkeypatch, True))
+    outside = _run_snapshot(_learned(monkeypatch, False))
+    assert inside.keys() == outside.keys()
+    for name, value in inside.items():
+        assert np.array_equal(value, outside[name]), name
+
+
+@pytest.mark.parametrize("valid", [3, 0], ids=["short", "none-valid"])
+def test_a_short_batch_leaves_the_kernel_for_python_and_trains_alike(monkeypatch, valid) -> None:
+    """With 3 valid transitions 100 rounds of draws gather fewer than a batch; with none,
+    SB3's uniform sampling stands in: the kernel stops there and Python flies that update."""
+    from tetherperch.learn.buffer import CompiledDraws
+
+    shorts = []
+    real = CompiledDraws.short_batch
+    monkeypatch.setattr(CompiledDraws, "short_batch", lambda d: shorts.append(1) or real(d))
+    snaps = []
+    for inside in (True, False):
+        model = _learned(monkeypatch, inside, steps=2208)
+        buf = model.replay_buffer
+        keep = buf.valid.copy()
+        buf.valid[:] = False
+        rows, envs = np.nonzero(keep[: buf.pos])
+        buf.valid[rows[:valid], envs[:valid]] = True
+        np.random.seed(5)
+        torch.manual_seed(5)
+        model.train(3, B)
+        snaps.append(_run_snapshot(model))
+    assert len(shorts) == 3  # every update of the kernel's run stopped at its batch
+    for name, value in snaps[0].items():
+        assert np.array_equal(value, snaps[1][name]), name
+
+
+@pytest.mark.parametrize("batch", [B, 100], ids=["one-draw", "a-draw-a-piece"])
+def test_the_updates_noise_is_a_draw_per_update_in_sb3s_order(batch) -> None:
+    from tetherperch.learn.compiled_sac import _noise
+
+    torch.manual_seed(3)
+    got = _noise(4, batch, 1)
+    torch.manual_seed(3)
+    want = [[torch.empty((batch, 1)).normal_().numpy() for _ in range(2)] for _ in range(4)]
+    assert got.shape == (4, 2, batch, 1) and got.dtype == np.float32
+    assert np.array_equal(got, np.array(want))
+
+
+def test_a_replaced_actor_weight_is_flown_and_trained(compiled_model) -> None:
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    model = compiled_model
+    model._last_obs = model.env.reset()
+    bias = model.actor.mu.bias
+    bias.data = bias.data.clone() + 0.5  # a new tensor, outside the flat views
+    torch.manual_seed(1)
+    _, mine = model._sample_action(0, None, model.n_envs)
+    torch.manual_seed(1)
+    _, sb3 = OffPolicyAlgorithm._sample_action(model, 0, None, model.n_envs)
+    np.testing.assert_allclose(mine, sb3, rtol=0, atol=1e-6)
+    flat = model._bound[0].flat
+    lo, hi = flat.data_ptr(), flat.data_ptr() + 4 * flat.numel()
+    assert lo <= bias.data_ptr() < hi  # bound anew: the kernel trains what flies
+    before = bias.detach().clone()
+    model.train(1, B)
+    assert not torch.equal(before, bias.detach())
+
+
+def test_set_training_mode_still_sets_every_module() -> None:
+    from stable_baselines3.sac.policies import SACPolicy
+
+    sc = load_scenario("paper", sets=["learn.backend=numba"])
+    policy = new_model(sc, make_env(sc, 3), 3, None).policy
+    policy.set_training_mode(False)
+    assert not any(m.training for m in policy.modules())
+    policy.actor.latent_pi[0].train(True)  # one module set apart, behind SB3's back
+    policy.set_training_mode(False)
+    assert not any(m.training for m in policy.modules())
+    for mode in (True, False, True):  # the flags SB3's own method leaves
+        policy.set_training_mode(mode)
+        ours = [m.training for m in policy.modules()]
+        SACPolicy.set_training_mode(policy, mode)
+        assert [m.training for m in policy.modules()] == ours
+    assert policy.actor.training and not policy.critic_target.training
+
+
+def test_blas_runs_on_one_thread_throughout_learn() -> None:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from tetherperch.learn.compiled_sac import _blas
+
+    threads: set[int] = set()
+
+    class Probe(BaseCallback):
+        def _on_step(self) -> bool:
+            threads.update(lib["num_threads"] for lib in _blas().info())
+            return True
+
+    sc = load_scenario("paper", sets=["learn.backend=numba"])
+    model = new_model(sc, make_env(sc, 3), 3, None)
+    before = [lib["num_threads"] for lib in _blas().info()]
+    model.learn(2100, callback=Probe())
+    assert threads == {1}
+    assert [lib["num_threads"] for lib in _blas().info()] == before  # given back after

@@ -36,7 +36,7 @@ import numpy as np
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
-__all__ = ["ArrayBatch", "RelabelReplayBuffer"]
+__all__ = ["ArrayBatch", "CompiledDraws", "RelabelReplayBuffer"]
 
 
 class RelabelReplayBuffer(ReplayBuffer):
@@ -209,27 +209,56 @@ class RelabelReplayBuffer(ReplayBuffer):
 
         if env is not None:
             raise ValueError("the compiled learner's batches are not normalised")
-        skip = (self.pos - 1) % self.buffer_size if self.full else -1  # being written next
-        f32 = np.float32
-        obs_dim, act_dim = self.observations.shape[2], self.actions.shape[2]
-        batch = (
-            np.empty((batch_size, obs_dim), dtype=f32),
-            np.empty((batch_size, act_dim), dtype=f32),
-            np.empty((batch_size, obs_dim), dtype=f32),
-            np.empty((batch_size, 1), dtype=f32),
-            np.empty((batch_size, 1), dtype=f32),
-        )
+        batch = self._scratch(batch_size)
         gather = sac_kernel.compiled().gather
         taken = 0
         for r, e in self._draws(batch_size):
-            taken = gather(self.valid, r, e, skip, taken, *self._stored(), batch)
+            taken = gather(self.valid, r, e, self._skip(), taken, *self._stored(), batch)
             if taken == batch_size:
                 break
-        if taken == 0:  # nothing valid yet: SB3's uniform sampling, as sample() falls back
-            arrays = tuple(t.numpy() for t in ReplayBuffer.sample(self, batch_size, env)[:5])
-            obs, act, nxt, done, rew = (np.ascontiguousarray(a, dtype=f32) for a in arrays)
+        return self._batch(batch, taken)
+
+    def compiled_draws(self, batch_size: int) -> CompiledDraws | None:
+        """What the compiled learner needs to draw and gather :meth:`sample_arrays`'s
+        batches inside its kernel (``sac_kernel``'s ``batches``), until the buffer next
+        changes; None where numpy's global generator cannot be drawn there
+        (``learn.draws``)."""
+        from tetherperch.learn import draws
+
+        state = draws.global_state()
+        end = self.buffer_size if self.full else self.pos
+        if state is None or max(end, self.n_envs) > draws.MAX_HIGH:
+            return None
+        return CompiledDraws(
+            draws=(state, end, self.n_envs),
+            stored=(self.valid, self._skip(), *self._stored()),
+            batch=self._scratch(batch_size),
+            rows=np.empty(4 * batch_size, dtype=np.int64),
+            envs=np.empty(4 * batch_size, dtype=np.int64),
+            taken=np.zeros(1, dtype=np.int64),
+            buffer=self,
+        )
+
+    def _skip(self) -> int:
+        """The row never sampled: the one written next, once the buffer is full (-1: none)."""
+        return (self.pos - 1) % self.buffer_size if self.full else -1
+
+    def _scratch(self, batch_size: int) -> tuple[np.ndarray, ...]:
+        """Empty float32 batch arrays the gather fills: obs, actions, next obs, rewards
+        (n, 1), dones (n, 1)."""
+        obs_dim, act_dim = self.observations.shape[2], self.actions.shape[2]
+        shapes = ((obs_dim,), (act_dim,), (obs_dim,), (1,), (1,))
+        return tuple(np.empty((batch_size, *s), dtype=np.float32) for s in shapes)
+
+    def _batch(self, batch: tuple[np.ndarray, ...], taken: int) -> ArrayBatch:
+        """The first ``taken`` rows of a gathered batch; SB3's uniform sampling when none
+        was valid (as :meth:`sample` falls back), fewer rows if 100 draws fell short."""
+        if taken == 0:
+            batch_size = batch[0].shape[0]
+            arrays = tuple(t.numpy() for t in ReplayBuffer.sample(self, batch_size)[:5])
+            obs, act, nxt, done, rew = (np.ascontiguousarray(a, dtype=np.float32) for a in arrays)
             return ArrayBatch(obs, act, nxt, rew[:, 0], done[:, 0])
-        obs, act, nxt, rew, done = (a[:taken] for a in batch)  # fewer if 100 draws fell short
+        obs, act, nxt, rew, done = (a[:taken] for a in batch)
         return ArrayBatch(obs, act, nxt, rew[:, 0], done[:, 0])
 
     def _stored(self) -> tuple[np.ndarray, ...]:
@@ -242,6 +271,25 @@ class RelabelReplayBuffer(ReplayBuffer):
             self.dones,
             self.timeouts,
         )
+
+
+@dataclass(frozen=True)
+class CompiledDraws:
+    """The arguments of ``sac_kernel``'s ``batches``, which draws and gathers the replay
+    batches of :meth:`RelabelReplayBuffer.sample_arrays` inside the compiled update loop:
+    valid while the buffer does not change (one ``train`` call)."""
+
+    draws: tuple[np.ndarray, int, int]  # numpy's global generator's state, rows' and envs' highs
+    stored: tuple[Any, ...]  # valid, the row skipped, then the arrays gathered from
+    batch: tuple[np.ndarray, ...]  # the scratch batch: obs, actions, next obs, rewards, dones
+    rows: np.ndarray  # (4 n,) int64: a round's row draws
+    envs: np.ndarray  # (4 n,) int64: a round's env draws
+    taken: np.ndarray  # (1,) int64: the count of the batch the kernel stopped at
+    buffer: RelabelReplayBuffer
+
+    def short_batch(self) -> ArrayBatch:
+        """The batch the kernel stopped at (fewer than n valid in 100 rounds, or none)."""
+        return self.buffer._batch(self.batch, int(self.taken[0]))
 
 
 @dataclass(frozen=True)

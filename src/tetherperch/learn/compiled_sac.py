@@ -19,6 +19,7 @@ draws an update in SB3's order (the actions at o, then at o'), and one a collect
 
 from __future__ import annotations
 
+import contextlib
 import functools
 from collections.abc import Sequence
 from typing import Any
@@ -28,6 +29,7 @@ import torch
 
 from tetherperch import jit
 from tetherperch.learn import sac_kernel
+from tetherperch.learn.draws import global_lock as draws_lock
 from tetherperch.learn.sac import LeanSAC
 
 __all__ = ["LOGGED", "CompiledSAC", "flat_views"]
@@ -50,14 +52,9 @@ def flat_views(tensors: Sequence[torch.Tensor]) -> torch.Tensor:
     return flat
 
 
-def _inside(t: torch.Tensor | None, flat: torch.Tensor) -> bool:
-    """Whether ``t`` is a float32 view into ``flat``."""
-    lo = flat.data_ptr()
-    return t is not None and t.dtype == torch.float32 and lo <= t.data_ptr() < lo + 4 * flat.numel()
-
-
 class _Bound:
-    """A network's flat weights and Adam moments, bound to its optimizer's state."""
+    """A network's flat weights, Adam moments and Adam step counts, bound to its
+    optimizer's state."""
 
     def __init__(self, params: list[torch.Tensor], optimizer: torch.optim.Optimizer) -> None:
         state = optimizer.state
@@ -72,27 +69,40 @@ class _Bound:
         if len(steps) > 1:
             raise ValueError(f"Adam's step counts differ between parameters: {sorted(steps)}")
         self.step = steps.pop() if steps else 0.0
-        for p, m, v in zip(params, moments[0], moments[1], strict=True):
-            state[p] = {"step": torch.tensor(self.step), "exp_avg": m, "exp_avg_sq": v}
+        counts = [torch.tensor(self.step) for _ in params]
+        self.steps = flat_views(counts)  # one fill sets them all
+        for p, m, v, n in zip(params, moments[0], moments[1], counts, strict=True):
+            state[p] = {"step": n, "exp_avg": m, "exp_avg_sq": v}
         self.optimizer = optimizer
         self.arrays = (self.flat.numpy(), self.m.numpy(), self.v.numpy())
+        self.where = self._where()
+
+    def _where(self) -> list[int]:
+        """Where each parameter, moment and step count lives now (raises KeyError where the
+        optimizer's state lost one)."""
+        state = self.optimizer.state
+        out = [p.data_ptr() for p in self.params]
+        for key in ("exp_avg", "exp_avg_sq", "step"):
+            out += [state[p][key].data_ptr() for p in self.params]
+        return out
+
+    def weights_current(self) -> bool:
+        """Whether the parameters are still these views (what a forward pass reads)."""
+        return [p.data_ptr() for p in self.params] == self.where[: len(self.params)]
 
     def current(self) -> bool:
-        """Whether the parameters and the optimizer's moments are still these views (a
-        checkpoint's load replaces the moments; a user may replace a parameter's data)."""
-        state = self.optimizer.state
-        return all(
-            _inside(p, self.flat)
-            and _inside(state.get(p, {}).get("exp_avg"), self.m)
-            and _inside(state.get(p, {}).get("exp_avg_sq"), self.v)
-            for p in self.params
-        )
+        """Whether the parameters and the optimizer's moments and step counts are still
+        these views (a checkpoint's load replaces the moments; a user may replace a
+        parameter's data): each still at the address it was bound at."""
+        try:
+            return self._where() == self.where
+        except KeyError:
+            return False
 
     def set_step(self, step: float) -> None:
         """Adam's step count, as torch keeps it, after the kernel's updates."""
         self.step = step
-        for p in self.params:
-            self.optimizer.state[p]["step"].fill_(step)
+        self.steps.fill_(step)
 
 
 def _adam_numbers(optimizers: Sequence[torch.optim.Optimizer]) -> tuple[float, ...]:
@@ -164,24 +174,44 @@ class CompiledSAC(LeanSAC):
         if not _two_hidden_layers(self.policy) or self.use_sde:
             raise ValueError("the compiled update runs two hidden ReLU layers and two critics")
         self._bound: tuple[_Bound, _Bound, _Bound] | None = None
+        self._bound_nets: tuple[Any, ...] = ()
+        self._targets: list[torch.Tensor] = []
+        self._target_where: list[int] = []
         self._target = torch.empty(0)
+        self._one_blas_thread = False  # inside learn(), which holds BLAS to one thread
 
     def _bind(self) -> tuple[_Bound, _Bound, _Bound]:
-        """The actor's, the critics' and the entropy coefficient's flat views (made anew
-        when a load replaced them)."""
-        targets = list(self.critic_target.parameters())
+        """The actor's, the critics' and the entropy coefficient's flat views, and the
+        target critics' (made anew when a load or a new network replaced them)."""
+        nets = (self.actor, self.critic, self.critic_target, self.log_ent_coef)
         bound = self._bound
-        current = bound is not None and all(b.current() for b in bound)
-        if bound is None or not current or not all(_inside(p, self._target) for p in targets):
+        fresh = (
+            bound is not None
+            and all(a is b for a, b in zip(nets, self._bound_nets, strict=True))
+            and all(b.current() for b in bound)
+            and [p.data_ptr() for p in self._targets] == self._target_where
+        )
+        if bound is None or not fresh:
             alpha_opt: Any = self.ent_coef_optimizer  # not None: _setup_model checked it
             bound = (
                 _Bound(list(self.actor.parameters()), self.actor.optimizer),
                 _Bound(list(self.critic.parameters()), self.critic.optimizer),
                 _Bound([self.log_ent_coef], alpha_opt),  # type: ignore[list-item]
             )
-            self._target = flat_views(targets)
-            self._bound = bound
+            self._targets = list(self.critic_target.parameters())
+            self._target = flat_views(self._targets)
+            self._target_where = [p.data_ptr() for p in self._targets]
+            self._bound, self._bound_nets = bound, nets
         return bound
+
+    def learn(self, *args: Any, **kwargs: Any) -> Any:
+        """SB3's ``learn``, with BLAS on one thread throughout (as :meth:`train` has it)."""
+        with _blas().limit(limits=1):
+            self._one_blas_thread = True
+            try:
+                return super().learn(*args, **kwargs)
+            finally:
+                self._one_blas_thread = False
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """``gradient_steps`` SAC updates on batches of ``batch_size``, compiled."""
@@ -195,7 +225,8 @@ class CompiledSAC(LeanSAC):
         steps = np.array([actor.step, critic.step, alpha.step])
         logged = np.zeros((gradient_steps, 4))
         update = sac_kernel.compiled().update
-        with _blas().limit(limits=1):  # 64-wide products: a second thread only waits
+        one = contextlib.nullcontext() if self._one_blas_thread else _blas().limit(limits=1)
+        with one:  # 64-wide products: a second thread only waits
             self._updates(gradient_steps, batch_size, update, hyper, steps, logged)
         for bound, step in zip((actor, critic, alpha), steps, strict=True):
             bound.set_step(float(step))
@@ -210,7 +241,9 @@ class CompiledSAC(LeanSAC):
         actor's squashed Gaussian from the compiled forward pass: (env action, buffer action)."""
         if self.num_timesteps < learning_starts or action_noise is not None:
             return super()._sample_action(learning_starts, action_noise, n_envs)
-        actor, _, _ = self._bind()
+        bound = self._bound
+        fresh = bound is not None and self._bound_nets[0] is self.actor
+        actor = bound[0] if fresh and bound[0].weights_current() else self._bind()[0]  # type: ignore[index]
         obs = np.ascontiguousarray(self._last_obs, dtype=np.float32)  # type: ignore[arg-type]
         obs_in, hidden, n_act = self._sizes()
         eps = torch.empty((obs.shape[0], n_act)).normal_().numpy()
@@ -225,19 +258,52 @@ class CompiledSAC(LeanSAC):
         return int(first.in_features), int(first.out_features), n_act
 
     def _updates(self, gradient_steps, batch_size, update, hyper, steps, logged) -> None:
-        """The kernel's updates, each on a fresh batch and two fresh noise draws."""
+        """The kernel's updates, each on a fresh batch and two fresh noise draws: drawn,
+        gathered and run in one compiled loop (``sac_kernel``'s ``batches``) where the
+        buffer allows, each short batch (and every batch where it does not) from Python."""
         actor, critic, alpha = self._bound  # type: ignore[misc]
         nets = (actor.arrays[0], critic.arrays[0], self._target.numpy(), alpha.arrays[0])
         moments = (*actor.arrays[1:], *critic.arrays[1:], *alpha.arrays[1:])
         obs_in, hidden, n_act = self._sizes()
-        for k in range(gradient_steps):
-            b = self.replay_buffer.sample_arrays(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            eps_pi = torch.empty((batch_size, n_act)).normal_().numpy()
-            eps_next = torch.empty((batch_size, n_act)).normal_().numpy()
+        eps = _noise(gradient_steps, batch_size, n_act)
+        buffer: Any = self.replay_buffer
+        inside = self._vec_normalize_env is None and hasattr(buffer, "compiled_draws")
+        draws = buffer.compiled_draws(batch_size) if inside else None
+        k = 0
+        while k < gradient_steps:
+            if draws is not None:
+                run = (hyper, obs_in, hidden, logged)
+                with draws_lock():
+                    k = sac_kernel.compiled().batches(
+                        k, gradient_steps, draws.draws, draws.stored, draws.batch,
+                        draws.rows, draws.envs, draws.taken, nets, moments, steps, eps, run,
+                    )  # fmt: skip
+                if k == gradient_steps:
+                    break
+                b = draws.short_batch()
+            else:
+                b = buffer.sample_arrays(batch_size, env=self._vec_normalize_env)
             update(
                 nets,
                 moments,
                 steps,
                 (b.observations, b.actions, b.next_observations, b.rewards, b.dones),
-                *(eps_pi, eps_next, hyper, obs_in, hidden, logged[k]),
+                *(eps[k, 0], eps[k, 1], hyper, obs_in, hidden, logged[k]),
             )
+            k += 1
+
+
+def _noise(gradient_steps: int, batch_size: int, n_act: int) -> np.ndarray:
+    """The updates' Gaussian noise from torch's generator, (steps, 2, batch, act): per
+    update the actions at o, then at o' (SB3's order). One draw for all where each piece
+    is a whole number of torch's 16-number blocks (which makes it the same numbers as a
+    draw a piece, ``tests/test_compiled_sac.py``), else a draw a piece."""
+    shape = (gradient_steps, 2, batch_size, n_act)
+    piece = batch_size * n_act
+    if piece >= 16 and piece % 16 == 0:
+        return torch.empty(shape).normal_().numpy()
+    eps = np.empty(shape, dtype=np.float32)
+    for k in range(gradient_steps):
+        for j in range(2):
+            eps[k, j] = torch.empty((batch_size, n_act)).normal_().numpy()
+    return eps

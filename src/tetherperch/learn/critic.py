@@ -46,3 +46,12 @@ class AsymmetricSACPolicy(SACPolicy):
         space = self.observation_space
         assert isinstance(space, gym.spaces.Box)  # SB3 built it from the env's Box
         return super().make_actor(ActorObservation(space))
+
+    def set_training_mode(self, mode: bool) -> None:
+        """SB3's, which SB3 calls at every collection step: a no-op where every module is
+        already in ``mode``. The modules are listed once, at the first call (SB3 builds
+        the tree in ``_build``; listing it costs twice what setting the flags does)."""
+        if not hasattr(self, "_tree"):
+            self._tree = list(self.modules())
+        if any(m.training != mode for m in self._tree):
+            super().set_training_mode(mode)

@@ -21,9 +21,10 @@ Each network's weights are one flat float32 vector in torch's parameter order (s
 ``W1 b1 W2 b2 Wmu bmu Wstd bstd``, a critic ``W1 b1 W2 b2 W3 b3`` and the two critics one
 after the other. Layers are ``(out, in)`` as in ``torch.nn.Linear``; matrix products go to
 BLAS (numba's ``np.dot``). The gradients are derived by hand, checked against torch's
-autograd in ``tests/test_sac_kernel.py``. Two more entries serve the compiled learner:
-``act`` (the exploration action of step 1 at a batch of observations) and ``gather`` (a
-replay batch copied out of the buffer's arrays in one call).
+autograd in ``tests/test_sac_kernel.py``. More entries serve the compiled learner: ``act``
+(the exploration action of step 1 at a batch of observations), ``gather`` (a replay batch
+copied out of the buffer's arrays in one call) and ``batches`` (a ``train`` call's updates in
+one loop, each batch drawn from numpy's global generator there, ``learn.draws``).
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ from typing import Any
 import numpy as np
 
 from tetherperch import jit
+from tetherperch.learn import draws
+from tetherperch.learn.draws import randint_into
 
 __all__ = ["LOG_STD_MAX", "LOG_STD_MIN", "actor_size", "compiled", "critic_size"]
 
@@ -391,6 +394,37 @@ def _gather(valid, rows, envs, skip_row, taken, obs, act, nxt, rew, done, timeou
     return taken
 
 
+def _batches(k, g_steps, source, stored, batch, rows, envs, taken, nets, moments, steps, eps, run):
+    """Updates ``k`` to ``g_steps - 1``, each on a replay batch drawn and gathered here: per
+    round, ``rows`` then ``envs`` from ``source`` (numpy's global generator's state, the
+    buffer's high for each), at most 100 rounds, as ``RelabelReplayBuffer.sample_arrays``
+    draws them. Stops at the first batch that is not full, its count in ``taken[0]`` (the
+    caller flies that update); the index it stopped at, ``g_steps`` when all ran.
+
+    ``stored``: (valid, skip row, obs, actions, next obs, rewards, dones, timeouts) of the
+    buffer; ``eps``: (g_steps, 2, n, act) noise; ``run``: (hyper, actor_obs, hidden,
+    logged (g_steps, 4))."""
+    state, end, n_envs = source
+    valid, skip = stored[0], stored[1]
+    n = batch[0].shape[0]
+    while k < g_steps:
+        got = 0
+        for _ in range(100):
+            randint_into(state, end, rows)
+            randint_into(state, n_envs, envs)
+            got = _gather(valid, rows, envs, skip, got, *stored[2:], batch)
+            if got == n:
+                break
+        if got < n:
+            taken[0] = got
+            return k
+        obs, act, nxt, rew, done = batch
+        b = (obs, act, nxt, rew[:, 0], done[:, 0])
+        _update(nets, moments, steps, b, eps[k, 0], eps[k, 1], run[0], run[1], run[2], run[3][k])
+        k += 1
+    return k
+
+
 @functools.lru_cache(maxsize=1)
 def compiled() -> types.SimpleNamespace:
     """The compiled entry ``update`` (imports numba; compiles on its first call, or loads
@@ -400,11 +434,13 @@ def compiled() -> types.SimpleNamespace:
     helpers = (_layer, _dense, _back, _relu_mask, _actor, _critic, _adam, _columns, _inputs)
     grads = (_critic_back, _critic_input_grad)
     steps = (_alpha_step, _bellman, _critic_grads, _min_q_grads, _actor_grads, _polyak)
-    for fn in (*helpers, *grads, *steps, critic_size):
+    draws.compiled()  # registers the draws for compiled callers
+    for fn in (*helpers, *grads, *steps, _update, _gather, critic_size):
         register_jitable(error_model="numpy")(fn)
     entries: dict[str, tuple[Callable[..., Any], bool]] = {
         "update": (_update, False),
+        "batches": (_batches, False),
         "act": (_act, False),
         "gather": (_gather, False),
     }
-    return jit.njit_entries([__file__], entries)
+    return jit.njit_entries([__file__, draws.__file__], entries)
