@@ -106,7 +106,7 @@ def test_one_compiled_update_is_torchs_update_to_float32_rounding(lean, log_std_
     lr = model.actor.optimizer.param_groups[0]["lr"]
     hyper = np.array([lr, model.gamma, model.tau, model.target_entropy, 0.9, 0.999, 1e-8])
     out = np.zeros(4)
-    sac_kernel.compiled().update(
+    sac_kernel.update_once(
         (k["actor"], k["critic"], k["target"], k["alpha"]),
         (k["m_actor"], k["v_actor"], k["m_critic"], k["v_critic"], k["m_alpha"], k["v_alpha"]),
         k["steps"],
@@ -285,11 +285,11 @@ def _run_snapshot(model) -> dict[str, np.ndarray]:
 
 def _learned(monkeypatch, inside: bool, steps: int = 2400):
     """A compiled learner after ``steps``: its batches drawn inside the kernel, or each
-    from Python (``compiled_draws`` unavailable, as where numpy's generator is not MT19937)."""
-    from tetherperch.learn.buffer import RelabelReplayBuffer
+    from Python (no global state to draw from, as where numpy's generator is not MT19937)."""
+    from tetherperch.learn import draws
 
     if not inside:
-        monkeypatch.setattr(RelabelReplayBuffer, "compiled_draws", lambda self, n: None)
+        monkeypatch.setattr(draws, "global_state", lambda: None)
     sc = load_scenario("paper", sets=["learn.backend=numba"])
     model = new_model(sc, make_env(sc, 3), 3, None)
     model.learn(steps)
@@ -307,14 +307,19 @@ def test_batches_drawn_inside_the_kernel_train_bit_for_bit_as_drawn_from_python(
 
 
 @pytest.mark.parametrize("valid", [3, 0], ids=["short", "none-valid"])
-def test_a_short_batch_leaves_the_kernel_for_python_and_trains_alike(monkeypatch, valid) -> None:
-    """With 3 valid transitions 100 rounds of draws gather fewer than a batch; with none,
-    SB3's uniform sampling stands in: the kernel stops there and Python flies that update."""
-    from tetherperch.learn.buffer import CompiledDraws
+def test_a_short_or_empty_batch_trains_as_drawn_from_python(monkeypatch, valid) -> None:
+    """With 3 valid transitions 100 rounds of draws gather fewer than a batch, which the
+    kernel trains on; with none, the kernel stops there and SB3's uniform sampling stands
+    in, from Python."""
+    from tetherperch.learn.buffer import KernelDraws, RelabelReplayBuffer
 
-    shorts = []
-    real = CompiledDraws.short_batch
-    monkeypatch.setattr(CompiledDraws, "short_batch", lambda d: shorts.append(1) or real(d))
+    uniform, made = [], []
+    real = KernelDraws.fill_uniform
+    monkeypatch.setattr(KernelDraws, "fill_uniform", lambda d: uniform.append(1) or real(d))
+    make = RelabelReplayBuffer.kernel_draws
+    monkeypatch.setattr(
+        RelabelReplayBuffer, "kernel_draws", lambda buf, n: made.append(make(buf, n)) or made[-1]
+    )
     snaps = []
     for inside in (True, False):
         model = _learned(monkeypatch, inside, steps=2208)
@@ -327,9 +332,23 @@ def test_a_short_batch_leaves_the_kernel_for_python_and_trains_alike(monkeypatch
         torch.manual_seed(5)
         model.train(3, B)
         snaps.append(_run_snapshot(model))
-    assert len(shorts) == 3  # every update of the kernel's run stopped at its batch
+        if inside:  # the last update's batch: short, or SB3's whole uniform one
+            rows_used = int(made[-1].taken[0])
+            assert made[-1].inside and (rows_used == B if valid == 0 else 0 < rows_used < B)
+    assert len(uniform) == (3 if valid == 0 else 0)  # only the kernel's stops call it
     for name, value in snaps[0].items():
         assert np.array_equal(value, snaps[1][name]), name
+
+
+def test_every_update_runs_one_compiled_specialisation(monkeypatch) -> None:
+    """The kernel's own draws, the batches from Python and a single update all run the same
+    compiled ``batches`` (one compile, the same machine code)."""
+    from tetherperch.learn import draws
+
+    model = _learned(monkeypatch, True, steps=2208)
+    monkeypatch.setattr(draws, "global_state", lambda: None)
+    model.train(2, B)
+    assert len(sac_kernel.compiled().batches.signatures) == 1
 
 
 @pytest.mark.parametrize("batch", [B, 100], ids=["one-draw", "a-draw-a-piece"])

@@ -36,7 +36,7 @@ import numpy as np
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
-__all__ = ["ArrayBatch", "CompiledDraws", "RelabelReplayBuffer"]
+__all__ = ["ArrayBatch", "KernelDraws", "RelabelReplayBuffer"]
 
 
 class RelabelReplayBuffer(ReplayBuffer):
@@ -205,37 +205,54 @@ class RelabelReplayBuffer(ReplayBuffer):
         """:meth:`sample`'s batch (the same draws, the same rows) as float32 arrays,
         gathered by the compiled learner's kernel (``learn.sac_kernel``); ``env`` must be
         None (SB3's ``VecNormalize`` is not used here)."""
-        from tetherperch.learn import sac_kernel
-
         if env is not None:
             raise ValueError("the compiled learner's batches are not normalised")
         batch = self._scratch(batch_size)
-        gather = sac_kernel.compiled().gather
-        taken = 0
-        for r, e in self._draws(batch_size):
-            taken = gather(self.valid, r, e, self._skip(), taken, *self._stored(), batch)
-            if taken == batch_size:
-                break
-        return self._batch(batch, taken)
+        taken = self.fill_drawn(batch)
+        return ArrayBatch(*(a[:taken] for a in batch))
 
-    def compiled_draws(self, batch_size: int) -> CompiledDraws | None:
-        """What the compiled learner needs to draw and gather :meth:`sample_arrays`'s
-        batches inside its kernel (``sac_kernel``'s ``batches``), until the buffer next
-        changes; None where numpy's global generator cannot be drawn there
-        (``learn.draws``)."""
-        from tetherperch.learn import draws
+    def fill_drawn(self, batch: tuple[np.ndarray, ...]) -> int:
+        """Fill ``batch`` (:meth:`_scratch`'s arrays) with :meth:`sample`'s draws, gathered
+        by the compiled ``gather``; the rows it holds: fewer than its size if 100 draws
+        fell short, all of them from SB3's uniform sampling when none was valid."""
+        from tetherperch.learn import sac_kernel
+
+        gather = sac_kernel.compiled().gather
+        n, taken = batch[0].shape[0], 0
+        for r, e in self._draws(n):
+            taken = gather(self.valid, r, e, self._skip(), taken, *self._stored(), batch)
+            if taken == n:
+                break
+        return taken if taken > 0 else self.fill_uniform(batch)
+
+    def fill_uniform(self, batch: tuple[np.ndarray, ...]) -> int:
+        """Fill ``batch`` with SB3's uniform sampling (what :meth:`sample` falls back to
+        while no transition is valid); its size."""
+        obs, act, nxt, done, rew = (t.numpy() for t in ReplayBuffer.sample(self, len(batch[0]))[:5])
+        for dst, src in zip(batch, (obs, act, nxt, rew[:, 0], done[:, 0]), strict=True):
+            dst[...] = src
+        return len(batch[0])
+
+    def kernel_draws(self, batch_size: int) -> KernelDraws:
+        """What the compiled learner's ``batches`` needs to draw and gather
+        :meth:`sample_arrays`'s batches itself (``inside``), until the buffer next changes;
+        where numpy's global generator cannot be drawn there (``learn.draws``), the same
+        arguments with each batch filled from Python (:meth:`fill_drawn`)."""
+        from tetherperch.learn import draws, sac_kernel
 
         state = draws.global_state()
         end = self.buffer_size if self.full else self.pos
-        if state is None or max(end, self.n_envs) > draws.MAX_HIGH:
-            return None
-        return CompiledDraws(
-            draws=(state, end, self.n_envs),
+        inside = state is not None and max(end, self.n_envs) <= draws.MAX_HIGH
+        source = (state, end, self.n_envs) if inside else sac_kernel.idle_source()
+        rows, envs, taken = sac_kernel.idle_draws(batch_size)
+        return KernelDraws(
+            inside=inside,
+            source=source,  # type: ignore[arg-type]
             stored=(self.valid, self._skip(), *self._stored()),
             batch=self._scratch(batch_size),
-            rows=np.empty(4 * batch_size, dtype=np.int64),
-            envs=np.empty(4 * batch_size, dtype=np.int64),
-            taken=np.zeros(1, dtype=np.int64),
+            rows=rows,
+            envs=envs,
+            taken=taken,
             buffer=self,
         )
 
@@ -245,21 +262,10 @@ class RelabelReplayBuffer(ReplayBuffer):
 
     def _scratch(self, batch_size: int) -> tuple[np.ndarray, ...]:
         """Empty float32 batch arrays the gather fills: obs, actions, next obs, rewards
-        (n, 1), dones (n, 1)."""
+        (n,), dones (n,)."""
         obs_dim, act_dim = self.observations.shape[2], self.actions.shape[2]
-        shapes = ((obs_dim,), (act_dim,), (obs_dim,), (1,), (1,))
+        shapes = ((obs_dim,), (act_dim,), (obs_dim,), (), ())
         return tuple(np.empty((batch_size, *s), dtype=np.float32) for s in shapes)
-
-    def _batch(self, batch: tuple[np.ndarray, ...], taken: int) -> ArrayBatch:
-        """The first ``taken`` rows of a gathered batch; SB3's uniform sampling when none
-        was valid (as :meth:`sample` falls back), fewer rows if 100 draws fell short."""
-        if taken == 0:
-            batch_size = batch[0].shape[0]
-            arrays = tuple(t.numpy() for t in ReplayBuffer.sample(self, batch_size)[:5])
-            obs, act, nxt, done, rew = (np.ascontiguousarray(a, dtype=np.float32) for a in arrays)
-            return ArrayBatch(obs, act, nxt, rew[:, 0], done[:, 0])
-        obs, act, nxt, rew, done = (a[:taken] for a in batch)
-        return ArrayBatch(obs, act, nxt, rew[:, 0], done[:, 0])
 
     def _stored(self) -> tuple[np.ndarray, ...]:
         """The stored arrays the gather reads, in its order."""
@@ -274,22 +280,28 @@ class RelabelReplayBuffer(ReplayBuffer):
 
 
 @dataclass(frozen=True)
-class CompiledDraws:
-    """The arguments of ``sac_kernel``'s ``batches``, which draws and gathers the replay
-    batches of :meth:`RelabelReplayBuffer.sample_arrays` inside the compiled update loop:
-    valid while the buffer does not change (one ``train`` call)."""
+class KernelDraws:
+    """The buffer's arguments of ``sac_kernel``'s ``batches`` for one ``train`` call (valid
+    while the buffer does not change): it draws and gathers each batch itself where
+    ``inside``, else each batch is filled from Python first (:meth:`fill`)."""
 
-    draws: tuple[np.ndarray, int, int]  # numpy's global generator's state, rows' and envs' highs
+    inside: bool  # the kernel draws from numpy's global generator
+    source: tuple[np.ndarray, int, int]  # that generator's state, rows' and envs' highs
     stored: tuple[Any, ...]  # valid, the row skipped, then the arrays gathered from
     batch: tuple[np.ndarray, ...]  # the scratch batch: obs, actions, next obs, rewards, dones
     rows: np.ndarray  # (4 n,) int64: a round's row draws
     envs: np.ndarray  # (4 n,) int64: a round's env draws
-    taken: np.ndarray  # (1,) int64: the count of the batch the kernel stopped at
+    taken: np.ndarray  # (1,) int64: the rows of the kernel's last batch
     buffer: RelabelReplayBuffer
 
-    def short_batch(self) -> ArrayBatch:
-        """The batch the kernel stopped at (fewer than n valid in 100 rounds, or none)."""
-        return self.buffer._batch(self.batch, int(self.taken[0]))
+    def fill(self) -> int:
+        """The next batch into :attr:`batch`, drawn from Python; its rows."""
+        return self.buffer.fill_drawn(self.batch)
+
+    def fill_uniform(self) -> int:
+        """SB3's uniform sampling into :attr:`batch`, where the kernel found no valid
+        transition in 100 rounds; its rows."""
+        return self.buffer.fill_uniform(self.batch)
 
 
 @dataclass(frozen=True)

@@ -224,10 +224,9 @@ class CompiledSAC(LeanSAC):
         hyper = np.array([lr, self.gamma, self.tau, float(self.target_entropy), beta1, beta2, eps])
         steps = np.array([actor.step, critic.step, alpha.step])
         logged = np.zeros((gradient_steps, 4))
-        update = sac_kernel.compiled().update
         one = contextlib.nullcontext() if self._one_blas_thread else _blas().limit(limits=1)
         with one:  # 64-wide products: a second thread only waits
-            self._updates(gradient_steps, batch_size, update, hyper, steps, logged)
+            self._updates(gradient_steps, batch_size, hyper, steps, logged)
         for bound, step in zip((actor, critic, alpha), steps, strict=True):
             bound.set_step(float(step))
         self._n_updates += gradient_steps
@@ -257,40 +256,32 @@ class CompiledSAC(LeanSAC):
         n_act = int(np.prod(self.action_space.shape))  # type: ignore[arg-type]
         return int(first.in_features), int(first.out_features), n_act
 
-    def _updates(self, gradient_steps, batch_size, update, hyper, steps, logged) -> None:
+    def _updates(self, gradient_steps, batch_size, hyper, steps, logged) -> None:
         """The kernel's updates, each on a fresh batch and two fresh noise draws: drawn,
         gathered and run in one compiled loop (``sac_kernel``'s ``batches``) where the
-        buffer allows, each short batch (and every batch where it does not) from Python."""
+        buffer allows, else each batch drawn from Python and run there."""
         actor, critic, alpha = self._bound  # type: ignore[misc]
         nets = (actor.arrays[0], critic.arrays[0], self._target.numpy(), alpha.arrays[0])
         moments = (*actor.arrays[1:], *critic.arrays[1:], *alpha.arrays[1:])
-        obs_in, hidden, n_act = self._sizes()
-        eps = _noise(gradient_steps, batch_size, n_act)
-        buffer: Any = self.replay_buffer
-        inside = self._vec_normalize_env is None and hasattr(buffer, "compiled_draws")
-        draws = buffer.compiled_draws(batch_size) if inside else None
+        obs_in, hidden, _ = self._sizes()
+        eps = _noise(gradient_steps, batch_size, self._sizes()[2])
+        if self._vec_normalize_env is not None:
+            raise ValueError("the compiled learner's batches are not normalised")
+        d = self.replay_buffer.kernel_draws(batch_size)  # type: ignore[union-attr]
+        args = (d.source, d.stored, d.batch, d.rows, d.envs, d.taken, nets, moments, steps, eps)
+        run = (hyper, obs_in, hidden, logged)
+        batches = sac_kernel.compiled().batches
         k = 0
         while k < gradient_steps:
-            if draws is not None:
-                run = (hyper, obs_in, hidden, logged)
+            if d.inside:
                 with draws_lock():
-                    k = sac_kernel.compiled().batches(
-                        k, gradient_steps, draws.draws, draws.stored, draws.batch,
-                        draws.rows, draws.envs, draws.taken, nets, moments, steps, eps, run,
-                    )  # fmt: skip
+                    k = batches(k, gradient_steps, 0, *args, run)
                 if k == gradient_steps:
                     break
-                b = draws.short_batch()
+                given = d.fill_uniform()  # no valid transition in 100 rounds
             else:
-                b = buffer.sample_arrays(batch_size, env=self._vec_normalize_env)
-            update(
-                nets,
-                moments,
-                steps,
-                (b.observations, b.actions, b.next_observations, b.rewards, b.dones),
-                *(eps[k, 0], eps[k, 1], hyper, obs_in, hidden, logged[k]),
-            )
-            k += 1
+                given = d.fill()
+            k = batches(k, k + 1, given, *args, run)
 
 
 def _noise(gradient_steps: int, batch_size: int, n_act: int) -> np.ndarray:

@@ -21,10 +21,11 @@ Each network's weights are one flat float32 vector in torch's parameter order (s
 ``W1 b1 W2 b2 Wmu bmu Wstd bstd``, a critic ``W1 b1 W2 b2 W3 b3`` and the two critics one
 after the other. Layers are ``(out, in)`` as in ``torch.nn.Linear``; matrix products go to
 BLAS (numba's ``np.dot``). The gradients are derived by hand, checked against torch's
-autograd in ``tests/test_sac_kernel.py``. More entries serve the compiled learner: ``act``
-(the exploration action of step 1 at a batch of observations), ``gather`` (a replay batch
-copied out of the buffer's arrays in one call) and ``batches`` (a ``train`` call's updates in
-one loop, each batch drawn from numpy's global generator there, ``learn.draws``).
+autograd in ``tests/test_sac_kernel.py``. The compiled entries: ``batches`` (a ``train``
+call's updates in one loop, each on a batch given or drawn there from numpy's global
+generator, ``learn.draws``; :func:`update_once` is one update through it, so every update
+runs the same compiled code), ``act`` (the exploration action of step 1 at a batch of
+observations) and ``gather`` (a replay batch copied out of the buffer's arrays).
 """
 
 from __future__ import annotations
@@ -41,7 +42,17 @@ from tetherperch import jit
 from tetherperch.learn import draws
 from tetherperch.learn.draws import randint_into
 
-__all__ = ["LOG_STD_MAX", "LOG_STD_MIN", "actor_size", "compiled", "critic_size"]
+__all__ = [
+    "LOG_STD_MAX",
+    "LOG_STD_MIN",
+    "actor_size",
+    "compiled",
+    "critic_size",
+    "idle_draws",
+    "idle_source",
+    "idle_stored",
+    "update_once",
+]
 
 # stable-baselines3's clip of the actor's log std (sac/policies.py)
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
@@ -388,41 +399,82 @@ def _gather(valid, rows, envs, skip_row, taken, obs, act, nxt, rew, done, timeou
             b[2][taken, j] = nxt[r, e, j]
         for j in range(act.shape[2]):
             b[1][taken, j] = act[r, e, j]
-        b[3][taken, 0] = rew[r, e]
-        b[4][taken, 0] = done[r, e] * (np.float32(1.0) - timeout[r, e])
+        b[3][taken] = rew[r, e]
+        b[4][taken] = done[r, e] * (np.float32(1.0) - timeout[r, e])
         taken += 1
     return taken
 
 
-def _batches(k, g_steps, source, stored, batch, rows, envs, taken, nets, moments, steps, eps, run):
-    """Updates ``k`` to ``g_steps - 1``, each on a replay batch drawn and gathered here: per
-    round, ``rows`` then ``envs`` from ``source`` (numpy's global generator's state, the
-    buffer's high for each), at most 100 rounds, as ``RelabelReplayBuffer.sample_arrays``
-    draws them. Stops at the first batch that is not full, its count in ``taken[0]`` (the
-    caller flies that update); the index it stopped at, ``g_steps`` when all ran.
+def _batches(
+    k, g_steps, given, source, stored, batch, rows, envs, taken, nets, moments, steps, eps, run
+):
+    """Updates ``k`` to ``g_steps - 1`` in place (:func:`_update`), each on the first rows of
+    ``batch``: for update ``k`` the ``given`` rows already there, else (and for every later
+    update) a batch drawn and gathered here. Per round ``rows`` then ``envs`` are drawn from
+    ``source`` (numpy's global generator's state, the buffer's high for each), at most 100
+    rounds, as ``RelabelReplayBuffer.sample_arrays`` draws them; fewer rows than a batch if
+    the rounds fell short. Returns where it stopped: ``g_steps``, or the update for which
+    100 rounds found no valid transition (``taken[0] = 0``; the caller fills that batch).
 
     ``stored``: (valid, skip row, obs, actions, next obs, rewards, dones, timeouts) of the
-    buffer; ``eps``: (g_steps, 2, n, act) noise; ``run``: (hyper, actor_obs, hidden,
-    logged (g_steps, 4))."""
+    buffer; ``batch``: (obs, actions, next obs, rewards (n,), dones (n,)); ``eps``:
+    (g_steps, 2, n, act) noise; ``run``: (hyper, actor_obs, hidden, logged (g_steps, 4))."""
     state, end, n_envs = source
     valid, skip = stored[0], stored[1]
     n = batch[0].shape[0]
     while k < g_steps:
-        got = 0
-        for _ in range(100):
-            randint_into(state, end, rows)
-            randint_into(state, n_envs, envs)
-            got = _gather(valid, rows, envs, skip, got, *stored[2:], batch)
-            if got == n:
-                break
-        if got < n:
-            taken[0] = got
+        got = given
+        given = 0
+        if got == 0:
+            for _ in range(100):
+                randint_into(state, end, rows)
+                randint_into(state, n_envs, envs)
+                got = _gather(valid, rows, envs, skip, got, *stored[2:], batch)
+                if got == n:
+                    break
+        if got == 0:
+            taken[0] = 0
             return k
+        taken[0] = got
         obs, act, nxt, rew, done = batch
-        b = (obs, act, nxt, rew[:, 0], done[:, 0])
+        b = (obs[:got], act[:got], nxt[:got], rew[:got], done[:got])
         _update(nets, moments, steps, b, eps[k, 0], eps[k, 1], run[0], run[1], run[2], run[3][k])
         k += 1
     return k
+
+
+def update_once(nets, moments, steps, batch, eps_pi, eps_next, hyper, actor_obs, hidden, out):
+    """One update (:func:`_update`'s arguments; ``batch``'s rewards and dones (n,)) through
+    the compiled ``batches`` with the batch given: the one compiled update every caller
+    runs (the learner's own loop passes arrays of these types)."""
+    n = eps_pi.shape[0]
+    obs, actions = batch[0], batch[1]
+    given = tuple(np.ascontiguousarray(a, dtype=np.float32) for a in batch)
+    eps = np.stack([eps_pi, eps_next]).astype(np.float32)[None]
+    logged = np.zeros((1, 4))
+    compiled().batches(
+        0, 1, n, idle_source(), idle_stored(obs.shape[1], actions.shape[1]), given,
+        *idle_draws(n), nets, moments, steps, eps, (hyper, actor_obs, hidden, logged),
+    )  # fmt: skip
+    out[:] = logged[0]
+
+
+def idle_source() -> tuple[np.ndarray, int, int]:
+    """A generator state for a ``batches`` call that draws nothing (every batch given)."""
+    return np.zeros(625, dtype=np.uint32), 1, 1
+
+
+def idle_stored(obs_dim: int, act_dim: int) -> tuple[Any, ...]:
+    """A buffer of one transition, never read, for a ``batches`` call that draws nothing."""
+    f32 = np.float32
+    arrays = (np.zeros((1, 1, obs_dim), f32), np.zeros((1, 1, act_dim), f32))
+    return (np.zeros((1, 1), bool), -1, arrays[0], arrays[1], arrays[0].copy(),
+            *(np.zeros((1, 1), f32) for _ in range(3)))  # fmt: skip
+
+
+def idle_draws(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``batches``' round buffers (rows, envs) and its count (taken)."""
+    return np.empty(4 * n, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(1, np.int64)
 
 
 @functools.lru_cache(maxsize=1)
@@ -438,7 +490,6 @@ def compiled() -> types.SimpleNamespace:
     for fn in (*helpers, *grads, *steps, _update, _gather, critic_size):
         register_jitable(error_model="numpy")(fn)
     entries: dict[str, tuple[Callable[..., Any], bool]] = {
-        "update": (_update, False),
         "batches": (_batches, False),
         "act": (_act, False),
         "gather": (_gather, False),
