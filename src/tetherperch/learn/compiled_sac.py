@@ -259,12 +259,12 @@ class CompiledSAC(LeanSAC):
     def _updates(self, gradient_steps, batch_size, hyper, steps, logged) -> None:
         """The kernel's updates, each on a fresh batch and two fresh noise draws: drawn,
         gathered and run in one compiled loop (``sac_kernel``'s ``batches``) where the
-        buffer allows, else each batch drawn from Python and run there."""
+        buffer allows, else each batch drawn from Python and handed to that loop."""
         actor, critic, alpha = self._bound  # type: ignore[misc]
         nets = (actor.arrays[0], critic.arrays[0], self._target.numpy(), alpha.arrays[0])
         moments = (*actor.arrays[1:], *critic.arrays[1:], *alpha.arrays[1:])
-        obs_in, hidden, _ = self._sizes()
-        eps = _noise(gradient_steps, batch_size, self._sizes()[2])
+        obs_in, hidden, n_act = self._sizes()
+        eps = _noise(gradient_steps, batch_size, n_act)
         if self._vec_normalize_env is not None:
             raise ValueError("the compiled learner's batches are not normalised")
         d = self.replay_buffer.kernel_draws(batch_size)  # type: ignore[union-attr]
@@ -288,7 +288,7 @@ def _noise(gradient_steps: int, batch_size: int, n_act: int) -> np.ndarray:
     """The updates' Gaussian noise from torch's generator, (steps, 2, batch, act): per
     update the actions at o, then at o' (SB3's order). One draw for all where each piece
     is a whole number of torch's 16-number blocks (which makes it the same numbers as a
-    draw a piece, ``tests/test_compiled_sac.py``), else a draw a piece."""
+    draw a piece, ``tests/test_sac_kernel.py``), else a draw a piece."""
     shape = (gradient_steps, 2, batch_size, n_act)
     piece = batch_size * n_act
     if piece >= 16 and piece % 16 == 0:

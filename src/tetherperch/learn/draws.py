@@ -23,11 +23,13 @@ import numpy as np
 
 from tetherperch import jit
 
-__all__ = ["MAX_HIGH", "compiled", "global_lock", "global_state", "randint_into"]
+__all__ = ["MAX_HIGH", "STATE_WORDS", "compiled", "global_lock", "global_state", "randint_into"]
 
 _N, _M = 624, 397  # MT19937's state words and its shift
 _MATRIX_A, _UPPER, _LOWER = 0x9908B0DF, 0x80000000, 0x7FFFFFFF
 _WORD = 0xFFFFFFFF
+#: the state's uint32 words as numpy keeps them: MT19937's 624, then the position
+STATE_WORDS = _N + 1
 #: the largest ``high`` drawn here: above it numpy draws 64-bit words (another algorithm)
 MAX_HIGH = 1 << 32
 
@@ -82,7 +84,7 @@ def randint_into(state, high, out):
 def _words(bit_generator: np.random.BitGenerator) -> np.ndarray:
     """An MT19937's state memory as 625 uint32: the words, then the position (an int). The
     array keeps the generator alive (its memory is the generator's)."""
-    words = (ctypes.c_uint32 * (_N + 1)).from_address(bit_generator.ctypes.state_address)
+    words = (ctypes.c_uint32 * STATE_WORDS).from_address(bit_generator.ctypes.state_address)
     # the numpy array's base is this ctypes array: through it the generator stays alive
     words.owner = bit_generator  # type: ignore[attr-defined]
     return np.ctypeslib.as_array(words)

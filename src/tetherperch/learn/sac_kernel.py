@@ -461,7 +461,7 @@ def update_once(nets, moments, steps, batch, eps_pi, eps_next, hyper, actor_obs,
 
 def idle_source() -> tuple[np.ndarray, int, int]:
     """A generator state for a ``batches`` call that draws nothing (every batch given)."""
-    return np.zeros(625, dtype=np.uint32), 1, 1
+    return np.zeros(draws.STATE_WORDS, dtype=np.uint32), 1, 1
 
 
 def idle_stored(obs_dim: int, act_dim: int) -> tuple[Any, ...]:
@@ -479,8 +479,9 @@ def idle_draws(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @functools.lru_cache(maxsize=1)
 def compiled() -> types.SimpleNamespace:
-    """The compiled entry ``update`` (imports numba; compiles on its first call, or loads
-    from :func:`tetherperch.jit.cache_dir` of this file)."""
+    """The compiled entries ``batches``, ``act`` and ``gather`` (imports numba; each
+    compiles on its first call, or loads from :func:`tetherperch.jit.cache_dir` of this
+    file and ``learn.draws``)."""
     from numba.extending import register_jitable
 
     helpers = (_layer, _dense, _back, _relu_mask, _actor, _critic, _adam, _columns, _inputs)
