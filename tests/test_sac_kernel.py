@@ -283,24 +283,31 @@ def _run_snapshot(model) -> dict[str, np.ndarray]:
     return out
 
 
-def _learned(monkeypatch, inside: bool, steps: int = 2400):
+def _learned(monkeypatch, inside: bool, steps: int = 2400, sets: tuple[str, ...] = ()):
     """A compiled learner after ``steps``: its batches drawn inside the kernel, or each
     from Python (no global state to draw from, as where numpy's generator is not MT19937)."""
     from tetherperch.learn import draws
 
     if not inside:
         monkeypatch.setattr(draws, "global_state", lambda: None)
-    sc = load_scenario("paper", sets=["learn.backend=numba"])
+    sc = load_scenario("paper", sets=["learn.backend=numba", *sets])
     model = new_model(sc, make_env(sc, 3), 3, None)
     model.learn(steps)
     return model
 
 
+@pytest.mark.parametrize("sets", [(), ("learn.buffer_size=1600",)], ids=["filling", "wrapped"])
 def test_batches_drawn_inside_the_kernel_train_bit_for_bit_as_drawn_from_python(
-    monkeypatch,
+    monkeypatch, sets
 ) -> None:
-    inside = _run_snapshot(_learned(monkeypatch, True))
-    outside = _run_snapshot(_learned(monkeypatch, False))
+    """Either way the same draws, rows and updates; in a buffer that has wrapped too (its
+    row being written next is never drawn)."""
+    snaps = []
+    for inside in (True, False):
+        model = _learned(monkeypatch, inside, sets=sets)
+        assert model.replay_buffer.full == bool(sets)
+        snaps.append(_run_snapshot(model))  # with the generators as this run left them
+    inside, outside = snaps
     assert inside.keys() == outside.keys()
     for name, value in inside.items():
         assert np.array_equal(value, outside[name]), name
