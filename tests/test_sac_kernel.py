@@ -320,13 +320,16 @@ def test_a_short_or_empty_batch_trains_as_drawn_from_python(monkeypatch, valid) 
     in, from Python."""
     from tetherperch.learn.buffer import KernelDraws, RelabelReplayBuffer
 
-    uniform, made = [], []
+    uniform, rows_drawn = [], []
     real = KernelDraws.fill_uniform
     monkeypatch.setattr(KernelDraws, "fill_uniform", lambda d: uniform.append(1) or real(d))
-    make = RelabelReplayBuffer.kernel_draws
-    monkeypatch.setattr(
-        RelabelReplayBuffer, "kernel_draws", lambda buf, n: made.append(make(buf, n)) or made[-1]
-    )
+    drawn = RelabelReplayBuffer.fill_drawn
+
+    def counted(buf, batch):
+        rows_drawn.append(drawn(buf, batch))
+        return rows_drawn[-1]
+
+    monkeypatch.setattr(RelabelReplayBuffer, "fill_drawn", counted)
     snaps = []
     for inside in (True, False):
         model = _learned(monkeypatch, inside, steps=2208)
@@ -339,9 +342,8 @@ def test_a_short_or_empty_batch_trains_as_drawn_from_python(monkeypatch, valid) 
         torch.manual_seed(5)
         model.train(3, B)
         snaps.append(_run_snapshot(model))
-        if inside:  # the last update's batch: short, or SB3's whole uniform one
-            rows_used = int(made[-1].taken[0])
-            assert made[-1].inside and (rows_used == B if valid == 0 else 0 < rows_used < B)
+    # the Python path's three batches: short, or SB3's whole uniform ones
+    assert all((n == B) if valid == 0 else (0 < n < B) for n in rows_drawn[-3:])
     assert len(uniform) == (3 if valid == 0 else 0)  # only the kernel's stops call it
     for name, value in snaps[0].items():
         assert np.array_equal(value, snaps[1][name]), name
@@ -422,7 +424,9 @@ def test_blas_runs_on_one_thread_throughout_learn() -> None:
 
     sc = load_scenario("paper", sets=["learn.backend=numba"])
     model = new_model(sc, make_env(sc, 3), 3, None)
-    before = [lib["num_threads"] for lib in _blas().info()]
-    model.learn(2100, callback=Probe())
+    with _blas().limit(limits=2):  # two threads outside learn(), where the machine has them
+        before = [lib["num_threads"] for lib in _blas().info()]
+        model.learn(2100, callback=Probe())  # the probe runs between train() calls
+        after = [lib["num_threads"] for lib in _blas().info()]
     assert threads == {1}
-    assert [lib["num_threads"] for lib in _blas().info()] == before  # given back after
+    assert after == before  # given back after

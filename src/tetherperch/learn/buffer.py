@@ -244,7 +244,7 @@ class RelabelReplayBuffer(ReplayBuffer):
         end = self.buffer_size if self.full else self.pos
         inside = state is not None and max(end, self.n_envs) <= draws.MAX_HIGH
         source = (state, end, self.n_envs) if inside else sac_kernel.idle_source()
-        rows, envs, taken = sac_kernel.idle_draws(batch_size)
+        rows, envs = sac_kernel.round_buffers(batch_size)
         return KernelDraws(
             inside=inside,
             source=source,  # type: ignore[arg-type]
@@ -252,7 +252,6 @@ class RelabelReplayBuffer(ReplayBuffer):
             batch=self._scratch(batch_size),
             rows=rows,
             envs=envs,
-            taken=taken,
             buffer=self,
         )
 
@@ -291,7 +290,6 @@ class KernelDraws:
     batch: tuple[np.ndarray, ...]  # the scratch batch: obs, actions, next obs, rewards, dones
     rows: np.ndarray  # (4 n,) int64: a round's row draws
     envs: np.ndarray  # (4 n,) int64: a round's env draws
-    taken: np.ndarray  # (1,) int64: the rows of the kernel's last batch
     buffer: RelabelReplayBuffer
 
     def fill(self) -> int:

@@ -268,7 +268,7 @@ class CompiledSAC(LeanSAC):
         if self._vec_normalize_env is not None:
             raise ValueError("the compiled learner's batches are not normalised")
         d = self.replay_buffer.kernel_draws(batch_size)  # type: ignore[union-attr]
-        args = (d.source, d.stored, d.batch, d.rows, d.envs, d.taken, nets, moments, steps, eps)
+        args = (d.source, d.stored, d.batch, d.rows, d.envs, nets, moments, steps, eps)
         run = (hyper, obs_in, hidden, logged)
         batches = sac_kernel.compiled().batches
         k = 0

@@ -90,7 +90,7 @@ def _words(bit_generator: np.random.BitGenerator) -> np.ndarray:
     return np.ctypeslib.as_array(words)
 
 
-_seen: list[tuple[np.random.MT19937, np.ndarray]] = []  # the last generator and its words
+_global_words = functools.lru_cache(maxsize=1)(_words)  # the global generator's, kept
 
 
 @functools.lru_cache(maxsize=1)
@@ -129,9 +129,7 @@ def global_state() -> np.ndarray | None:
     bit_generator = getattr(rs, "_bit_generator", None)
     if not isinstance(bit_generator, np.random.MT19937) or not _agrees():
         return None
-    if not _seen or _seen[0][0] is not bit_generator:
-        _seen[:] = [(bit_generator, _words(bit_generator))]
-    return _seen[0][1]
+    return _global_words(bit_generator)
 
 
 def global_lock():

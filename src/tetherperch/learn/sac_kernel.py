@@ -48,9 +48,9 @@ __all__ = [
     "actor_size",
     "compiled",
     "critic_size",
-    "idle_draws",
     "idle_source",
     "idle_stored",
+    "round_buffers",
     "update_once",
 ]
 
@@ -405,16 +405,14 @@ def _gather(valid, rows, envs, skip_row, taken, obs, act, nxt, rew, done, timeou
     return taken
 
 
-def _batches(
-    k, g_steps, given, source, stored, batch, rows, envs, taken, nets, moments, steps, eps, run
-):
+def _batches(k, g_steps, given, source, stored, batch, rows, envs, nets, moments, steps, eps, run):
     """Updates ``k`` to ``g_steps - 1`` in place (:func:`_update`), each on the first rows of
     ``batch``: for update ``k`` the ``given`` rows already there, else (and for every later
     update) a batch drawn and gathered here. Per round ``rows`` then ``envs`` are drawn from
     ``source`` (numpy's global generator's state, the buffer's high for each), at most 100
     rounds, as ``RelabelReplayBuffer.sample_arrays`` draws them; fewer rows than a batch if
     the rounds fell short. Returns where it stopped: ``g_steps``, or the update for which
-    100 rounds found no valid transition (``taken[0] = 0``; the caller fills that batch).
+    100 rounds found no valid transition (the caller fills that batch).
 
     ``stored``: (valid, skip row, obs, actions, next obs, rewards, dones, timeouts) of the
     buffer; ``batch``: (obs, actions, next obs, rewards (n,), dones (n,)); ``eps``:
@@ -433,9 +431,7 @@ def _batches(
                 if got == n:
                     break
         if got == 0:
-            taken[0] = 0
             return k
-        taken[0] = got
         obs, act, nxt, rew, done = batch
         b = (obs[:got], act[:got], nxt[:got], rew[:got], done[:got])
         _update(nets, moments, steps, b, eps[k, 0], eps[k, 1], run[0], run[1], run[2], run[3][k])
@@ -454,7 +450,7 @@ def update_once(nets, moments, steps, batch, eps_pi, eps_next, hyper, actor_obs,
     logged = np.zeros((1, 4))
     compiled().batches(
         0, 1, n, idle_source(), idle_stored(obs.shape[1], actions.shape[1]), given,
-        *idle_draws(n), nets, moments, steps, eps, (hyper, actor_obs, hidden, logged),
+        *round_buffers(n), nets, moments, steps, eps, (hyper, actor_obs, hidden, logged),
     )  # fmt: skip
     out[:] = logged[0]
 
@@ -472,9 +468,9 @@ def idle_stored(obs_dim: int, act_dim: int) -> tuple[Any, ...]:
             *(np.zeros((1, 1), f32) for _ in range(3)))  # fmt: skip
 
 
-def idle_draws(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``batches``' round buffers (rows, envs) and its count (taken)."""
-    return np.empty(4 * n, dtype=np.int64), np.empty(4 * n, dtype=np.int64), np.zeros(1, np.int64)
+def round_buffers(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``batches``' round buffers for a batch of ``n``: a round's rows, then its envs."""
+    return np.empty(4 * n, dtype=np.int64), np.empty(4 * n, dtype=np.int64)
 
 
 @functools.lru_cache(maxsize=1)
