@@ -136,3 +136,55 @@ def test_outside_the_main_thread_the_block_runs_as_it_is(ctrl_c) -> None:
     t.start()
     t.join()
     assert ran == [signal.default_int_handler]
+
+
+def _calls_left(inline_threshold: int | None) -> int:
+    """How often a freshly compiled caller calls its callee (LLVM left it a call) rather
+    than inlining it, compiled under ``jit.llvm_inlining(inline_threshold)``."""
+    import numba
+
+    @numba.njit(**jit.OPTIONS)
+    def callee(a, b, c, d, e, i):  # five arrays and a long body: past LLVM's default
+        x = a[i] * b[i] + c[i]
+        for _ in range(3):
+            if x > d[i]:
+                x = x * 0.5 - e[i] * b[i] / (1.0 + a[i] * a[i])
+            else:
+                x = x * 1.5 + d[i] * c[i] / (2.0 + e[i] * e[i])
+            x = np.sqrt(abs(x)) + np.sqrt(abs(a[i] - x)) * c[i]
+            y = np.arctan2(x, a[i] + 1.0) * np.log1p(abs(b[i]))
+            x = x - y / (3.0 + x * x) if y > 0.0 else x + y / (4.0 + x * x)
+        a[i], b[i], c[i] = x, x * 2.0, x * 3.0
+        d[i] = a[i] + b[i] * c[i] - e[i]
+        e[i] = np.sqrt(abs(d[i] - a[i])) + np.exp(-abs(c[i]))
+        return x
+
+    @numba.njit(**jit.OPTIONS)
+    def caller(a, b, c, d, e):
+        s = 0.0
+        for i in range(a.shape[0]):
+            s += callee(a, b, c, d, e, i)
+        return s
+
+    args = [np.linspace(0.5, 2.0, 4) + k for k in range(5)]
+    with jit.llvm_inlining(inline_threshold):
+        caller(*args)
+    (asm,) = caller.inspect_asm().values()
+    # a call is an absolute address loaded into a register: numba's mangled "6callee"
+    return sum(1 for line in asm.splitlines() if "movabsq" in line and "6callee" in line)
+
+
+@pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="no compiled code")
+def test_llvm_inlining_inlines_inside_the_block_and_leaves_the_default_after_it() -> None:
+    """The flip kernel's entries compile with every callee inlined (flip.kernel.
+    INLINE_THRESHOLD); the threshold is LLVM's process-wide option, so it must be back at
+    the default once the block ends, and held under numba's compiler lock meanwhile."""
+    from numba.core.compiler_lock import global_compiler_lock
+
+    assert _calls_left(None) >= 1  # LLVM's default leaves the callee a call
+    assert _calls_left(10_000) == 0
+    assert _calls_left(None) >= 1  # and so again after the block
+    assert not global_compiler_lock.is_locked()
+    with jit.llvm_inlining(10_000):
+        assert global_compiler_lock.is_locked()
+    assert not global_compiler_lock.is_locked()

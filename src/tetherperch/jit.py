@@ -34,6 +34,7 @@ __all__ = [
     "cache_enabled",
     "cores",
     "is_private_folder",
+    "llvm_inlining",
     "njit_entries",
     "on_cores",
     "one_numba_thread",
@@ -125,29 +126,61 @@ def signals_held(what: str = "numba's compile") -> Iterator[None]:
             signal.raise_signal(signum)
 
 
-def _held_compile(dispatcher: Any) -> None:
-    """Every compile (or cache load) of ``dispatcher`` under :func:`signals_held`: numba's
-    dispatcher compiles through ``self.compile`` on a call with new argument types; under
-    ``NUMBA_DISABLE_JIT`` it is the Python function, left as it is."""
+@contextlib.contextmanager
+def llvm_inlining(threshold: int | None) -> Iterator[None]:
+    """LLVM's inliner at ``threshold`` (its cost units) for the compiles inside the block,
+    then back at LLVM's default for numba's optimisation level (250 at -O3, 225 below);
+    None leaves it as it is.
+
+    The threshold is a process-wide LLVM option, read when a compile builds its passes, so
+    the block holds numba's compiler lock: no other compile runs under it. Inlining changes
+    no IEEE operation (no fast-math, no contraction), only what the optimiser sees at once:
+    a kernel whose callees take arrays passes each array as a struct of 7 words per call
+    otherwise."""
+    if threshold is None:
+        yield
+        return
+    import llvmlite.binding as llvm
+    import numba
+    from numba.core.compiler_lock import global_compiler_lock
+
+    config: Any = numba.config  # as cache_enabled reads it
+    default = 250 if int(config.OPT) >= 3 else 225  # llvm::InlineConstants, -O3 and -O2
+    with global_compiler_lock:
+        llvm.set_option("tetherperch", f"-inline-threshold={int(threshold)}")
+        try:
+            yield
+        finally:
+            llvm.set_option("tetherperch", f"-inline-threshold={default}")
+
+
+def _held_compile(dispatcher: Any, inline_threshold: int | None = None) -> None:
+    """Every compile (or cache load) of ``dispatcher`` under :func:`signals_held` (and
+    :func:`llvm_inlining` at ``inline_threshold``): numba's dispatcher compiles through
+    ``self.compile`` on a call with new argument types; under ``NUMBA_DISABLE_JIT`` it is
+    the Python function, left as it is."""
     compile_sig = getattr(dispatcher, "compile", None)
     if compile_sig is None:
         return
 
     @functools.wraps(compile_sig)
     def compile_held(sig: Any) -> Any:
-        with signals_held():
+        with signals_held(), llvm_inlining(inline_threshold):
             return compile_sig(sig)
 
     dispatcher.compile = compile_held
 
 
 def njit_entries(
-    sources: Iterable[str], entries: dict[str, tuple[Callable[..., Any], bool]]
+    sources: Iterable[str],
+    entries: dict[str, tuple[Callable[..., Any], bool]],
+    inline_threshold: int | None = None,
 ) -> types.SimpleNamespace:
     """``entries`` (name -> (function, parallel)) compiled by numba with :data:`OPTIONS`,
     cached in :func:`cache_dir` of ``sources`` when :func:`cache_enabled` and that folder
     is private (never numba's fallback, ``__pycache__`` keyed by one file alone). Each
-    compiles on its first call, or loads from the cache.
+    compiles on its first call, or loads from the cache; with ``inline_threshold``, under
+    :func:`llvm_inlining` at that threshold.
 
     A function is compiled as a clone whose global ``prange`` is ``numba.prange`` for a
     parallel entry and ``range`` otherwise, so one source gives both builds. Each compile
@@ -164,7 +197,7 @@ def njit_entries(
         clone = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__)
         clone.__qualname__ = fn.__qualname__ + ("_parallel" if parallel else "")  # cache name
         dispatcher = numba.njit(parallel=parallel, cache=cache, **OPTIONS)(clone)
-        _held_compile(dispatcher)
+        _held_compile(dispatcher, inline_threshold)
         return dispatcher
 
     saved = config.CACHE_DIR

@@ -56,6 +56,8 @@ __all__ = [
     "roll_change",
     "roll_response",
     "rope",
+    "rope_arguments",
+    "rope_at_angle",
     "rope_geometry",
     "slow_and_inverted",
     "start_free_length_m",
@@ -201,10 +203,24 @@ class FlipState:
 def rope(ay, az, hint, r: float):
     """rope_geometry on separate coordinates (arrays (N,) or one env's scalars), unstacked:
     (g, psi, line, grad_y, grad_z)."""
+    d2, line, y, x = rope_arguments(ay, az, r)
+    return rope_at_angle(np.arctan2(y, x), ay, az, d2, line, hint, r)
+
+
+@shared
+def rope_arguments(ay, az, r: float):
+    """The first half of :func:`rope`: (|A|^2, straight length l, and the y and x whose
+    atan2 is the tangent point's polar angle, unwrapped by :func:`rope_at_angle`)."""
     d2 = np.maximum(ay * ay + az * az, r * r * (1.0 + 1e-12))
     line = np.sqrt(d2 - r * r)
     # e_r(psi) = (r A + l A_perp) / |A|^2: psi = theta_A + acos(r / |A|) in one atan2
-    raw = np.arctan2(r * az + line * ay, r * ay - line * az)
+    return d2, line, r * az + line * ay, r * ay - line * az
+
+
+@shared
+def rope_at_angle(raw, ay, az, d2, line, hint, r: float):
+    """The second half of :func:`rope`, from the atan2 ``raw`` of :func:`rope_arguments`:
+    (g, psi unwrapped to within pi of ``hint``, line, grad_y, grad_z)."""
     psi = raw + (2.0 * math.pi) * np.rint((hint - raw) * (0.5 / math.pi))
     return line - r * psi, psi, line, (line * ay + r * az) / d2, (line * az - r * ay) / d2
 

@@ -765,9 +765,10 @@ class FlipVectorEnv(VectorEnv):
             info["failure"][again] = 0
         self._autoreset = term | trunc
         infos: dict[str, Any] = {}
-        for key, value in info.items():
+        masks = np.ones((len(info), self.num_envs), dtype=bool)  # one block: 8 rows of views
+        for (key, value), mask in zip(info.items(), masks, strict=True):
             infos[key] = failure_names(value) if key == "failure" else value
-            infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+            infos[f"_{key}"] = mask
         return obs, reward, term, trunc, infos
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:

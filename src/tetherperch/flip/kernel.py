@@ -19,9 +19,12 @@ float64 vector ``P`` (:func:`core_params`).
 Bits: no fast-math, numpy's error model; each env's operations run in one order whatever
 the batch, its block of :data:`BLOCK` envs or the thread count, so
 ``tests/test_flip_kernel.py`` replays recorded trajectories bit for bit
-(``benchmarks/flip_golden.py``). Compiled on the first call (:func:`compiled`), never at
-import, and kept in numba's on-disk cache (:mod:`tetherperch.jit`, :func:`cache_dir`: a
-pickle; about 7 s of compile per process without it, 1 s to load with it);
+(``benchmarks/flip_golden.py``). Speed: a block's sub-steps run in a scratch of one row per
+quantity (:func:`_substeps`), which the compiler turns into SIMD code, and every callee is
+inlined into its entry (:data:`INLINE_THRESHOLD`); neither changes an IEEE operation.
+Compiled on the first call (:func:`compiled`), never at import, and kept in numba's on-disk
+cache (:mod:`tetherperch.jit`, :func:`cache_dir`: a pickle; about 10 s of compile per
+process without it, 1 s to load with it);
 ``NUMBA_DISABLE_JIT=1`` runs the same code as Python (slowly). Batches of at least
 ``PARALLEL_MIN_ENVS`` envs are spread over numba's threads (``numba.set_num_threads`` or
 ``NUMBA_NUM_THREADS``), a block at a time.
@@ -47,7 +50,8 @@ from tetherperch.flip.dynamics import (
     next_setpoint,
     rest_height,
     roll_change,
-    rope,
+    rope_arguments,
+    rope_at_angle,
     start_point,
     start_rope,
 )
@@ -73,6 +77,9 @@ __all__ = [
 ]
 
 PARALLEL_MIN_ENVS = 1024  # smaller batches run on one thread (thread start-up costs more)
+# LLVM's inliner threshold for the entries (jit.llvm_inlining): high enough that every
+# callee of an entry is inlined (env_step needs between 1500 and 3000; the default is 250)
+INLINE_THRESHOLD = 10_000
 
 prange = range  # numba.prange in the parallel build (compiled())
 
@@ -95,6 +102,26 @@ W_THRUST_ACC, W_IMPULSE = range(35, 37)
 NX = 37
 # envs whose sub-steps run in turn (_substeps): a block's rows stay in the L1 cache
 BLOCK = 16
+# -- rows of a block's scratch T (_substeps), each BLOCK floats, given as offsets into T:
+# the state the sub-steps carry, then (within a sub-step) the drifted point q, the
+# acceleration, the attachment point, |A|^2, the straight length, atan2's arguments and
+# result, the roll change
+(T_PY, T_PZ, T_VY, T_VZ, T_COS, T_SIN, T_NY, T_NZ, T_THRUST_ACC, T_DRAG, T_SP, T_ROLL,
+ T_GAIN, T_PSI, T_BUDGET, T_IMPULSE, T_RATE, T_QY, T_QZ, T_AY, T_AZ, T_ATT_Y, T_ATT_Z,
+ T_D2, T_LINE, T_ATAN_Y, T_ATAN_X, T_RAW, T_DROLL) = range(0, 29 * BLOCK, BLOCK)  # fmt: skip
+NT = 29
+# (row of T, column of X): what the sub-steps read, and what they write back
+_T_IN = (
+    (T_PY, S_PY), (T_PZ, S_PZ), (T_VY, S_VY), (T_VZ, S_VZ), (T_COS, R_COS), (T_SIN, R_SIN),
+    (T_NY, R_NY), (T_NZ, R_NZ), (T_THRUST_ACC, W_THRUST_ACC), (T_DRAG, D_DRAG),
+    (T_SP, S_SP), (T_ROLL, S_ROLL), (T_GAIN, D_GAIN), (T_PSI, S_PSI), (T_BUDGET, S_BUDGET),
+    (T_IMPULSE, W_IMPULSE), (T_RATE, S_RATE),
+)  # fmt: skip
+_T_OUT = (
+    (T_PY, S_PY), (T_PZ, S_PZ), (T_VY, S_VY), (T_VZ, S_VZ), (T_COS, R_COS), (T_SIN, R_SIN),
+    (T_NY, R_NY), (T_NZ, R_NZ), (T_ROLL, S_ROLL), (T_PSI, S_PSI), (T_IMPULSE, W_IMPULSE),
+    (T_RATE, S_RATE),
+)  # fmt: skip
 # F (bool), K (int64), U (uint64)
 F_DISARMED, F_NEAR, F_DROPPED, F_ROPE = range(4)
 NF = 4
@@ -192,52 +219,88 @@ def begin(P, X, i, disarmed, roll_step_rad, rope_kept) -> None:
 
 
 @kernel_shared.scalar
-def _substeps(P, X, lo, hi) -> None:
-    """The physics sub-steps of envs lo..hi-1 (:func:`advance`).
+def _substeps(P, X, lo, hi, T) -> None:
+    """The physics sub-steps of envs lo..hi-1 (:func:`advance`), in the block's scratch T.
 
     A sub-step waits on the one before it (the rope's sqrt and atan2, the projection's
-    division), so each sub-step runs for every env of the block in turn: the CPU overlaps
-    the envs' chains. Each env's operations are those of its own loop, in its order.
+    division), so each sub-step runs for every env of the block in turn. The block's state
+    is copied into T, one row of :data:`BLOCK` envs per quantity (:data:`NT` rows), so that
+    the compiler runs :func:`_kick` and :func:`_project` on several envs per SIMD
+    instruction; libm's atan2 runs between them, one env at a time. Each env's operations
+    are those of its own loop, in its order (IEEE: SIMD changes no bits).
     """
-    dt, half, r, off = P[P_DT], P[P_HALF], P[P_R], P[P_OFF]
-    max_droll, gravity, inv_dt, off_dt = P[P_MAX_DROLL], P[P_GRAVITY], P[P_INV_DT], P[P_OFF_DT]
+    m = hi - lo
+    for k in range(m):
+        for t, x in _T_IN:
+            T[t + k] = X[lo + k, x]
     for _ in range(int(P[P_SUBSTEPS])):
-        for i in range(lo, hi):
-            py, pz, vy, vz = X[i, S_PY], X[i, S_PZ], X[i, S_VY], X[i, S_VZ]
-            c, s, ny, nz = X[i, R_COS], X[i, R_SIN], X[i, R_NY], X[i, R_NZ]
-            thrust_acc, drag = X[i, W_THRUST_ACC], X[i, D_DRAG]
-            droll = roll_change(X[i, S_SP], X[i, S_ROLL], X[i, D_GAIN], max_droll)
-            c, s = _turn(c, s, droll)
-            # Forces: a = thrust/m (-s, c) - g z - k |v| v (drag at the sub-step start).
-            kv = np.sqrt(vy * vy + vz * vz) * drag
-            ay = s * -thrust_acc - kv * vy
-            az = c * thrust_acc - gravity - kv * vz
-            # Velocity Verlet: v += a dt/2; q = p + v dt.
-            vy += ay * half
-            vz += az * half
-            qy = vy * dt + py
-            qz = vz * dt + pz
-            # Rope at the attachment point A = q + off (s, -c): g = l - r psi and its gradient.
-            g, psi, _, gy, gz = rope(s * off + qy, c * -off + qz, X[i, S_PSI], r)
-            # Unilateral rope, position: q -= mu n_old, mu = max(g - budget, 0) /
-            # (grad . n_old), and the half-step velocity it implies, then the second half kick.
-            g -= X[i, S_BUDGET]
-            taut = 1.0 if g > 0.0 else 0.0
-            mu = np.maximum(g, 0.0) / (gy * ny + gz * nz)
-            py = qy - mu * ny
-            pz = qz - mu * nz
-            mu *= inv_dt
-            vy = vy - mu * ny + ay * half
-            vz = vz - mu * nz + az * half
-            # Velocity: a taut rope stops the attachment point moving outwards (pull only);
-            # A moves with v + (off droll/dt) (c, s).
-            t1 = droll * off_dt
-            vn = np.maximum((t1 * c + vy) * gy + (t1 * s + vz) * gz, 0.0) * taut
-            X[i, S_PY], X[i, S_PZ], X[i, S_VY], X[i, S_VZ] = py, pz, vy - vn * gy, vz - vn * gz
-            X[i, S_ROLL] += droll
-            X[i, R_COS], X[i, R_SIN], X[i, R_NY], X[i, R_NZ] = c, s, gy, gz
-            X[i, S_PSI], X[i, S_RATE] = psi, droll
-            X[i, W_IMPULSE] = X[i, W_IMPULSE] + mu + vn
+        _kick(P, T, m)
+        for k in range(m):
+            T[T_RAW + k] = np.arctan2(T[T_ATAN_Y + k], T[T_ATAN_X + k])
+        _project(P, T, m)
+    for k in range(m):
+        for t, x in _T_OUT:
+            X[lo + k, x] = T[t + k]
+
+
+@kernel_shared.scalar
+def _kick(P, T, m) -> None:
+    """A sub-step's first half for the m envs of T (:func:`_substeps`): the roll lag, the
+    forces, the first half kick and drift, and the rope's arguments at the drifted point."""
+    dt, half, r, off = P[P_DT], P[P_HALF], P[P_R], P[P_OFF]
+    max_droll, gravity = P[P_MAX_DROLL], P[P_GRAVITY]
+    for k in range(m):
+        vy, vz, thrust_acc = T[T_VY + k], T[T_VZ + k], T[T_THRUST_ACC + k]
+        droll = roll_change(T[T_SP + k], T[T_ROLL + k], T[T_GAIN + k], max_droll)
+        c, s = _turn(T[T_COS + k], T[T_SIN + k], droll)
+        # Forces: a = thrust/m (-s, c) - g z - k |v| v (drag at the sub-step start).
+        kv = np.sqrt(vy * vy + vz * vz) * T[T_DRAG + k]
+        ay = s * -thrust_acc - kv * vy
+        az = c * thrust_acc - gravity - kv * vz
+        # Velocity Verlet: v += a dt/2; q = p + v dt.
+        vy += ay * half
+        vz += az * half
+        qy = vy * dt + T[T_PY + k]
+        qz = vz * dt + T[T_PZ + k]
+        # Rope at the attachment point A = q + off (s, -c): g = l - r psi (_project).
+        att_y, att_z = s * off + qy, c * -off + qz
+        d2, line, atan_y, atan_x = rope_arguments(att_y, att_z, r)
+        T[T_COS + k], T[T_SIN + k], T[T_DROLL + k] = c, s, droll
+        T[T_VY + k], T[T_VZ + k], T[T_AY + k], T[T_AZ + k] = vy, vz, ay, az
+        T[T_QY + k], T[T_QZ + k], T[T_ATT_Y + k], T[T_ATT_Z + k] = qy, qz, att_y, att_z
+        T[T_D2 + k], T[T_LINE + k], T[T_ATAN_Y + k], T[T_ATAN_X + k] = d2, line, atan_y, atan_x
+
+
+@kernel_shared.scalar
+def _project(P, T, m) -> None:
+    """A sub-step's second half for the m envs of T (:func:`_substeps`), from the atan2 of
+    :func:`_kick`'s arguments: the rope's projection, the second half kick, the pull-only
+    velocity correction."""
+    half, r, inv_dt, off_dt = P[P_HALF], P[P_R], P[P_INV_DT], P[P_OFF_DT]
+    for k in range(m):
+        g, psi, _, gy, gz = rope_at_angle(
+            T[T_RAW + k], T[T_ATT_Y + k], T[T_ATT_Z + k], T[T_D2 + k], T[T_LINE + k],
+            T[T_PSI + k], r,
+        )  # fmt: skip
+        ny, nz, c, s, droll = T[T_NY + k], T[T_NZ + k], T[T_COS + k], T[T_SIN + k], T[T_DROLL + k]
+        # Unilateral rope, position: q -= mu n_old, mu = max(g - budget, 0) /
+        # (grad . n_old), and the half-step velocity it implies, then the second half kick.
+        g -= T[T_BUDGET + k]
+        taut = 1.0 if g > 0.0 else 0.0
+        mu = np.maximum(g, 0.0) / (gy * ny + gz * nz)
+        py = T[T_QY + k] - mu * ny
+        pz = T[T_QZ + k] - mu * nz
+        mu *= inv_dt
+        vy = T[T_VY + k] - mu * ny + T[T_AY + k] * half
+        vz = T[T_VZ + k] - mu * nz + T[T_AZ + k] * half
+        # Velocity: a taut rope stops the attachment point moving outwards (pull only);
+        # A moves with v + (off droll/dt) (c, s).
+        t1 = droll * off_dt
+        vn = np.maximum((t1 * c + vy) * gy + (t1 * s + vz) * gz, 0.0) * taut
+        T[T_PY + k], T[T_PZ + k], T[T_VY + k], T[T_VZ + k] = py, pz, vy - vn * gy, vz - vn * gz
+        T[T_ROLL + k] += droll
+        T[T_NY + k], T[T_NZ + k], T[T_PSI + k], T[T_RATE + k] = gy, gz, psi, droll
+        T[T_IMPULSE + k] = T[T_IMPULSE + k] + mu + vn
 
 
 @kernel_shared.scalar
@@ -256,16 +319,17 @@ def _end(P, X, i) -> None:
 
 
 @kernel_shared.scalar
-def advance(P, X, lo, hi) -> None:
+def advance(P, X, lo, hi, T) -> None:
     """One control step of the physics of envs lo..hi-1 (§III-B), in place, each row set up
-    by :func:`begin`: physics_substeps sub-steps, then :func:`_end`.
+    by :func:`begin`: physics_substeps sub-steps (in the block's scratch T, :data:`NT` x
+    :data:`BLOCK` floats), then :func:`_end`.
 
     ``flip.dynamics``' module docstring: velocity Verlet with the RATTLE projection of the
     pull-only rope, the set-point tracked by a rate-limited first-order lag, quadratic drag.
     Writes position, velocity, roll and its rate, tangent angle, free length, the mean
     tension of the step, the time and the rope at the new state (the R_ columns).
     """
-    _substeps(P, X, lo, hi)
+    _substeps(P, X, lo, hi, T)
     for i in range(lo, hi):
         _end(P, X, i)
 
@@ -434,7 +498,7 @@ def _step_envs(
         for i in range(lo, hi):
             step = rules.roll_step(actions[i], P[P_MAX_STEP])
             begin(P, X, i, F[i, F_DISARMED], step, F[i, F_ROPE])
-        advance(P, X, lo, hi)
+        advance(P, X, lo, hi, np.empty(NT * BLOCK))
         for i in range(lo, hi):
             out = env_step(P, X, F, K, U, W, i, baseline, low, high, obs, randomize)
             reward[i], r1[i], r2[i], step_energy[i], term[i], trunc[i] = out
@@ -479,7 +543,7 @@ def _advance_envs(P, X, disarmed, roll_step_rad):
         lo, hi = _block(b, n)
         for i in range(lo, hi):
             begin(P, X, i, disarmed[i], roll_step_rad[i], False)
-        advance(P, X, lo, hi)
+        advance(P, X, lo, hi, np.empty(NT * BLOCK))
 
 
 def _sources() -> set[str]:
@@ -501,7 +565,7 @@ def cache_dir() -> Path:
 @functools.lru_cache(maxsize=1)
 def compiled() -> types.SimpleNamespace:
     """The compiled entries (imports numba; each compiles on its first call, or loads from
-    :func:`cache_dir`, about 7 s of CPU a process without it): ``step`` (serial),
+    :func:`cache_dir`, about 10 s of CPU a process without it): ``step`` (serial),
     ``step_parallel`` (prange over envs), ``episodes``, ``advance`` and
     ``advance_parallel``."""
     kernel_shared.register()
@@ -514,6 +578,7 @@ def compiled() -> types.SimpleNamespace:
             "advance": (_advance_envs, False),
             "advance_parallel": (_advance_envs, True),
         },
+        inline_threshold=INLINE_THRESHOLD,
     )
 
 
