@@ -18,6 +18,7 @@ from tetherperch.flip.kernel_shared import select, shared
 
 __all__ = [
     "FAILURE_CAUSES",
+    "attachment",
     "check_failures",
     "failure_code",
     "failure_of",
@@ -76,8 +77,15 @@ def rope_at_body(py, pz, roll, hint, off, r):
     the rope from the tether point of CoMs at (py, pz) with ``roll`` (``hint``: within pi of
     psi, :func:`flip.dynamics.rope_geometry`)."""
     c, s = body_axes(roll)
-    _, psi, line, gy, gz = rope(py + off * s, pz - off * c, hint, r)
+    _, psi, line, gy, gz = rope(*attachment(py, pz, c, s, off), hint, r)
     return c, s, line, gy, gz, psi
+
+
+@shared
+def attachment(py, pz, c, s, off):
+    """The tether point of CoMs at (py, pz) whose body axes are (c, s): ``off`` below the
+    CoM along body z = (-s, c)."""
+    return py + off * s, pz - off * c
 
 
 @shared

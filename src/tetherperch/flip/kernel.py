@@ -19,9 +19,12 @@ float64 vector ``P`` (:func:`core_params`).
 Bits: no fast-math, numpy's error model; each env's operations run in one order whatever
 the batch, its block of :data:`BLOCK` envs or the thread count, so
 ``tests/test_flip_kernel.py`` replays recorded trajectories bit for bit
-(``benchmarks/flip_golden.py``). Speed: a block's sub-steps run in a scratch of one row per
-quantity (:func:`_substeps`), which the compiler turns into SIMD code, and every callee is
-inlined into its entry (:data:`INLINE_THRESHOLD`); neither changes an IEEE operation.
+(``benchmarks/flip_golden.py``). Speed: a block's sub-steps, the rope at their end and the
+step's draws run in phases over a scratch of one row per quantity (:func:`_substeps`,
+:func:`_ends`, :func:`_draws`): the compiler turns the arithmetic into SIMD code, and libm's
+atan2, sin, cos, log and pow are called one env after another, where the CPU overlaps them
+(within one env each waits on the last). Every callee is inlined into its entry
+(:data:`INLINE_THRESHOLD`). None of this changes an IEEE operation.
 Compiled on the first call (:func:`compiled`), never at import, and kept in numba's on-disk
 cache (:mod:`tetherperch.jit`, :func:`cache_dir`: a pickle; about 10 s of compile per
 process without it, 1 s to load with it);
@@ -43,10 +46,11 @@ import numpy as np
 
 from tetherperch import jit
 from tetherperch.flip import kernel_shared, rewards, rules
-from tetherperch.flip.checks import failure_of, outline, rope_at_body
+from tetherperch.flip.checks import attachment, failure_of, outline, rope_at_body
 from tetherperch.flip.dynamics import (
     FlipParams,
     FlipState,
+    body_axes,
     next_setpoint,
     rest_height,
     roll_change,
@@ -59,10 +63,12 @@ from tetherperch.flip.rng import (
     STREAM_DROPOUT,
     STREAM_OBS,
     STREAM_RESET,
+    box_muller,
     counter_base,
     episode_hash,
     normal_pair,
     pair_keys,
+    pair_uniforms,
     uniform,
     uniform_key,
 )
@@ -109,7 +115,9 @@ BLOCK = 16
 (T_PY, T_PZ, T_VY, T_VZ, T_COS, T_SIN, T_NY, T_NZ, T_THRUST_ACC, T_DRAG, T_SP, T_ROLL,
  T_GAIN, T_PSI, T_BUDGET, T_IMPULSE, T_RATE, T_QY, T_QZ, T_AY, T_AZ, T_ATT_Y, T_ATT_Z,
  T_D2, T_LINE, T_ATAN_Y, T_ATAN_X, T_RAW, T_DROLL) = range(0, 29 * BLOCK, BLOCK)  # fmt: skip
-NT = 29
+# then what the env steps draw (_draws): the noise's uniforms, log and cos, its normals, R1
+T_UNI_A, T_UNI_B, T_LOG_A, T_COS_B, T_N0, T_N1, T_R1 = range(29 * BLOCK, 36 * BLOCK, BLOCK)
+NT = 36
 # (row of T, column of X): what the sub-steps read, and what they write back
 _T_IN = (
     (T_PY, S_PY), (T_PZ, S_PZ), (T_VY, S_VY), (T_VZ, S_VZ), (T_COS, R_COS), (T_SIN, R_SIN),
@@ -304,25 +312,42 @@ def _project(P, T, m) -> None:
 
 
 @kernel_shared.scalar
-def _end(P, X, i) -> None:
-    """Env i's state after its sub-steps: the rope at it (the R_ columns), the free length,
-    the roll rate, the step's mean tension and the time."""
-    r, off, py, pz = P[P_R], P[P_OFF], X[i, S_PY], X[i, S_PZ]
-    # The rope at the final (projected) point, from the roll itself: the free length
-    # budget + r psi is the state's own, and the checks read the same numbers.
-    c, s, line, gy, gz, psi = rope_at_body(py, pz, X[i, S_ROLL], X[i, S_PSI], off, r)
-    X[i, R_COS], X[i, R_SIN], X[i, R_LINE], X[i, R_NY], X[i, R_NZ] = c, s, line, gy, gz
-    X[i, S_PSI], X[i, S_FREE] = psi, X[i, S_BUDGET] + r * psi
-    X[i, S_RATE] = X[i, S_RATE] / P[P_DT]
-    X[i, S_TENSION] = X[i, D_MASS] * X[i, W_IMPULSE] / P[P_CDT]
-    X[i, S_TIME] += P[P_CDT]
+def _ends(P, X, lo, hi, T) -> None:
+    """The state of envs lo..hi-1 after their sub-steps: the rope at it (the R_ columns,
+    from the roll itself: :func:`checks.rope_at_body`'s operations), the free length, the
+    roll rate, the step's mean tension and the time. In phases over the block, as in
+    :func:`_substeps`: libm's sin, cos and atan2 one env at a time, the arithmetic between
+    them for every env of the block."""
+    m, r, off = hi - lo, P[P_R], P[P_OFF]
+    for k in range(m):
+        T[T_COS + k], T[T_SIN + k] = body_axes(X[lo + k, S_ROLL])
+    for k in range(m):
+        # The rope at the final (projected) point: the free length budget + r psi is the
+        # state's own, and the checks read the same numbers.
+        att_y, att_z = attachment(X[lo + k, S_PY], X[lo + k, S_PZ], T[T_COS + k], T[T_SIN + k], off)
+        d2, line, atan_y, atan_x = rope_arguments(att_y, att_z, r)
+        T[T_ATT_Y + k], T[T_ATT_Z + k], T[T_D2 + k], T[T_LINE + k] = att_y, att_z, d2, line
+        T[T_ATAN_Y + k], T[T_ATAN_X + k] = atan_y, atan_x
+    for k in range(m):
+        T[T_RAW + k] = np.arctan2(T[T_ATAN_Y + k], T[T_ATAN_X + k])
+    for k in range(m):
+        i = lo + k
+        _, psi, line, gy, gz = rope_at_angle(
+            T[T_RAW + k], T[T_ATT_Y + k], T[T_ATT_Z + k], T[T_D2 + k], T[T_LINE + k],
+            X[i, S_PSI], r,
+        )  # fmt: skip
+        X[i, R_COS], X[i, R_SIN], X[i, R_LINE] = T[T_COS + k], T[T_SIN + k], line
+        X[i, R_NY], X[i, R_NZ], X[i, S_PSI], X[i, S_FREE] = gy, gz, psi, X[i, S_BUDGET] + r * psi
+        X[i, S_RATE] = X[i, S_RATE] / P[P_DT]
+        X[i, S_TENSION] = X[i, D_MASS] * X[i, W_IMPULSE] / P[P_CDT]
+        X[i, S_TIME] += P[P_CDT]
 
 
 @kernel_shared.scalar
 def advance(P, X, lo, hi, T) -> None:
     """One control step of the physics of envs lo..hi-1 (§III-B), in place, each row set up
     by :func:`begin`: physics_substeps sub-steps (in the block's scratch T, :data:`NT` x
-    :data:`BLOCK` floats), then :func:`_end`.
+    :data:`BLOCK` floats), then :func:`_ends`.
 
     ``flip.dynamics``' module docstring: velocity Verlet with the RATTLE projection of the
     pull-only rope, the set-point tracked by a rate-limited first-order lag, quadratic drag.
@@ -330,8 +355,7 @@ def advance(P, X, lo, hi, T) -> None:
     tension of the step, the time and the rope at the new state (the R_ columns).
     """
     _substeps(P, X, lo, hi, T)
-    for i in range(lo, hi):
-        _end(P, X, i)
+    _ends(P, X, lo, hi, T)
 
 
 # ----------------------------------------------------------- one env's MDP step (§III-B)
@@ -373,6 +397,12 @@ def observe(P, X, F, K, U, i, low, high, obs, j, randomize) -> None:
     repeated (``"held"``)."""
     base = counter_base(U[i, U_HASH], np.uint64(K[i, K_STEPS]), _STREAM_OBS)
     n0, n1 = normal_pair(base, _OBS_KEYS[0], _OBS_KEYS[1])
+    _observed(P, X, F, i, low, high, obs, j, randomize, n0, n1)
+
+
+@kernel_shared.scalar
+def _observed(P, X, F, i, low, high, obs, j, randomize, n0, n1) -> None:
+    """:func:`observe` with the step's standard normals n0, n1 drawn."""
     oy = X[i, S_PY] + X[i, D_NOISE] * n0
     oz = X[i, S_PZ] + X[i, D_NOISE] * n1
     if randomize:
@@ -390,10 +420,34 @@ def observe(P, X, F, K, U, i, low, high, obs, j, randomize) -> None:
 
 
 @kernel_shared.scalar
-def env_step(P, X, F, K, U, W, i, baseline, low, high, obs, randomize):
+def _draws(P, X, K, U, baseline, lo, hi, T) -> None:
+    """What the coming env steps of envs lo..hi-1 (:func:`env_step`) compute before any
+    branch, into T: the observation's normals (:func:`observe`'s counter-based draw of the
+    step's counter) and R1. In phases over the block, as in :func:`_substeps`: the hashes,
+    then libm's log, cos and pow one env at a time."""
+    m, n_steps = hi - lo, int(P[P_N_STEPS])
+    for k in range(m):
+        base = counter_base(U[lo + k, U_HASH], np.uint64(K[lo + k, K_STEPS] + 1), _STREAM_OBS)
+        T[T_UNI_A + k], T[T_UNI_B + k] = pair_uniforms(base, _OBS_KEYS[0], _OBS_KEYS[1])
+    for k in range(m):
+        T[T_LOG_A + k] = np.log(T[T_UNI_A + k])
+    for k in range(m):
+        T[T_COS_B + k] = np.cos(T[T_UNI_B + k])
+    for k in range(m):
+        T[T_N0 + k], T[T_N1 + k] = box_muller(T[T_LOG_A + k], T[T_COS_B + k], T[T_UNI_B + k])
+    for k in range(m):
+        i, steps = lo + k, K[lo + k, K_STEPS] + 1
+        T[T_R1 + k] = rewards.r1(
+            X[i, S_ROLL], baseline[min(steps, n_steps) - 1], X[i, S_TIME], P[P_T_MAX], P[P_T_I]
+        )
+
+
+@kernel_shared.scalar
+def env_step(P, X, F, K, U, W, i, low, high, obs, randomize, n0, n1, r1):
     """The rest of env i's control step (§III-B) after its physics (:func:`begin`,
-    :func:`advance`): the checks, the disarm test, the rewards and the next observation
-    (into ``obs[i]``). Returns (reward, r1, r2, this step's electrical energy, terminated,
+    :func:`advance`) and its draws (:func:`_draws`: the observation's normals n0, n1 and
+    R1): the checks, the disarm test, the rewards and the next observation (into
+    ``obs[i]``). Returns (reward, r1, r2, this step's electrical energy, terminated,
     truncated).
 
     Checks: geometry only while armed (motors off, a touch harms nothing); the capstan always
@@ -431,9 +485,6 @@ def env_step(P, X, F, K, U, W, i, baseline, low, high, obs, randomize):
         X[i, C_DISARM_T] = X[i, S_TIME]
         X[i, C_POWER] = P[P_POWER_OFF]
     n_steps = int(P[P_N_STEPS])
-    r1 = rewards.r1(
-        X[i, S_ROLL], baseline[min(steps, n_steps) - 1], X[i, S_TIME], P[P_T_MAX], P[P_T_I]
-    )
     near = F[i, F_NEAR]
     r2 = rewards.r2(
         X[i, C_R2], X[i, C_DTARGET], d_target, X[i, C_DBRANCH], d_branch,
@@ -445,7 +496,7 @@ def env_step(P, X, F, K, U, W, i, baseline, low, high, obs, randomize):
     terminated = code != 0
     truncated = steps >= n_steps and not terminated
     X[i, C_LAST_Y], X[i, C_LAST_Z] = X[i, C_HELD_Y], X[i, C_HELD_Z]
-    observe(P, X, F, K, U, i, low, high, obs, i, randomize)
+    _observed(P, X, F, i, low, high, obs, i, randomize, n0, n1)
     reward = rewards.weighted(r1, r2, W[i, 0], W[i, 1])
     return reward, r1, r2, step_energy, terminated, truncated
 
@@ -498,9 +549,13 @@ def _step_envs(
         for i in range(lo, hi):
             step = rules.roll_step(actions[i], P[P_MAX_STEP])
             begin(P, X, i, F[i, F_DISARMED], step, F[i, F_ROPE])
-        advance(P, X, lo, hi, np.empty(NT * BLOCK))
+        T = np.empty(NT * BLOCK)
+        advance(P, X, lo, hi, T)
+        _draws(P, X, K, U, baseline, lo, hi, T)
         for i in range(lo, hi):
-            out = env_step(P, X, F, K, U, W, i, baseline, low, high, obs, randomize)
+            k = i - lo
+            n0, n1, r1_i = T[T_N0 + k], T[T_N1 + k], T[T_R1 + k]
+            out = env_step(P, X, F, K, U, W, i, low, high, obs, randomize, n0, n1, r1_i)
             reward[i], r1[i], r2[i], step_energy[i], term[i], trunc[i] = out
             failure[i] = K[i, K_FAILURE]
             disarmed[i] = F[i, F_DISARMED]

@@ -23,12 +23,14 @@ __all__ = [
     "STREAM_OBS",
     "STREAM_RESET",
     "as_keys",
+    "box_muller",
     "counter_base",
     "counter_normals",
     "counter_uniforms",
     "episode_hash",
     "normal_pair",
     "pair_keys",
+    "pair_uniforms",
     "uniform",
     "uniform_key",
 ]
@@ -82,10 +84,22 @@ def uniform_key(j: int) -> np.uint64:
 @shared
 def normal_pair(base, key1, key2):
     """Two standard normals (Box-Muller) from a draw's ``base`` and a pair's keys."""
+    a, b = pair_uniforms(base, key1, key2)
+    return box_muller(np.log(a), np.cos(b), b)
+
+
+@shared
+def pair_uniforms(base, key1, key2):
+    """The two uniforms of :func:`normal_pair`: a in (0, 1], the angle b in [0, 2 pi)."""
     a = 1.0 - (_mix(base ^ key1) >> _S11) * _ULP  # (0, 1]
     b = (_mix(base ^ key2) >> _S11) * _TWO_PI_ULP
-    rad = np.sqrt(-2.0 * np.log(a))
-    cos_b = np.cos(b)
+    return a, b
+
+
+@shared
+def box_muller(log_a, cos_b, b):
+    """:func:`normal_pair`'s normals from log(a), cos(b) and b (:func:`pair_uniforms`)."""
+    rad = np.sqrt(-2.0 * log_a)
     # sin from cos (float64 sin is the slow one): positive for b < pi
     sin_b = np.copysign(rad * np.sqrt(np.maximum(1.0 - cos_b * cos_b, 0.0)), math.pi - b)
     return rad * cos_b, sin_b
