@@ -26,7 +26,7 @@ atan2, sin, cos, log and pow are called one env after another, where the CPU ove
 (within one env each waits on the last). Every callee is inlined into its entry
 (:data:`INLINE_THRESHOLD`). None of this changes an IEEE operation.
 Compiled on the first call (:func:`compiled`), never at import, and kept in numba's on-disk
-cache (:mod:`tetherperch.jit`, :func:`cache_dir`: a pickle; about 10 s of compile per
+cache (:mod:`tetherperch.jit`, :func:`cache_dir`: a pickle; about 15 s of compile per
 process without it, 1 s to load with it);
 ``NUMBA_DISABLE_JIT=1`` runs the same code as Python (slowly). Batches of at least
 ``PARALLEL_MIN_ENVS`` envs are spread over numba's threads (``numba.set_num_threads`` or
@@ -620,7 +620,7 @@ def cache_dir() -> Path:
 @functools.lru_cache(maxsize=1)
 def compiled() -> types.SimpleNamespace:
     """The compiled entries (imports numba; each compiles on its first call, or loads from
-    :func:`cache_dir`, about 10 s of CPU a process without it): ``step`` (serial),
+    :func:`cache_dir`, about 15 s of CPU a process without it): ``step`` (serial),
     ``step_parallel`` (prange over envs), ``episodes``, ``advance`` and
     ``advance_parallel``."""
     kernel_shared.register()
