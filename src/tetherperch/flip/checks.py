@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from tetherperch.flip.dynamics import FlipParams, FlipState, body_axes, rope
+from tetherperch.flip.dynamics import FlipParams, FlipState, attachment, body_axes, rope
 from tetherperch.flip.kernel_shared import select, shared
 
 __all__ = [
     "FAILURE_CAUSES",
-    "attachment",
     "check_failures",
     "failure_code",
     "failure_of",
@@ -79,13 +78,6 @@ def rope_at_body(py, pz, roll, hint, off, r):
     c, s = body_axes(roll)
     _, psi, line, gy, gz = rope(*attachment(py, pz, c, s, off), hint, r)
     return c, s, line, gy, gz, psi
-
-
-@shared
-def attachment(py, pz, c, s, off):
-    """The tether point of CoMs at (py, pz) whose body axes are (c, s): ``off`` below the
-    CoM along body z = (-s, c)."""
-    return py + off * s, pz - off * c
 
 
 @shared

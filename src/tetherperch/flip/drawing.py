@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from tetherperch.errors import UserError
-from tetherperch.flip.dynamics import FlipParams, FlipState, body_axes, rope
+from tetherperch.flip.dynamics import FlipParams, FlipState, attachment, body_axes, rope
 
 __all__ = [
     "ARM_RGB",
@@ -108,8 +108,7 @@ def tether_segments(params: FlipParams, state: FlipState) -> np.ndarray:
     The same straight line the checks test (``flip.checks``, ``dynamics.rope``).
     """
     c, s = body_axes(state.roll_rad)
-    off = params.attach_offset_m
-    ay, az = state.pos_m[:, 0] + off * s, state.pos_m[:, 1] - off * c
+    ay, az = attachment(state.pos_m[:, 0], state.pos_m[:, 1], c, s, params.attach_offset_m)
     _, _, line, gy, gz = rope(ay, az, state.tangent_angle_rad, params.branch_radius_m)
     attach = np.column_stack([ay, az])
     tangent = attach - line[:, None] * np.column_stack([gy, gz])

@@ -45,6 +45,7 @@ from tetherperch.physics.tether import capstan_ratio
 __all__ = [
     "FlipParams",
     "FlipState",
+    "attachment",
     "body_axes",
     "initial_state",
     "inverted_and_slow",
@@ -252,13 +253,19 @@ def body_axes(roll):
 
 
 @shared
+def attachment(py, pz, c, s, off):
+    """The tether point of CoMs at (py, pz) whose body axes are (c, s) (:func:`body_axes`):
+    ``off`` below the CoM along body z = (-s, c)."""
+    return py + off * s, pz - off * c
+
+
+@shared
 def start_rope(py, pz, roll, slack, off: float, r: float):
     """(rope budget, tangent angle psi, free length) of a CoM at (py, pz) with ``roll``, the
     rope ``slack`` longer than taut; the attachment's polar angle is taken in [0, 2 pi) (see
     :func:`make_state`)."""
     c, s = body_axes(roll)
-    ay = py - off * -s  # the attachment point, off below the CoM along body z = (-s, c)
-    az = pz - off * c
+    ay, az = attachment(py, pz, c, s, off)
     hint = np.mod(np.arctan2(az, ay), 2.0 * math.pi)
     g, psi, _, _, _ = rope(ay, az, hint, r)
     budget = g + slack

@@ -46,10 +46,11 @@ import numpy as np
 
 from tetherperch import jit
 from tetherperch.flip import kernel_shared, rewards, rules
-from tetherperch.flip.checks import attachment, failure_of, outline, rope_at_body
+from tetherperch.flip.checks import failure_of, outline, rope_at_body
 from tetherperch.flip.dynamics import (
     FlipParams,
     FlipState,
+    attachment,
     body_axes,
     next_setpoint,
     rest_height,
@@ -271,7 +272,7 @@ def _kick(P, T, m) -> None:
         qy = vy * dt + T[T_PY + k]
         qz = vz * dt + T[T_PZ + k]
         # Rope at the attachment point A = q + off (s, -c): g = l - r psi (_project).
-        att_y, att_z = s * off + qy, c * -off + qz
+        att_y, att_z = attachment(qy, qz, c, s, off)
         d2, line, atan_y, atan_x = rope_arguments(att_y, att_z, r)
         T[T_COS + k], T[T_SIN + k], T[T_DROLL + k] = c, s, droll
         T[T_VY + k], T[T_VZ + k], T[T_AY + k], T[T_AZ + k] = vy, vz, ay, az
