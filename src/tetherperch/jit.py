@@ -129,14 +129,15 @@ def signals_held(what: str = "numba's compile") -> Iterator[None]:
 @contextlib.contextmanager
 def llvm_inlining(threshold: int | None) -> Iterator[None]:
     """LLVM's inliner at ``threshold`` (its cost units) for the compiles inside the block,
-    then back at LLVM's default for numba's optimisation level (250 at -O3, 225 below);
-    None leaves it as it is.
+    cold call sites too, then back at LLVM's defaults for numba's optimisation level (250
+    at -O3, 225 below; cold call sites 45); None leaves it as it is.
 
-    The threshold is a process-wide LLVM option, read when a compile builds its passes, so
-    the block holds numba's compiler lock: no other compile runs under it. Inlining changes
-    no IEEE operation (no fast-math, no contraction), only what the optimiser sees at once:
-    a kernel whose callees take arrays passes each array as a struct of 7 words per call
-    otherwise."""
+    The thresholds are process-wide LLVM options, read when a compile builds its passes, so
+    the block holds numba's compiler lock: no other compile runs under them. Once given,
+    LLVM's threshold no longer falls back on the cold one, so both are given, inside the
+    block and after it. Inlining changes no IEEE operation (no fast-math, no contraction),
+    only what the optimiser sees at once: a kernel whose callees take arrays passes each
+    array as a struct of 7 words per call otherwise."""
     if threshold is None:
         yield
         return
@@ -146,12 +147,17 @@ def llvm_inlining(threshold: int | None) -> Iterator[None]:
 
     config: Any = numba.config  # as cache_enabled reads it
     default = 250 if int(config.OPT) >= 3 else 225  # llvm::InlineConstants, -O3 and -O2
+
+    def inline_at(value: int, cold: int) -> None:
+        llvm.set_option("tetherperch", f"-inline-threshold={value}")
+        llvm.set_option("tetherperch", f"-inlinecold-threshold={cold}")
+
     with global_compiler_lock:
-        llvm.set_option("tetherperch", f"-inline-threshold={int(threshold)}")
+        inline_at(int(threshold), int(threshold))
         try:
             yield
         finally:
-            llvm.set_option("tetherperch", f"-inline-threshold={default}")
+            inline_at(default, 45)  # LLVM's -inlinecold-threshold default
 
 
 def _held_compile(dispatcher: Any, inline_threshold: int | None = None) -> None:
