@@ -543,7 +543,8 @@ def _step_envs(
     obs, reward, r1, r2, failure, disarmed, tension, energy, step_energy, time, term, trunc,
 ):  # fmt: skip
     """One control step of every env, in blocks of :data:`BLOCK` (:func:`begin`,
-    :func:`advance`, :func:`env_step`); the info arrays are written from the rows after it."""
+    :func:`advance`, :func:`_draws`, :func:`env_step`), each block with its scratch; the
+    info arrays are written from the rows after it."""
     n = X.shape[0]
     for b in prange((n + BLOCK - 1) // BLOCK):
         lo, hi = _block(b, n)
