@@ -85,7 +85,8 @@ __all__ = [
 
 PARALLEL_MIN_ENVS = 1024  # smaller batches run on one thread (thread start-up costs more)
 # LLVM's inliner threshold for the entries (jit.llvm_inlining): high enough that every
-# callee of an entry is inlined (env_step needs between 1500 and 3000; the default is 250)
+# callee of an entry is inlined (at 1500 env_step and _substeps stayed calls, at 3000 none
+# did; LLVM's default is 250)
 INLINE_THRESHOLD = 10_000
 
 prange = range  # numba.prange in the parallel build (compiled())

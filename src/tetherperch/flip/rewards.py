@@ -42,7 +42,6 @@ __all__ = [
     "imitation_term",
     "near_case",
     "r1",
-    "r1_of",
     "r2",
     "time_decay",
     "total_reward",
@@ -77,13 +76,8 @@ def time_decay(t_s, t_max_s: float, t_i_s: float):
 @shared
 def r1(roll_rad, baseline_roll_rad, t_s, t_max_s: float, t_i_s: float):
     """R1 = I for t <= t_I, I M(t) after (§III-B)."""
-    return r1_of(imitation_term(roll_rad, baseline_roll_rad), t_s, t_max_s, t_i_s)
-
-
-@shared
-def r1_of(imitation, t_s, t_max_s: float, t_i_s: float):
-    """R1 from the imitation term I (:func:`imitation_term`) at time ``t_s`` (:func:`r1`)."""
-    return select(t_s <= t_i_s, imitation, imitation * time_decay(t_s, t_max_s, t_i_s))
+    i = imitation_term(roll_rad, baseline_roll_rad)
+    return select(t_s <= t_i_s, i, i * time_decay(t_s, t_max_s, t_i_s))
 
 
 @shared
